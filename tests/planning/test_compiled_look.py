@@ -1,7 +1,8 @@
 """The planner's compiled twins agree with the reference numpy code they replace.
 
-Tree.look (a fused loop for the logistic sensor) against Problem.look (sensor.tpr, Bayes posterior,
-entropy, reward.optimistic_look), and the compiled area-margin check against Problem.within_area.
+reward.look_kernel (one fused loop) against Problem.look (sensor.tpr, Bayes posterior, entropy,
+reward.optimistic_look) for the logistic and the table sensor, and the compiled area-margin check
+against Problem.within_area.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tigris_companion.belief.coverage import Seen
+from tigris_companion.belief.reward import look_kernel
+from tigris_companion.config import TableSensor
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import _within_margin
 from tigris_companion.planning.tree import Tree
@@ -23,24 +26,37 @@ def tree(default_mission):
     return Tree(Problem.from_mission(default_mission))
 
 
+@pytest.fixture(scope="module", params=["logistic", "table"])
+def problem(request, default_mission):
+    """The default mission's problem, with its logistic sensor or a table one."""
+    if request.param == "logistic":
+        return Problem.from_mission(default_mission)
+    table = TableSensor(model="table", range_m=[0.0, 150.0, 400.0, 700.0], tpr=[0.97, 0.9, 0.7, 0.55], cutoff_m=650.0)
+    return Problem.from_mission(default_mission.model_copy(update={"sensor": table}))
+
+
+def compiled_look(problem, p, seen):
+    return look_kernel(np.ascontiguousarray(p, dtype=float), seen.range_m, problem.look_args)
+
+
 PROBS = st.one_of(st.sampled_from([0.0, 1.0, 0.5, 0.5 - 1e-12, 1e-12, 1 - 1e-12]), st.floats(0, 1))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(p=arrays(np.float64, st.integers(0, 40), elements=PROBS),
        r=st.lists(st.floats(0, 900), min_size=40, max_size=40))
-def test_compiled_look_equals_problem_look(tree, p, r):
+def test_compiled_look_equals_problem_look(problem, p, r):
     seen = Seen(np.arange(len(p), dtype=np.int64), np.array(r[: len(p)]))
-    after_ref, reward_ref = tree.problem.look(p, seen)
-    after, reward = tree.look(p, seen)
+    after_ref, reward_ref = problem.look(p, seen)
+    after, reward = compiled_look(problem, p, seen)
     np.testing.assert_allclose(after, after_ref, rtol=1e-12, atol=1e-15)
     assert reward == pytest.approx(reward_ref, rel=1e-9, abs=1e-12)
 
 
-def test_compiled_look_at_the_cutoff_says_nothing(tree):
+def test_compiled_look_at_the_cutoff_says_nothing(problem):
     """Beyond the cutoff TPR = 0.5: the posterior is the prior and the reward is zero."""
     p = np.array([0.1, 0.6])
-    after, reward = tree.look(p, Seen(np.arange(2, dtype=np.int64), np.full(2, tree.problem.sensor.cutoff_m + 1)))
+    after, reward = compiled_look(problem, p, Seen(np.arange(2, dtype=np.int64), np.full(2, problem.sensor.cutoff_m + 1)))
     np.testing.assert_allclose(after, p, rtol=1e-12)
     assert reward == pytest.approx(0.0, abs=1e-12)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage, Trapezoid
+from tigris_companion.belief.coverage import Coverage, Trapezoid, _sweep_kernel
 from tigris_companion.belief.grid import GridGeometry
 
 CELL_M = 10.0
@@ -106,3 +106,50 @@ def test_edge_r_min_agrees_with_brute_force_frames():
     assert np.percentile(np.abs(diffs), 99) < 8.0
     assert np.mean(np.abs(diffs) > 20.0) < 0.01
     assert np.median(np.abs(diffs)) < 2.0
+
+
+def _sweep_reference(cov: Coverage, starts: np.ndarray, ends: np.ndarray):
+    """The closed-form r_min rule of the module docstring evaluated on every grid cell, in numpy."""
+    g = cov.grid
+    east, north = np.meshgrid(g.south_west_en_m[0] + (np.arange(g.shape[1]) + 0.5) * g.cell_size_m,
+                              g.south_west_en_m[1] + (np.arange(g.shape[0]) + 0.5) * g.cell_size_m)
+    east, north = east.ravel(), north.ravel()
+    best, at_last = np.full(g.size, np.inf), np.full(g.size, np.inf)
+    for p, (a, b) in enumerate(zip(starts, ends)):
+        length = math.hypot(b[0] - a[0], b[1] - a[1])
+        up = 0.5 * (a[2] + b[2])
+        yaw = a[3] if length < 1e-9 else math.atan2(b[1] - a[1], b[0] - a[0])
+        t = Trapezoid.of(cov.camera, up)
+        x = (east - a[0]) * math.cos(yaw) + (north - a[1]) * math.sin(yaw)
+        c = np.abs(-(east - a[0]) * math.sin(yaw) + (north - a[1]) * math.cos(yaw))
+        low = np.maximum(t.near_at(c), x - length)
+        high = np.minimum(t.far_at(c), x)
+        rng = np.sqrt(np.minimum(np.maximum(0.0, low), high) ** 2 + c**2 + up**2)
+        ok = cov.inside & (low <= high) & (rng <= cov.cutoff_m)
+        best = np.where(ok, np.minimum(best, rng), best)
+        if p == len(starts) - 1:
+            at_last = np.where(ok & (x - length > t.near_at(c)), rng, np.inf)
+    cells = np.flatnonzero(np.isfinite(best))
+    return cells, best[cells], np.isfinite(at_last[cells]) & np.isclose(best[cells], at_last[cells])
+
+
+@pytest.mark.parametrize("camera", [PAPER_CAMERA, Camera(math.radians(40.0), math.radians(40.0), math.radians(10.0))],
+                         ids=["forward", "nadir"])
+def test_sweep_kernel_equals_the_rule_on_every_cell(camera):
+    """The kernel only visits the cells its box and row spans leave: none it skips would have counted."""
+    cov = _coverage(camera)
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        n = int(rng.integers(1, 6))
+        pts = np.cumsum(rng.uniform(-150, 150, (n + 1, 2)), axis=0) + rng.uniform(-600, 1500, 2)
+        ups = rng.uniform(60, 400, n + 1)
+        poses = np.column_stack([pts, ups, rng.uniform(-4, 4, n + 1)])
+        if rng.random() < 0.2:
+            poses[1:, :2] = poses[0, :2]  # a piece without length keeps its start's heading
+        cells, ranges, flag = _sweep_reference(cov, poses[:-1], poses[1:])
+        traps = np.array([0.5 * (a[2] + b[2]) * cov.kernel_args[1] for a, b in zip(poses[:-1], poses[1:])])
+        got_cells, got_ranges, got_flag = _sweep_kernel(poses[:-1].copy(), poses[1:].copy(), traps, cov.cutoff_m,
+                                                        *cov.kernel_args[4:])
+        np.testing.assert_array_equal(got_cells, cells)
+        np.testing.assert_allclose(got_ranges, ranges, rtol=1e-9)
+        np.testing.assert_array_equal(got_flag, flag)

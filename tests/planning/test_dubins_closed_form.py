@@ -112,3 +112,32 @@ def test_pose_at_matches_ompl_interpolate():
         np.testing.assert_allclose(d.pose_at(a, b, distance, length),
                                    [sc.getX(), sc.getY(), 100 + 30 * min(distance / length, 1.0), sc.getYaw()],
                                    atol=1e-6)
+
+
+def test_steer_cuts_at_the_distance_and_holds_the_climb():
+    """`steer`: the compiled extension step the planner uses, against OMPL's length and its own limits."""
+    space = ob.DubinsStateSpace(R, False)
+    sa, sb = space.allocState(), space.allocState()
+    slope = math.tan(math.radians(8.0))
+    rng = np.random.default_rng(5)
+    for a, b in _pairs(4):
+        a4 = np.array([a[0], a[1], rng.uniform(100, 150), a[2]])
+        b4 = np.array([b[0], b[1], rng.uniform(50, 200), b[2]])
+        max_m = rng.uniform(0.5, 600.0)
+        poses, length = cf.steer(a4, b4, max_m, 10.0, R, slope, 1.0)
+        sa.setXY(a[0], a[1])
+        sa.setYaw(a[2])
+        sb.setXY(b[0], b[1])
+        sb.setYaw(b[2])
+        full = space.distance(sa, sb)
+        assert length == pytest.approx(min(full, max_m), rel=1e-6, abs=1e-9)
+        if length < 1.0:
+            assert poses.shape == (0, 4)
+            continue
+        np.testing.assert_allclose(poses[0], [a4[0], a4[1], a4[2], math.remainder(a4[3], 2 * math.pi)], atol=1e-9)
+        steps = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+        assert steps.max() <= 10.0 + 1e-6
+        assert steps.sum() == pytest.approx(length, rel=1e-3, abs=1e-6)  # chords of the curve
+        assert abs(poses[-1, 2] - a4[2]) <= slope * length + 1e-9  # the climb limit
+        if length >= full - 1e-9:
+            np.testing.assert_allclose(poses[-1, :2], b4[:2], atol=1e-6)

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from numba import njit
+from tigris_companion.jit import njit
 
 from tigris_companion.belief.camera import Camera, body_to_enu
 from tigris_companion.belief.grid import GridGeometry
@@ -73,7 +73,7 @@ class Seen:
         return Seen(np.empty(0, dtype=np.int64), np.empty(0))
 
 
-@njit(cache=True)
+@njit
 def _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols):
     """Row and column ranges (i0, i1, j0, j1) of the cells whose centres may lie in a box."""
     j0 = max(int(np.floor((lo_e - sw_e) / s - 0.5)), 0)
@@ -86,7 +86,7 @@ def _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols):
 FRAME_CORNERS_UV = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))  # a frame's corners, in polygon order
 
 
-@njit(cache=True)
+@njit
 def _level_corners(rays, east0, north0, up, yaw, max_ground_m):
     """Camera.ground_points for a level body (pitch = roll = 0): the rays' ground points (4, 2)."""
     cy, sy = np.cos(yaw), np.sin(yaw)
@@ -104,7 +104,7 @@ def _level_corners(rays, east0, north0, up, yaw, max_ground_m):
     return out
 
 
-@njit(cache=True)
+@njit
 def _frame_kernel(corners, east0, north0, up, reach, cutoff_m, sw_e, sw_n, s, rows, cols, inside):
     """Inside cells whose centres lie in the convex `corners` and within the cutoff: (cells, ranges)."""
     lo_e = max(min(corners[0, 0], corners[1, 0], corners[2, 0], corners[3, 0]), east0 - reach)
@@ -141,7 +141,7 @@ def _frame_kernel(corners, east0, north0, up, reach, cutoff_m, sw_e, sw_n, s, ro
     return cells[:n], ranges[:n]
 
 
-@njit(cache=True)
+@njit
 def _piece_breaks(poses, arc_chord_m):
     """Indices where an edge's dense poses are cut into pieces: straights, and arc chords."""
     n = poses.shape[0]
@@ -166,17 +166,44 @@ def _piece_breaks(poses, arc_chord_m):
     return breaks[: nb + 1]
 
 
-@njit(cache=True)
+@njit
+def _row_span(planes, n_planes, dn, lo_e, hi_e):
+    """The east interval [lo, hi] of a grid row where every half-plane of a piece holds.
+
+    planes[k] = (value per metre east, value per metre north, bound) with the east term already
+    inverted: a point (e0 + de, n0 + dn) satisfies plane k when k_e de + k_n dn <= gamma, stored
+    as (1 / k_e, k_n, gamma) (k_e = 0 stored as inv = 0, then the sign of gamma - k_n dn decides).
+    Empty when lo > hi.
+    """
+    lo, hi = lo_e, hi_e
+    for k in range(n_planes):
+        inv, k_n, gamma = planes[k, 0], planes[k, 1], planes[k, 2]
+        rest = gamma - k_n * dn
+        if inv == 0.0:
+            if rest < 0:
+                return 1.0, 0.0
+        elif inv > 0:
+            hi = min(hi, rest * inv)
+        else:
+            lo = max(lo, rest * inv)
+    return lo, hi
+
+
+@njit
 def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, end_range, touched):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
     Piece p flies from starts[p] to ends[p] with the trapezoid traps[p] = (n0, far, L, W).
     Returns (cells sorted, r_min over the pieces, flag) where flag marks the cells whose
     minimum falls at the last piece's end pose (case 4). `best` and `end_range` are scratch
-    arrays of the grid's size holding +inf, and `touched` one of its size; they are restored.
+    arrays of the grid's size holding +inf (they hold squared ranges while it runs), and
+    `touched` one of its size; they are restored.
     """
     n_touched = 0
     last = starts.shape[0] - 1
+    planes = np.empty((6, 3))
+    plane_ab = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]])  # (alpha, beta)
+    cutoff2 = cutoff_m**2
     n_end = 0
     end_cells = np.empty(0, dtype=np.int64)
     for p in range(starts.shape[0]):
@@ -211,10 +238,37 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         lo_n, hi_n = max(lo_n, r_lo_n - 1.0), min(hi_n, r_hi_n + 1.0)
         i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols)
         slope = (far_m - near_m) / (far_w - near_w)
+        # Necessary conditions on a cell that passes the tests below, as half-planes in (x, c):
+        # |c| <= min(W, reach), x >= near(|c|) (three planes), x <= length + min(far, reach); each
+        # row then visits only the east interval they leave (widened by a metre for rounding).
+        # With x = de cy + dn sy and c = -de sy + dn cy, alpha x + beta c <= gamma reads
+        # (alpha cy - beta sy) de + (alpha sy + beta cy) dn <= gamma.
+        n_planes = 6 if np.isfinite(slope) else 4  # a far edge at the horizon has no slanted sides
+        for k in range(n_planes):
+            alpha, beta, gamma = plane_ab[k, 0], plane_ab[k, 1], 0.0
+            if k == 0 or k == 1:
+                gamma = w
+            elif k == 2:
+                gamma = -near_m
+            elif k == 3:
+                gamma = length + a_hi
+            else:
+                beta = beta * slope
+                gamma = -near_m + slope * near_w
+            k_e = alpha * cy - beta * sy
+            planes[k, 0] = 1.0 / k_e if abs(k_e) > 1e-12 else 0.0
+            planes[k, 1] = alpha * sy + beta * cy
+            planes[k, 2] = gamma
         if p == last:
             end_cells = np.empty(max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0), dtype=np.int64)
         for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
+            span_lo, span_hi = _row_span(planes, n_planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
+            span_lo, span_hi = span_lo + e0, span_hi + e0
+            if span_lo > span_hi:
+                continue
+            ja = max(j0, int(np.floor((span_lo - 1.0 - sw_e) / s - 0.5)))
+            jb = min(j1, int(np.ceil((span_hi + 1.0 - sw_e) / s - 0.5)))
+            for j in range(ja, jb + 1):
                 idx = i * cols + j
                 if not inside[idx]:
                     continue
@@ -222,21 +276,24 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
                 north = sw_n + (i + 0.5) * s
                 x = (east - e0) * cy + (north - n0) * sy  # ahead of the start's nadir point
                 c_abs = abs(-(east - e0) * sy + (north - n0) * cy)
-                near = near_m + max(c_abs - near_w, 0.0) * slope
-                far = far_m if c_abs <= far_w else -np.inf
-                low = max(near, x - length)
-                high = min(far, x)
-                a_best = min(max(0.0, low), high)
-                rng = np.sqrt(a_best**2 + c_abs**2 + up**2)
-                if not (low <= high and rng <= cutoff_m):
+                if c_abs > far_w:
                     continue
-                if rng < best[idx]:
+                near = near_m + max(c_abs - near_w, 0.0) * slope
+                low = max(near, x - length)
+                high = min(far_m, x)
+                if low > high:
+                    continue
+                a_best = min(max(0.0, low), high)
+                r2 = a_best**2 + c_abs**2 + up**2  # squared range: one sqrt per kept cell, at the end
+                if r2 > cutoff2:
+                    continue
+                if r2 < best[idx]:
                     if best[idx] == np.inf:
                         touched[n_touched] = idx
                         n_touched += 1
-                    best[idx] = rng
+                    best[idx] = r2
                 if p == last and (x - length) > near:
-                    end_range[idx] = rng
+                    end_range[idx] = r2
                     end_cells[n_end] = idx
                     n_end += 1
     cells = np.sort(touched[:n_touched])
@@ -244,21 +301,61 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
     flag = np.zeros(n_touched, dtype=np.bool_)
     for k in range(n_touched):
         idx = cells[k]
-        ranges[k] = best[idx]
-        b = end_range[idx]
+        ranges[k] = np.sqrt(best[idx])
+        b = np.sqrt(end_range[idx])
         # np.isclose(overall minimum, the last piece's range), as the minimum may fall elsewhere
-        flag[k] = b != np.inf and abs(best[idx] - b) <= 1e-8 + 1e-5 * abs(b)
+        flag[k] = b != np.inf and abs(ranges[k] - b) <= 1e-8 + 1e-5 * abs(b)
         best[idx] = np.inf
     for k in range(n_end):
         end_range[end_cells[k]] = np.inf
     return cells, ranges, flag
 
 
+@njit
+def edge_kernel(poses, cov):
+    """Coverage.edge compiled: (cells sorted, r_min) swept along dense poses, end frame's cells excluded.
+
+    `cov` is `Coverage.kernel_args`. Each piece's trapezoid is the unit-height one scaled by the
+    piece's mean height (the footprint of a level camera grows linearly with height).
+    """
+    if poses.shape[0] < 2:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    unit_trap, arc_chord_m, cutoff_m = cov[1], cov[2], cov[3]
+    breaks = _piece_breaks(poses, arc_chord_m)
+    n = breaks.shape[0] - 1
+    starts = np.empty((n, 4))
+    ends = np.empty((n, 4))
+    traps = np.empty((n, 4))
+    for p in range(n):
+        starts[p] = poses[breaks[p]]
+        ends[p] = poses[breaks[p + 1]]
+        up = 0.5 * (starts[p, 2] + ends[p, 2])
+        for q in range(4):
+            traps[p, q] = up * unit_trap[q]
+    cells, ranges, at_end = _sweep_kernel(starts, ends, traps, cutoff_m, cov[4], cov[5], cov[6], cov[7], cov[8],
+                                          cov[9], cov[10], cov[11], cov[12])
+    keep = ~at_end
+    return cells[keep], ranges[keep]
+
+
+@njit
+def level_frame_kernel(pose, cov):
+    """Coverage.frame compiled for a level body: (cells sorted, slant ranges) one frame at `pose` sees."""
+    east0, north0, up, yaw = pose[0], pose[1], pose[2], pose[3]
+    cutoff_m = cov[3]
+    reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
+    if reach <= 0:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    corners = _level_corners(cov[0], east0, north0, up, yaw, 4 * reach)
+    return _frame_kernel(corners, east0, north0, up, reach, cutoff_m, cov[4], cov[5], cov[6], cov[7], cov[8], cov[9])
+
+
 class Coverage:
     """Cell sightings of one camera over one grid, for frames and edges.
 
     The per-cell loops are compiled with numba (measured against numpy in docs/performance.md,
-    section "Planner"); the scratch arrays make a `Coverage` unsafe to share between threads.
+    section "Planner"); `kernel_args` hands the same loops to other compiled code (the planner's
+    fused extension). The scratch arrays make a `Coverage` unsafe to share between threads.
     """
 
     def __init__(self, camera: Camera, grid: GridGeometry, inside: np.ndarray, cutoff_m: float, arc_chord_m: float):
@@ -267,53 +364,33 @@ class Coverage:
         self.inside = np.ascontiguousarray(inside, dtype=bool)
         self.cutoff_m = float(cutoff_m)
         self.arc_chord_m = float(arc_chord_m)
-        self._trapezoids: dict[float, Trapezoid] = {}
-        self._trap_rows: dict[float, tuple[float, float, float, float]] = {}
-        self._grid_args = (float(grid.south_west_en_m[0]), float(grid.south_west_en_m[1]), float(grid.cell_size_m),
-                           int(grid.shape[0]), int(grid.shape[1]), self.inside)
-        self._best = np.full(grid.size, np.inf)
-        self._end_range = np.full(grid.size, np.inf)
-        self._touched = np.empty(grid.size, dtype=np.int64)
+        unit = Trapezoid.of(camera, 1.0)
         u, v = np.array(FRAME_CORNERS_UV).T
-        self._corner_rays = np.ascontiguousarray(camera.rays_body(u, v))
-
-    def trapezoid(self, up_m: float) -> Trapezoid:
-        key = round(float(up_m), 1)
-        t = self._trapezoids.get(key)
-        if t is None:
-            t = self._trapezoids[key] = Trapezoid.of(self.camera, key)
-        return t
-
-    def _trap_row(self, up_m: float) -> tuple[float, float, float, float]:
-        key = round(float(up_m), 1)
-        row = self._trap_rows.get(key)
-        if row is None:
-            t = self.trapezoid(key)
-            row = self._trap_rows[key] = (t.near_m, t.far_m, t.near_half_width_m, t.far_half_width_m)
-        return row
+        self.kernel_args = (
+            np.ascontiguousarray(camera.rays_body(u, v)),  # 0: the frame's corner rays, body frame
+            np.array([unit.near_m, unit.far_m, unit.near_half_width_m, unit.far_half_width_m]),  # 1: trapezoid at 1 m
+            self.arc_chord_m,  # 2
+            self.cutoff_m,  # 3
+            float(grid.south_west_en_m[0]), float(grid.south_west_en_m[1]), float(grid.cell_size_m),  # 4-6
+            int(grid.shape[0]), int(grid.shape[1]), self.inside,  # 7-9
+            np.full(grid.size, np.inf), np.full(grid.size, np.inf), np.empty(grid.size, dtype=np.int64),  # 10-12: scratch
+        )
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:
         """Cells one frame sees from pose (east_m, north_m, up_m, yaw_rad), at their slant ranges."""
-        east0, north0, up, yaw = (float(v) for v in pose[:4])
+        pose = np.asarray(pose, dtype=float)[:4]
+        if pitch_rad == 0.0 and roll_rad == 0.0:
+            return Seen(*level_frame_kernel(np.ascontiguousarray(pose), self.kernel_args))
+        east0, north0, up, yaw = (float(v) for v in pose)
         reach = np.sqrt(max(self.cutoff_m**2 - up**2, 0.0))
         if reach <= 0:
             return Seen.empty()
-        if pitch_rad == 0.0 and roll_rad == 0.0:
-            corners = _level_corners(self._corner_rays, east0, north0, up, yaw, 4 * reach)
-        else:
-            rot = body_to_enu(yaw, pitch_rad, roll_rad)
-            u, v = np.array(FRAME_CORNERS_UV).T
-            corners = np.ascontiguousarray(self.camera.ground_points((east0, north0, up), rot, u, v, 4 * reach))
-        cells, ranges = _frame_kernel(corners, east0, north0, up, float(reach), self.cutoff_m, *self._grid_args)
+        u, v = np.array(FRAME_CORNERS_UV).T
+        rot = body_to_enu(yaw, pitch_rad, roll_rad)
+        corners = np.ascontiguousarray(self.camera.ground_points((east0, north0, up), rot, u, v, 4 * reach))
+        cov = self.kernel_args
+        cells, ranges = _frame_kernel(corners, east0, north0, up, float(reach), self.cutoff_m, *cov[4:10])
         return Seen(cells, ranges)
-
-    def _sweep(self, starts: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        ups = 0.5 * (starts[:, 2] + ends[:, 2])
-        rows = self._trap_rows
-        keys = [round(u, 1) for u in ups.tolist()]
-        traps = np.array([rows[k] if k in rows else self._trap_row(k) for k in keys])
-        return _sweep_kernel(starts, ends, traps, self.cutoff_m, *self._grid_args, self._best, self._end_range,
-                             self._touched)
 
     def straight(self, start, end) -> tuple[Seen, np.ndarray]:
         """r_min of every cell swept by the level footprint from `start` to `end` (one heading).
@@ -323,7 +400,8 @@ class Coverage:
         """
         starts = np.asarray(start, dtype=float)[None, :4].copy()
         ends = np.asarray(end, dtype=float)[None, :4].copy()
-        cells, ranges, at_end = self._sweep(starts, ends)
+        traps = np.array([0.5 * (starts[0, 2] + ends[0, 2]) * self.kernel_args[1]])
+        cells, ranges, at_end = _sweep_kernel(starts, ends, traps, self.cutoff_m, *self.kernel_args[4:])
         return Seen(cells, ranges), at_end
 
     def edge(self, poses: np.ndarray) -> Seen:
@@ -332,10 +410,4 @@ class Coverage:
         Runs of poses with one heading form straight pieces; elsewhere consecutive poses form
         chords. The cells whose minimum falls at the last pose are left to the end frame.
         """
-        poses = np.ascontiguousarray(poses, dtype=float)
-        if len(poses) < 2:
-            return Seen.empty()
-        breaks = _piece_breaks(poses, self.arc_chord_m)
-        cells, ranges, at_end = self._sweep(poses[breaks[:-1]], poses[breaks[1:]])
-        keep = ~at_end
-        return Seen(cells[keep], ranges[keep])
+        return Seen(*edge_kernel(np.ascontiguousarray(poses, dtype=float), self.kernel_args))

@@ -13,8 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tigris_companion.jit import njit
 
-from tigris_companion.belief.sensor import entropy_bits, posterior
+from tigris_companion.belief.sensor import PROB_FLOOR, SensorModel, entropy_bits, posterior
 from tigris_companion.config import RewardConfig
 
 CONFIDENCE_THRESHOLD = 0.5
@@ -40,3 +41,49 @@ def optimistic_look(p, tpr, weights: RewardWeights) -> tuple[np.ndarray, np.ndar
     after = posterior(p, tpr, expect_target)
     gain = np.maximum(entropy_bits(p) - entropy_bits(after), 0.0)  # >= 0 up to rounding
     return after, np.where(expect_target, weights.positive, weights.negative) * gain
+
+
+def look_args(sensor: SensorModel, weights: RewardWeights) -> tuple:
+    """`look_kernel`'s sensor and weights: (a, b, c, cutoff, table ranges, table TPRs, R_p, R_n).
+
+    A logistic sensor has empty tables; a table sensor has NaN a, b, c.
+    """
+    nan = float("nan")
+    logistic = sensor.a is not None
+    return (float(sensor.a) if logistic else nan, float(sensor.b_per_m) if logistic else nan,
+            float(sensor.c_m) if logistic else nan, float(sensor.cutoff_m),
+            np.array(sensor.table_range_m, dtype=float), np.array(sensor.table_tpr, dtype=float),
+            float(weights.positive), float(weights.negative))
+
+
+@njit
+def look_kernel(prior_p, range_m, args):
+    """`optimistic_look` with `SensorModel.tpr` fused into one compiled loop: (posteriors, summed reward).
+
+    `args` is `look_args(...)`. The same steps as sensor.tpr, sensor.posterior, sensor.entropy_bits
+    and optimistic_look; tests/planning/test_compiled_look.py holds the two equal.
+    """
+    a, b_per_m, c_m, cutoff_m, table_r, table_tpr, positive_weight, negative_weight = args
+    table = table_r.shape[0] > 0
+    n = prior_p.shape[0]
+    after = np.empty(n)
+    total = 0.0
+    lo, hi = PROB_FLOOR, 1.0 - PROB_FLOOR
+    for k in range(n):
+        r = range_m[k]
+        if r > cutoff_m:
+            f = 0.5
+        elif table:
+            f = np.interp(r, table_r, table_tpr)
+        else:
+            f = 1.0 / (a + np.exp(b_per_m * (r - c_m)))
+        expect_target = prior_p[k] >= CONFIDENCE_THRESHOLD
+        p = min(max(prior_p[k], lo), hi)
+        like = f if expect_target else 1.0 - f
+        like_not = 1.0 - like
+        q = min(max(like * p / (like * p + like_not * (1.0 - p)), lo), hi)
+        after[k] = q
+        h_p = -(p * np.log2(p) + (1.0 - p) * np.log2(1.0 - p))
+        h_q = -(q * np.log2(q) + (1.0 - q) * np.log2(1.0 - q))
+        total += (positive_weight if expect_target else negative_weight) * max(h_p - h_q, 0.0)
+    return after, total

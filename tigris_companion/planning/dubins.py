@@ -8,7 +8,9 @@ LaValle). `steer` clamps the climb so that case always holds, so OMPL's 3-D Dubi
 spaces are not needed.
 
 Lengths come from OMPL; sample poses from the closed-form word of `dubins_closed_form`, computed
-once per edge (OMPL's Python binding recomputes the whole path on every `interpolate` call).
+once per edge (OMPL's Python binding recomputes the whole path on every `interpolate` call). The
+planner's compiled inner loop takes its lengths from that closed form too
+(`dubins_closed_form.steer`); tests hold both to OMPL.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from tigris_companion.planning.dubins_closed_form import poses_between
+from tigris_companion.planning import dubins_closed_form
 
 
 class DubinsCurves:
@@ -42,28 +44,21 @@ class DubinsCurves:
         self._set(a, b)
         return self._space.distance(self._a, self._b)
 
-    def _poses(self, a, b, fractions: np.ndarray) -> np.ndarray:
-        """Poses (N, 4) at `fractions` of the shortest curve a -> b's length, as OMPL's `interpolate`
-        gives them, from the closed-form word computed once; up linear in the fraction."""
-        return poses_between(float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(b[0]), float(b[1]),
-                             float(b[2]), float(b[3]), self.turn_radius_m, fractions)
-
     def sample(self, a, b, spacing_m: float, length_m: float | None = None) -> np.ndarray:
         """Poses (N, 4) along the curve a -> b, both ends included, at most `spacing_m` apart."""
         if length_m is None:
             length_m = self.length_m(a, b)
-        n = max(1, math.ceil(length_m / spacing_m))
-        out = self._poses(a, b, np.arange(n + 1) / n)
-        out[-1, 3] = math.remainder(b[3], 2 * math.pi)
-        out[0, 3] = math.remainder(a[3], 2 * math.pi)
-        return out
+        return dubins_closed_form.sample(np.asarray(a, dtype=float), np.asarray(b, dtype=float), float(spacing_m),
+                                         float(length_m), self.turn_radius_m)
 
     def pose_at(self, a, b, distance_m: float, length_m: float | None = None) -> np.ndarray:
         """The pose `distance_m` along the curve a -> b (clamped to its ends)."""
         if length_m is None:
             length_m = self.length_m(a, b)
         t = 1.0 if length_m <= 0 else min(max(distance_m / length_m, 0.0), 1.0)
-        return self._poses(a, b, np.array([t]))[0]
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        return dubins_closed_form.poses_between(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], self.turn_radius_m,
+                                                np.array([t]))[0]
 
     def climb_limited_up_m(self, from_up_m: float, to_up_m: float, length_m: float) -> float:
         """`to_up_m` moved towards `from_up_m` so the climb over `length_m` fits the maximum slope."""

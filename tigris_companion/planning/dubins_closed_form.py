@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from tigris_companion.jit import njit
 
 TWO_PI = 2.0 * math.pi
 _EPS = 1e-6  # OMPL's DUBINS_EPS
@@ -24,7 +24,7 @@ TURNS = np.array([[1, 0, 1], [-1, 0, -1], [-1, 0, 1], [1, 0, -1], [-1, 1, -1], [
                  dtype=np.int64)
 
 
-@njit(cache=True)
+@njit
 def _mod2pi(x: float) -> float:
     if x < 0.0 and x > _ZERO:
         return 0.0
@@ -34,7 +34,7 @@ def _mod2pi(x: float) -> float:
     return xm
 
 
-@njit(cache=True)
+@njit
 def word_segments(d: float, alpha: float, beta: float) -> np.ndarray:
     """Normalised segment lengths (6, 3) of every word [radius units]; inf where a word does not exist.
 
@@ -77,7 +77,7 @@ def word_segments(d: float, alpha: float, beta: float) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit
 def relative_geometry(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                       radius_m: float):
     """(d, alpha, beta) of `word_segments` for poses a, b [m, rad] and the turn radius [m]."""
@@ -86,7 +86,7 @@ def relative_geometry(ax: float, ay: float, ayaw: float, bx: float, by: float, b
     return math.sqrt(dx * dx + dy * dy) / radius_m, _mod2pi(ayaw - th), _mod2pi(byaw - th)
 
 
-@njit(cache=True)
+@njit
 def shortest_word(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw: float,
                   radius_m: float):
     """(word index into WORDS, normalised segment lengths (3,)) of the shortest path a -> b."""
@@ -104,7 +104,7 @@ def shortest_word(ax: float, ay: float, ayaw: float, bx: float, by: float, byaw:
     return best, words[best].copy()
 
 
-@njit(cache=True)
+@njit
 def poses_along(ax: float, ay: float, ayaw: float, radius_m: float, word: int, seg: np.ndarray,
                 fractions: np.ndarray) -> np.ndarray:
     """Poses (N, 3) east [m], north [m], yaw [rad, in [-pi, pi)] at `fractions` of the path's length."""
@@ -132,7 +132,7 @@ def poses_along(ax: float, ay: float, ayaw: float, radius_m: float, word: int, s
     return out
 
 
-@njit(cache=True)
+@njit
 def poses_between(ax: float, ay: float, a_up: float, ayaw: float, bx: float, by: float, b_up: float,
                   byaw: float, radius_m: float, fractions: np.ndarray) -> np.ndarray:
     """Poses (N, 4) east, north, up [m], yaw [rad] at `fractions` of the shortest path a -> b's
@@ -146,7 +146,7 @@ def poses_between(ax: float, ay: float, a_up: float, ayaw: float, bx: float, by:
     return out
 
 
-@njit(cache=True)
+@njit
 def _advance(x: float, y: float, phi: float, turn: int, v: float):
     """Pose after `v` [radius units] of a segment turning left (+1), right (-1) or straight (0)."""
     if turn == 1:
@@ -154,3 +154,51 @@ def _advance(x: float, y: float, phi: float, turn: int, v: float):
     if turn == -1:
         return x - math.sin(phi - v) + math.sin(phi), y + math.cos(phi - v) - math.cos(phi), phi - v
     return x + v * math.cos(phi), y + v * math.sin(phi), phi
+
+
+@njit
+def _wrap_pi(yaw: float) -> float:
+    """`math.remainder(yaw, 2 pi)`: the yaw in [-pi, pi]."""
+    return yaw - TWO_PI * np.rint(yaw / TWO_PI)
+
+
+@njit
+def length_m(a: np.ndarray, b: np.ndarray, radius_m: float) -> float:
+    """Horizontal length [m] of the shortest Dubins curve from pose a to pose b (as OMPL's `distance`)."""
+    _, seg = shortest_word(a[0], a[1], a[3], b[0], b[1], b[3], radius_m)
+    return radius_m * (seg[0] + seg[1] + seg[2])
+
+
+@njit
+def sample(a: np.ndarray, b: np.ndarray, spacing_m: float, length: float, radius_m: float) -> np.ndarray:
+    """Poses (N, 4) along the curve a -> b of horizontal length `length` [m], both ends included, at
+    most `spacing_m` apart; the end yaws are a's and b's, wrapped to [-pi, pi]."""
+    n = max(1, int(math.ceil(length / spacing_m)))
+    out = poses_between(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], radius_m, np.arange(n + 1) / n)
+    out[n, 3] = _wrap_pi(b[3])
+    out[0, 3] = _wrap_pi(a[3])
+    return out
+
+
+@njit
+def steer(start: np.ndarray, goal: np.ndarray, max_m: float, spacing_m: float, radius_m: float,
+          climb_slope: float, min_step_m: float):
+    """Dense poses from `start` towards `goal`, cut after `max_m` [m]: (poses (N, 4), length [m]).
+
+    The height moves in proportion to the distance flown towards the goal's, held to
+    `climb_slope` (rise over horizontal run) so the low-altitude Dubins-airplane case holds.
+    A step shorter than `min_step_m` gives no poses (N = 0).
+    """
+    full_m = length_m(start, goal, radius_m)
+    travel_m = min(full_m, max_m)
+    if travel_m < min_step_m:
+        return np.empty((0, 4)), travel_m
+    if travel_m >= full_m:
+        end = goal.copy()
+    else:
+        end = poses_between(start[0], start[1], start[2], start[3], goal[0], goal[1], goal[2], goal[3], radius_m,
+                            np.array([travel_m / full_m]))[0]
+    goal_up = start[2] + (goal[2] - start[2]) * (travel_m / full_m)
+    reach = climb_slope * travel_m
+    end[2] = min(max(goal_up, start[2] - reach), start[2] + reach)
+    return sample(start, end, spacing_m, travel_m, radius_m), travel_m

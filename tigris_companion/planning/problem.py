@@ -14,7 +14,7 @@ from tigris_companion import geometry
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage, Seen
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.reward import RewardWeights, optimistic_look
+from tigris_companion.belief.reward import RewardWeights, look_args, optimistic_look
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
 from tigris_companion.planning.dubins import DubinsCurves
@@ -33,6 +33,7 @@ class Problem:
     weights: RewardWeights = field(init=False)
     coverage: Coverage = field(init=False)
     dubins: DubinsCurves = field(init=False)
+    look_args: tuple = field(init=False)
 
     def __post_init__(self):
         m = self.mission
@@ -40,6 +41,7 @@ class Problem:
         self.camera = Camera.from_config(m.camera)
         self.sensor = SensorModel.from_config(m.sensor)
         self.weights = RewardWeights.from_config(m.reward)
+        self.look_args = look_args(self.sensor, self.weights)  # the compiled look's sensor and weights
         # Arc chords turning ARC_CHORD_YAW_RAD each: the far footprint swings with the heading.
         arc_chord_m = ARC_CHORD_YAW_RAD * m.vehicle.min_turn_radius_m
         self.coverage = Coverage(self.camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, arc_chord_m)

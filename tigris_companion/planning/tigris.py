@@ -20,16 +20,18 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from numba import njit
+from tigris_companion.jit import njit
 
+from tigris_companion.planning import dubins_closed_form
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler
-from tigris_companion.planning.tree import Tree
+from tigris_companion.planning.tree import Tree, expand_kernel
 
 MIN_STEP_M = 1.0  # an extension shorter than this adds nothing
+ADDED, TOO_SHORT, OUTSIDE, DOMINATED = 0, 1, 2, 3  # what became of one extension
 
 
-@njit(cache=True)
+@njit
 def _nearest_open(pos, closed, n, point):
     """Index of the open node nearest `point` (3-D Euclidean), -1 when every node is closed."""
     best, best_d2 = -1, np.inf
@@ -42,7 +44,7 @@ def _nearest_open(pos, closed, n, point):
     return best
 
 
-@njit(cache=True)
+@njit
 def _open_within(pos, closed, n, point, radius_m):
     """Indices (increasing) of the open nodes within `radius_m` of `point`."""
     out = np.empty(n, dtype=np.int64)
@@ -58,7 +60,7 @@ def _open_within(pos, closed, n, point, radius_m):
     return out[:m]
 
 
-@njit(cache=True)
+@njit
 def _dominated(pos, cost_m, reward, n, point, radius_m, new_cost_m, new_reward):
     """True when a node within `radius_m` of `point` has cost <= new_cost_m and reward >= new_reward."""
     r2 = radius_m**2
@@ -70,7 +72,7 @@ def _dominated(pos, cost_m, reward, n, point, radius_m, new_cost_m, new_reward):
     return False
 
 
-@njit(cache=True)
+@njit
 def _within_margin(polygon, poses, margin_m):
     """True when every pose is inside `polygon` or within `margin_m` of it (as Problem.within_area)."""
     m = polygon.shape[0]
@@ -93,6 +95,30 @@ def _within_margin(polygon, poses, margin_m):
         if np.sqrt(d2_min) > margin_m:
             return False
     return True
+
+
+@njit
+def _extend_kernel(from_id, goal, pos, cost_m, reward, n, steer, area, margin_m, prune_m, edge_reward, cov, look, state):
+    """Steer from node `from_id` towards `goal`, keep to the area, score and prune, in one compiled call.
+
+    `steer` is (extend_m, budget_m, spacing_m, turn radius_m, climb slope). Returns (status, edge
+    poses, length_m, closes (reaches the budget), cumulative reward, updated cells, posteriors);
+    only an ADDED status carries a usable edge.
+    """
+    extend_m, budget_m, spacing_m, radius_m, climb_slope = steer
+    remaining_m = budget_m - cost_m[from_id]
+    edge, length = dubins_closed_form.steer(pos[from_id], goal, min(extend_m, remaining_m), spacing_m, radius_m,
+                                            climb_slope, MIN_STEP_M)
+    closes = length >= remaining_m - 1e-6
+    no_cells, no_probs = np.empty(0, dtype=np.int64), np.empty(0)
+    if edge.shape[0] == 0:
+        return TOO_SHORT, edge, length, closes, 0.0, no_cells, no_probs
+    if not _within_margin(area, edge, margin_m):
+        return OUTSIDE, edge, length, closes, 0.0, no_cells, no_probs
+    total, cells, probs = expand_kernel(from_id, reward[from_id], edge, edge_reward, cov, look, state)
+    if _dominated(pos, cost_m, reward, n, edge[edge.shape[0] - 1], prune_m, cost_m[from_id] + length, total):
+        return DOMINATED, edge, length, closes, total, no_cells, no_probs
+    return ADDED, edge, length, closes, total, cells, probs
 
 
 @dataclass
@@ -120,6 +146,9 @@ class TreeSearch:
         self.extend_m, self.near_m, self.prune_m = p.extend_distance_m, p.near_radius_m, p.prune_radius_m
         self._area = np.ascontiguousarray(problem.area_en_m, dtype=float)
         self._margin_m = float(problem.mission.area.margin_m)
+        d = problem.dubins
+        self._steer = (float(self.extend_m), float(problem.budget_m), float(problem.spacing_m), d.turn_radius_m,
+                       d.max_climb_slope)
 
     def run(self, time_limit_s: float | None, iterations: int | None, clock: Callable[[], float] = time.monotonic,
             progress: Callable[[float], None] | None = None, checkpoints: Sequence[float] = ()) -> SearchResult:
@@ -187,38 +216,12 @@ class TreeSearch:
         t = self.tree
         return _open_within(t.pose, t.closed, t.size, point, float(radius_m))
 
-    def steer(self, start: np.ndarray, goal: np.ndarray, remaining_m: float) -> tuple[np.ndarray, float, bool] | None:
-        """Dense poses from `start` towards `goal`, cut at the extend distance and the budget.
-
-        Returns (edge poses, length_m, reaches_budget), or None when the step is too short.
-        """
-        dubins = self.problem.dubins
-        full_m = dubins.length_m(start, goal)
-        travel_m = min(full_m, self.extend_m, remaining_m)
-        if travel_m < MIN_STEP_M:
-            return None
-        end = goal.copy() if travel_m >= full_m else dubins.pose_at(start, goal, travel_m, full_m)
-        goal_up = start[2] + (goal[2] - start[2]) * (travel_m / full_m)
-        end[2] = dubins.climb_limited_up_m(start[2], goal_up, travel_m)
-        edge = dubins.sample(start, end, self.problem.spacing_m, travel_m)
-        return edge, travel_m, travel_m >= remaining_m - 1e-6
-
     def _extend(self, from_id: int, goal: np.ndarray) -> int:
         """Steer from node `from_id` towards `goal`, score, prune or add; the new id or -1."""
-        tree = self.tree
-        remaining = self.problem.budget_m - tree.cost_m[from_id]
-        steered = self.steer(tree.pose[from_id], goal, remaining)
-        if steered is None:
-            return -1
-        edge, length_m, closed = steered
-        if not _within_margin(self._area, edge, self._margin_m):
-            return -1
-        reward, cells, probs = tree.expand(from_id, edge, self.edge_reward)
-        if self._dominated(edge[-1], tree.cost_m[from_id] + length_m, reward):
-            return -1
-        return tree.add(from_id, edge, length_m, reward, cells, probs, closed)
-
-    def _dominated(self, pose: np.ndarray, cost_m: float, reward: float) -> bool:
-        """Prune: a node within the prune radius already has lower cost and higher reward."""
         t = self.tree
-        return bool(_dominated(t.pose, t.cost_m, t.reward, t.size, pose, float(self.prune_m), float(cost_m), float(reward)))
+        status, edge, length_m, closes, reward, cells, probs = _extend_kernel(
+            from_id, goal, t.pose, t.cost_m, t.reward, t.size, self._steer, self._area, self._margin_m, float(self.prune_m),
+            self.edge_reward, self.problem.coverage.kernel_args, self.problem.look_args, t.kernel_state)
+        if status != ADDED:
+            return -1
+        return t.add(from_id, edge, length_m, reward, cells, probs, closes)

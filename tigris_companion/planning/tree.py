@@ -9,46 +9,21 @@ the rest. No node copies the grid: the dense scratch arrays are one per tree, no
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from tigris_companion.jit import njit
 
-from tigris_companion.belief.coverage import Seen
-from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
-from tigris_companion.belief.sensor import PROB_FLOOR
+from tigris_companion.belief.coverage import Seen, edge_kernel, level_frame_kernel
+from tigris_companion.belief.reward import look_args, look_kernel
 from tigris_companion.planning.problem import Problem
 
 
-@njit(cache=True)
-def _look_logistic(prior_p, range_m, a, b_per_m, c_m, cutoff_m, positive_weight, negative_weight):
-    """Problem.look fused into one loop for the logistic sensor (eq. 1): (posteriors, summed reward).
-
-    The same steps as SensorModel.tpr, sensor.posterior, sensor.entropy_bits and
-    reward.optimistic_look; tests/planning/test_compiled_look.py holds it equal to Problem.look.
-    """
-    n = prior_p.shape[0]
-    after = np.empty(n)
-    total = 0.0
-    lo, hi = PROB_FLOOR, 1.0 - PROB_FLOOR
-    for k in range(n):
-        r = range_m[k]
-        f = 1.0 / (a + np.exp(b_per_m * (r - c_m))) if r <= cutoff_m else 0.5
-        expect_target = prior_p[k] >= CONFIDENCE_THRESHOLD
-        p = min(max(prior_p[k], lo), hi)
-        like = f if expect_target else 1.0 - f
-        like_not = 1.0 - like
-        q = min(max(like * p / (like * p + like_not * (1.0 - p)), lo), hi)
-        after[k] = q
-        h_p = -(p * np.log2(p) + (1.0 - p) * np.log2(1.0 - p))
-        h_q = -(q * np.log2(q) + (1.0 - q) * np.log2(1.0 - q))
-        total += (positive_weight if expect_target else negative_weight) * max(h_p - h_q, 0.0)
-    return after, total
-
-
-@njit(cache=True)
-def _path_beliefs(node, cells_a, cells_b, parent, start, stop, cell_buf, prob_buf, prior, value, mark, stamp):
+@njit
+def _path_beliefs(node, cells_a, cells_b, state):
     """P(target) of two cell lists after the path root -> `node` (node -1: the prior).
 
-    `value` and `mark` are dense scratch arrays; `stamp[0]` is bumped so `mark` never needs clearing.
+    `state` is `Tree.kernel_state`. Its `value` and `mark` are dense scratch arrays; `stamp[0]` is
+    bumped so `mark` never needs clearing.
     """
+    parent, start, stop, cell_buf, prob_buf, prior, value, mark, stamp = state
     stamp[0] += 1
     st = stamp[0]
     depth = 0
@@ -78,7 +53,7 @@ def _path_beliefs(node, cells_a, cells_b, parent, start, stop, cell_buf, prob_bu
     return out_a, out_b
 
 
-@njit(cache=True)
+@njit
 def _overlay(cells, probs, over_cells, over_probs):
     """`probs` of sorted `cells`, replaced by `over_probs` where sorted `over_cells` has the cell."""
     out = probs.copy()
@@ -92,7 +67,7 @@ def _overlay(cells, probs, over_cells, over_probs):
     return out
 
 
-@njit(cache=True)
+@njit
 def _union(cells_a, probs_a, cells_b, probs_b):
     """Sorted union of two sorted cell lists with their values; b's value wins a shared cell."""
     n = cells_a.shape[0] + cells_b.shape[0]
@@ -110,6 +85,26 @@ def _union(cells_a, probs_a, cells_b, probs_b):
             j += 1
         k += 1
     return cells[:k], probs[:k]
+
+
+@njit
+def expand_kernel(parent, parent_reward, edge, edge_reward, cov, look, state):
+    """Tree.expand compiled: (cumulative reward, updated cells sorted, their posteriors).
+
+    `cov` is `Coverage.kernel_args`, `look` is `reward.look_args(...)`, `state` `Tree.kernel_state`.
+    """
+    if edge_reward:
+        cells_e, range_e = edge_kernel(edge, cov)
+    else:
+        cells_e, range_e = np.empty(0, dtype=np.int64), np.empty(0)
+    cells_n, range_n = level_frame_kernel(edge[edge.shape[0] - 1], cov)
+    p_e, p_n = _path_beliefs(parent, cells_e, cells_n, state)
+    after_e, r_e = look_kernel(p_e, range_e, look)
+    if cells_e.shape[0] > 0 and cells_n.shape[0] > 0:
+        p_n = _overlay(cells_n, p_n, cells_e, after_e)
+    after_n, r_n = look_kernel(p_n, range_n, look)
+    cells, probs = _union(cells_e, after_e, cells_n, after_n)  # the frame's value wins
+    return parent_reward + r_e + r_n, cells, probs
 
 
 class Tree:
@@ -134,14 +129,15 @@ class Tree:
         self._value = np.empty(prior.size)
         self._mark = np.zeros(prior.size, dtype=np.int64)
         self._stamp = np.zeros(1, dtype=np.int64)
-        sensor = problem.sensor
-        self._logistic = None if sensor.a is None else (float(sensor.a), float(sensor.b_per_m), float(sensor.c_m),
-                                                        float(sensor.cutoff_m), float(problem.weights.positive),
-                                                        float(problem.weights.negative))
+        self._refresh_state()
         root = np.asarray(problem.start, dtype=float)
-        seen = problem.coverage.frame(root)
-        after, reward = self.look(self._prior[seen.cells], seen)
-        self._append(root, 0.0, reward, -1, False, root[None, :], seen.cells, after)
+        reward, cells, probs = self.expand(-1, root[None, :], edge_reward=False)
+        self._append(root, 0.0, reward, -1, False, root[None, :], cells, probs)
+
+    def _refresh_state(self) -> None:
+        """`kernel_state`: the arrays `_path_beliefs` reads, rebuilt whenever a buffer grows."""
+        self.kernel_state = (self.parent, self._start, self._stop, self._cell_buf, self._prob_buf, self._prior,
+                             self._value, self._mark, self._stamp)
 
     def _append(self, pose, cost_m, reward, parent, closed, edge, cells, probs) -> int:
         if self.size == len(self.cost_m):
@@ -153,11 +149,13 @@ class Tree:
             self.closed = np.concatenate([self.closed, np.empty(grow, dtype=bool)])
             self._start = np.concatenate([self._start, np.empty(grow, dtype=np.int64)])
             self._stop = np.concatenate([self._stop, np.empty(grow, dtype=np.int64)])
+            self._refresh_state()
         n = len(cells)
         if self._used + n > len(self._cell_buf):
             grow = max(len(self._cell_buf), n)
             self._cell_buf = np.concatenate([self._cell_buf, np.empty(grow, dtype=np.int32)])
             self._prob_buf = np.concatenate([self._prob_buf, np.empty(grow)])
+            self._refresh_state()
         k = self.size
         self.pose[k], self.cost_m[k], self.reward[k] = pose, cost_m, reward
         self.parent[k], self.closed[k] = parent, closed
@@ -174,38 +172,23 @@ class Tree:
         a, b = self._start[node], self._stop[node]
         return self._cell_buf[a:b].astype(np.int64), self._prob_buf[a:b].copy()
 
-    def _beliefs(self, node: int, cells_a: np.ndarray, cells_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return _path_beliefs(node, cells_a, cells_b, self.parent, self._start, self._stop, self._cell_buf,
-                             self._prob_buf, self._prior, self._value, self._mark, self._stamp)
-
-    def look(self, prior_p: np.ndarray, seen: Seen) -> tuple[np.ndarray, float]:
-        """Problem.look, compiled for the logistic sensor."""
-        if self._logistic is None:
-            return self.problem.look(prior_p, seen)
-        return _look_logistic(np.ascontiguousarray(prior_p, dtype=float), seen.range_m, *self._logistic)
-
     def belief(self, node: int, cells: np.ndarray) -> np.ndarray:
         """P(target) of `cells` after the path from the root to `node`."""
         cells = np.ascontiguousarray(cells, dtype=np.int64)
-        return self._beliefs(node, cells, cells[:0])[0]
+        return _path_beliefs(node, cells, cells[:0], self.kernel_state)[0]
 
     def expand(self, parent: int, edge: np.ndarray, edge_reward: bool) -> tuple[float, np.ndarray, np.ndarray]:
-        """Reward of flying `edge` (dense poses) after `parent`, and the cells it updates.
+        """Reward of flying `edge` (dense poses) after `parent` (-1: from the prior), and the cells it updates.
 
         The edge's swept cells get one update each at r_min (when `edge_reward`), then the end
         pose's frame sees its cells at their Euclidean ranges from the edge-updated belief.
         Returns (cumulative reward, updated cells, their posteriors).
         """
         problem = self.problem
-        seen_e = problem.coverage.edge(edge) if edge_reward else Seen.empty()
-        seen_n = problem.coverage.frame(edge[-1])
-        p_e, p_n = self._beliefs(parent, seen_e.cells, seen_n.cells)
-        after_e, r_e = self.look(p_e, seen_e)
-        if len(seen_e.cells) and len(seen_n.cells):
-            p_n = _overlay(seen_n.cells, p_n, seen_e.cells, after_e)
-        after_n, r_n = self.look(p_n, seen_n)
-        cells, probs = _union(seen_e.cells, after_e, seen_n.cells, after_n)  # the frame's value wins
-        return float(self.reward[parent] + r_e + r_n), cells, probs
+        parent_reward = float(self.reward[parent]) if parent >= 0 else 0.0
+        reward, cells, probs = expand_kernel(parent, parent_reward, np.ascontiguousarray(edge, dtype=float), edge_reward,
+                                             problem.coverage.kernel_args, problem.look_args, self.kernel_state)
+        return float(reward), cells, probs
 
     def add(self, parent: int, edge: np.ndarray, length_m: float, reward: float, cells, probs, closed: bool) -> int:
         return self._append(edge[-1], self.cost_m[parent] + length_m, reward, parent, closed, edge, cells, probs)
