@@ -59,6 +59,8 @@ def cache_dir() -> Path:
 config.CACHE_DIR = str(cache_dir())  # read when each function below is decorated
 
 
-def njit(fn):
-    """numba.njit with the keyed cache."""
-    return numba.njit(cache=True)(fn)
+def njit(fn=None, **options):
+    """numba.njit with the keyed cache; `@njit` or `@njit(fastmath=...)`."""
+    if fn is None:
+        return lambda f: numba.njit(cache=True, **options)(f)
+    return numba.njit(cache=True, **options)(fn)

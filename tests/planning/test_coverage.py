@@ -153,3 +153,9 @@ def test_sweep_kernel_equals_the_rule_on_every_cell(camera):
         np.testing.assert_array_equal(got_cells, cells)
         np.testing.assert_allclose(got_ranges, ranges, rtol=1e-9)
         np.testing.assert_array_equal(got_flag, flag)
+
+
+def test_a_camera_seeing_the_horizon_is_refused():
+    """The compiled sweep assumes a finite footprint; mission validation refuses such cameras first."""
+    with pytest.raises(ValueError, match="horizon"):
+        _coverage(Camera(math.radians(40.0), math.radians(40.0), math.radians(75.0)))

@@ -36,6 +36,7 @@ from tigris_companion.belief.camera import Camera, body_to_enu
 from tigris_companion.belief.grid import GridGeometry
 
 STRAIGHT_TOL_RAD = 1e-6  # consecutive poses whose yaw differs less than this are on a straight
+UNSEEN = 1e300  # the sweep's "no range yet": finite, because the sweep is compiled assuming no infinities
 
 
 @dataclass(frozen=True)
@@ -167,7 +168,7 @@ def _piece_breaks(poses, arc_chord_m):
 
 
 @njit
-def _row_span(planes, n_planes, dn, lo_e, hi_e):
+def _row_span(planes, dn, lo_e, hi_e):
     """The east interval [lo, hi] of a grid row where every half-plane of a piece holds.
 
     planes[k] = (value per metre east, value per metre north, bound) with the east term already
@@ -176,7 +177,7 @@ def _row_span(planes, n_planes, dn, lo_e, hi_e):
     Empty when lo > hi.
     """
     lo, hi = lo_e, hi_e
-    for k in range(n_planes):
+    for k in range(planes.shape[0]):
         inv, k_n, gamma = planes[k, 0], planes[k, 1], planes[k, 2]
         rest = gamma - k_n * dn
         if inv == 0.0:
@@ -189,14 +190,14 @@ def _row_span(planes, n_planes, dn, lo_e, hi_e):
     return lo, hi
 
 
-@njit
+@njit(fastmath=True)  # 1.4x faster; every value in it is finite (UNSEEN, a far edge below the horizon)
 def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, end_range, touched):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
     Piece p flies from starts[p] to ends[p] with the trapezoid traps[p] = (n0, far, L, W).
     Returns (cells sorted, r_min over the pieces, flag) where flag marks the cells whose
     minimum falls at the last piece's end pose (case 4). `best` and `end_range` are scratch
-    arrays of the grid's size holding +inf (they hold squared ranges while it runs), and
+    arrays of the grid's size holding UNSEEN (they hold squared ranges while it runs), and
     `touched` one of its size; they are restored.
     """
     n_touched = 0
@@ -225,8 +226,8 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         a_lo, a_hi, w = max(near_m, -reach), min(far_m, reach), min(far_w, reach)
         if a_lo > a_hi:
             continue
-        r_lo_e = r_lo_n = np.inf
-        r_hi_e = r_hi_n = -np.inf
+        r_lo_e = r_lo_n = UNSEEN
+        r_hi_e = r_hi_n = -UNSEEN
         for a in (a_lo, a_hi):
             for c in (-w, w):
                 for t in (0.0, length):
@@ -243,8 +244,7 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         # row then visits only the east interval they leave (widened by a metre for rounding).
         # With x = de cy + dn sy and c = -de sy + dn cy, alpha x + beta c <= gamma reads
         # (alpha cy - beta sy) de + (alpha sy + beta cy) dn <= gamma.
-        n_planes = 6 if np.isfinite(slope) else 4  # a far edge at the horizon has no slanted sides
-        for k in range(n_planes):
+        for k in range(6):
             alpha, beta, gamma = plane_ab[k, 0], plane_ab[k, 1], 0.0
             if k == 0 or k == 1:
                 gamma = w
@@ -262,7 +262,7 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         if p == last:
             end_cells = np.empty(max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0), dtype=np.int64)
         for i in range(i0, i1 + 1):
-            span_lo, span_hi = _row_span(planes, n_planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
+            span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
             span_lo, span_hi = span_lo + e0, span_hi + e0
             if span_lo > span_hi:
                 continue
@@ -288,7 +288,7 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
                 if r2 > cutoff2:
                     continue
                 if r2 < best[idx]:
-                    if best[idx] == np.inf:
+                    if best[idx] == UNSEEN:
                         touched[n_touched] = idx
                         n_touched += 1
                     best[idx] = r2
@@ -304,10 +304,10 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         ranges[k] = np.sqrt(best[idx])
         b = np.sqrt(end_range[idx])
         # np.isclose(overall minimum, the last piece's range), as the minimum may fall elsewhere
-        flag[k] = b != np.inf and abs(ranges[k] - b) <= 1e-8 + 1e-5 * abs(b)
-        best[idx] = np.inf
+        flag[k] = end_range[idx] != UNSEEN and abs(ranges[k] - b) <= 1e-8 + 1e-5 * abs(b)
+        best[idx] = UNSEEN
     for k in range(n_end):
-        end_range[end_cells[k]] = np.inf
+        end_range[end_cells[k]] = UNSEEN
     return cells, ranges, flag
 
 
@@ -365,6 +365,8 @@ class Coverage:
         self.cutoff_m = float(cutoff_m)
         self.arc_chord_m = float(arc_chord_m)
         unit = Trapezoid.of(camera, 1.0)
+        if not np.isfinite(unit.far_m):
+            raise ValueError("the camera's far image edge is at or above the horizon; mission validation rejects this")
         u, v = np.array(FRAME_CORNERS_UV).T
         self.kernel_args = (
             np.ascontiguousarray(camera.rays_body(u, v)),  # 0: the frame's corner rays, body frame
@@ -373,7 +375,7 @@ class Coverage:
             self.cutoff_m,  # 3
             float(grid.south_west_en_m[0]), float(grid.south_west_en_m[1]), float(grid.cell_size_m),  # 4-6
             int(grid.shape[0]), int(grid.shape[1]), self.inside,  # 7-9
-            np.full(grid.size, np.inf), np.full(grid.size, np.inf), np.empty(grid.size, dtype=np.int64),  # 10-12: scratch
+            np.full(grid.size, UNSEEN), np.full(grid.size, UNSEEN), np.empty(grid.size, dtype=np.int64),  # 10-12: scratch
         )
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:

@@ -121,6 +121,62 @@ def _extend_kernel(from_id, goal, pos, cost_m, reward, n, steer, area, margin_m,
     return ADDED, edge, length, closes, total, cells, probs
 
 
+@njit
+def _reserve(buf, need):
+    """`buf`, or a copy with room for at least `need` rows along its first axis."""
+    if need <= buf.shape[0]:
+        return buf
+    shape = (max(need, 2 * buf.shape[0]),) + buf.shape[1:]
+    out = np.empty(shape, dtype=buf.dtype)
+    out[: buf.shape[0]] = buf
+    return out
+
+
+@njit
+def _extend_many(from_ids, goal, pos, cost_m, reward, n, steer, area, margin_m, prune_m, edge_reward, cov, look,
+                 state):
+    """`_extend_kernel` from each node of `from_ids` in turn towards one `goal`, in one compiled call.
+
+    An extension kept earlier in the call counts for the prune of the later ones, as if it had
+    been added to the tree already. Returns the kept extensions in order: (count, from ids,
+    lengths_m, closes, cumulative rewards, edge offsets, edge poses, cell offsets, cells, posteriors);
+    extension q has poses[edge_off[q]:edge_off[q + 1]] and cells[cell_off[q]:cell_off[q + 1]].
+    """
+    m_max = from_ids.shape[0]
+    kept_from = np.empty(m_max, dtype=np.int64)
+    kept_len, kept_reward, kept_cost = np.empty(m_max), np.empty(m_max), np.empty(m_max)
+    kept_closes = np.empty(m_max, dtype=np.bool_)
+    kept_end = np.empty((m_max, 4))
+    edge_off = np.zeros(m_max + 1, dtype=np.int64)
+    cell_off = np.zeros(m_max + 1, dtype=np.int64)
+    poses = np.empty((64, 4))
+    cells_out = np.empty(256, dtype=np.int64)
+    probs_out = np.empty(256)
+    m = 0
+    for q in range(m_max):
+        k = from_ids[q]
+        status, edge, length, closes, total, cells, probs = _extend_kernel(
+            k, goal, pos, cost_m, reward, n, steer, area, margin_m, prune_m, edge_reward, cov, look, state)
+        if status != ADDED:
+            continue
+        end = edge[edge.shape[0] - 1]
+        cost = cost_m[k] + length
+        if _dominated(kept_end, kept_cost, kept_reward, m, end, prune_m, cost, total):
+            continue
+        kept_from[m], kept_len[m], kept_closes[m], kept_reward[m], kept_cost[m] = k, length, closes, total, cost
+        kept_end[m] = end
+        e0, c0 = edge_off[m], cell_off[m]
+        poses = _reserve(poses, e0 + edge.shape[0])
+        poses[e0 : e0 + edge.shape[0]] = edge
+        cells_out = _reserve(cells_out, c0 + cells.shape[0])
+        probs_out = _reserve(probs_out, c0 + cells.shape[0])
+        cells_out[c0 : c0 + cells.shape[0]] = cells
+        probs_out[c0 : c0 + cells.shape[0]] = probs
+        edge_off[m + 1], cell_off[m + 1] = e0 + edge.shape[0], c0 + cells.shape[0]
+        m += 1
+    return m, kept_from, kept_len, kept_closes, kept_reward, edge_off, poses, cell_off, cells_out, probs_out
+
+
 @dataclass
 class SearchResult:
     tree: Tree
@@ -194,17 +250,17 @@ class TreeSearch:
         near_id = self._nearest_open(sample)
         if near_id < 0:
             return best
-        feas = self._extend(near_id, sample)
-        if feas < 0:
+        added = self._extend_from(np.array([near_id]), sample)
+        if not added:
             return best
+        feas = added[0]
         if tree.reward[feas] > tree.reward[best]:
             best = feas
-        target = tree.pose[feas]
-        for k in self._open_within(target, self.near_m):
-            if k == feas or k == tree.parent[feas]:
-                continue
-            new = self._extend(int(k), target)
-            if new >= 0 and tree.reward[new] > tree.reward[best]:
+        target = tree.pose[feas].copy()
+        near = self._open_within(target, self.near_m)
+        near = near[(near != feas) & (near != tree.parent[feas])]
+        for new in self._extend_from(near, target):
+            if tree.reward[new] > tree.reward[best]:
                 best = new
         return best
 
@@ -216,12 +272,13 @@ class TreeSearch:
         t = self.tree
         return _open_within(t.pose, t.closed, t.size, point, float(radius_m))
 
-    def _extend(self, from_id: int, goal: np.ndarray) -> int:
-        """Steer from node `from_id` towards `goal`, score, prune or add; the new id or -1."""
+    def _extend_from(self, from_ids: np.ndarray, goal: np.ndarray) -> list[int]:
+        """Extend from each of `from_ids` in turn towards `goal`; the ids of the nodes added."""
         t = self.tree
-        status, edge, length_m, closes, reward, cells, probs = _extend_kernel(
-            from_id, goal, t.pose, t.cost_m, t.reward, t.size, self._steer, self._area, self._margin_m, float(self.prune_m),
-            self.edge_reward, self.problem.coverage.kernel_args, self.problem.look_args, t.kernel_state)
-        if status != ADDED:
-            return -1
-        return t.add(from_id, edge, length_m, reward, cells, probs, closes)
+        m, from_, length_m, closes, reward, edge_off, poses, cell_off, cells, probs = _extend_many(
+            from_ids, goal, t.pose, t.cost_m, t.reward, t.size, self._steer, self._area, self._margin_m,
+            float(self.prune_m), self.edge_reward, self.problem.coverage.kernel_args, self.problem.look_args,
+            t.kernel_state)
+        return [t.add(int(from_[q]), poses[edge_off[q] : edge_off[q + 1]], float(length_m[q]), float(reward[q]),
+                      cells[cell_off[q] : cell_off[q + 1]], probs[cell_off[q] : cell_off[q + 1]], bool(closes[q]))
+                for q in range(m)]
