@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tigris_companion.bench import report
+from tigris_companion.bench import report, workload
 from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import RESULT_FIELDS, TrialSpec, run_trial
 from tigris_companion.bench.iros2022 import scenario
@@ -188,3 +188,13 @@ def test_table_statistics_match_scipy():
 def test_trial_rejects_an_unknown_planner():
     with pytest.raises(ValueError, match="unknown planner"):
         run_trial(TrialSpec("iros2022", 0, "a-star", 1.0, None, ()))
+
+
+def test_workload_repeats_identical_trees(capsys):
+    """The fixed workload compares commits on the same trees: every repeat must build the same one."""
+    problem = Problem.from_mission(scenario(2).mission())
+    runs = [workload.cpu_time_s(problem, "tigris", 2, 8) for _ in range(2)]
+    assert runs[0][1:] == runs[1][1:] and runs[0][1] > 1
+    workload.main(["--iterations", "3", "--seeds", "2", "--repeats", "1", "--planners", "rig-tree"])
+    out = capsys.readouterr().out
+    assert "rig-tree seed   2:" in out and "3 iterations" in out
