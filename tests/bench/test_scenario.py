@@ -6,7 +6,7 @@ import numpy as np
 from scipy import stats
 
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.bench import iros2022
+from tigris_companion.bench import ablation, iros2022
 from tigris_companion.cli import main
 from tigris_companion.config import load_mission
 
@@ -49,3 +49,24 @@ def test_scenario_command_writes_a_loadable_mission(tmp_path, capsys):
     assert out.read_text() == iros2022.scenario(7).text
     assert load_mission(out).name == "iros2022-seed-7"
     assert "scenario 7" in capsys.readouterr().out
+
+
+def test_prior_ranges_can_be_replaced_keeping_the_rest_of_the_draw():
+    """A sensitivity study changes only the sigmas and the background: same counts, centres and peaks."""
+    for seed in range(30):
+        base, n = iros2022.draw_gaussians(seed)
+        narrow, n2 = iros2022.draw_gaussians(seed, sigma_m=(200.0, 300.0))
+        assert n2 == n
+        assert [g["center_en_m"] for g in narrow] == [g["center_en_m"] for g in base]
+        assert [g["peak"] for g in narrow] == [g["peak"] for g in base]
+        assert all(200.0 <= g["sigma_m"] <= 300.0 for g in narrow)
+    prior = iros2022.scenario(3, sigma_m=(200.0, 300.0), background=1e-6).mission().prior
+    assert prior.background_probability == 1e-6
+
+
+def test_ablation_runs_the_chosen_variants_against_rig_tree(capsys):
+    assert ablation.main(["--trials", "4", "--max-centroids", "12", "--time-limit", "0.05", "--variants", "tigris",
+                          "--sigma-m", "200", "300", "--background", "1e-6"]) == 0
+    out = capsys.readouterr().out
+    assert "4 scenarios" in out and "sigma 200-300 m, background 1e-06" in out
+    assert "| rig-tree |" in out and "| tigris |" in out and "| informed+node |" not in out

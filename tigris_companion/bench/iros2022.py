@@ -53,8 +53,12 @@ class Scenario:
         return parse_mission(self.text, source=f"{NAME} scenario {self.seed}")
 
 
-def draw_gaussians(seed: int) -> tuple[list[dict], int]:
-    """The Gaussian centroids of scenario `seed` (independent of every other seed)."""
+def draw_gaussians(seed: int, sigma_m: tuple[float, float] = SIGMA_M) -> tuple[list[dict], int]:
+    """The Gaussian centroids of scenario `seed` (independent of every other seed).
+
+    `sigma_m` (the range of standard deviations) exists for sensitivity studies; the positions,
+    peaks and counts drawn do not depend on it.
+    """
     rng = np.random.default_rng(np.random.SeedSequence([seed, 2022]))
     n = int(rng.integers(CENTROIDS[0], CENTROIDS[1] + 1))
     half = AREA_SIDE_M / 2
@@ -63,24 +67,28 @@ def draw_gaussians(seed: int) -> tuple[list[dict], int]:
         east, north = rng.uniform(-half, half, size=2)
         gaussians.append({
             "center_en_m": [round(float(east), 3), round(float(north), 3)],
-            "sigma_m": round(float(rng.uniform(*SIGMA_M)), 3),
+            "sigma_m": round(float(rng.uniform(*sigma_m)), 3),
             "peak": round(float(rng.uniform(*PEAK)), 6),
         })
     return gaussians, n
 
 
-def scenario(seed: int, time_limit_s: float = 5.0) -> Scenario:
-    """Scenario `seed` of the protocol as a mission file; the planner seed is the same `seed`."""
+def scenario(seed: int, time_limit_s: float = 5.0, sigma_m: tuple[float, float] = SIGMA_M,
+             background: float = BACKGROUND) -> Scenario:
+    """Scenario `seed` of the protocol as a mission file; the planner seed is the same `seed`.
+
+    `sigma_m` and `background` replace the protocol's prior choices, for sensitivity studies only.
+    """
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
-    gaussians, n = draw_gaussians(seed)
+    gaussians, n = draw_gaussians(seed, sigma_m)
     half = AREA_SIDE_M / 2
     doc = {
         "name": f"{NAME}-seed-{seed}",
         "origin": dict(ORIGIN),
         "area": {"polygon_en_m": [[-half, -half], [half, -half], [half, half], [-half, half]], "margin_m": AREA_MARGIN_M},
         "grid": {"cell_size_m": CELL_SIZE_M},
-        "prior": {"background_probability": BACKGROUND, "gaussians": gaussians},
+        "prior": {"background_probability": background, "gaussians": gaussians},
         "vehicle": {
             **VEHICLE,
             "altitude_agl_m": {"min_m": ALTITUDE_BAND_M[0], "max_m": ALTITUDE_BAND_M[1]},
