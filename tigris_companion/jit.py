@@ -6,8 +6,10 @@ file would leave the callers' cached code stale: it would run the old callee. So
 module takes `njit` from here, and the cache lives in a directory named by a digest of all of
 them; any edit starts a fresh cache (compiling takes about 15 s once).
 
-The base directory is $NUMBA_CACHE_DIR when set, else the package's own __pycache__ when it is
-writable, else $XDG_CACHE_HOME/tigris-companion (or ~/.cache/tigris-companion).
+The base directory is the first writable one of: $NUMBA_CACHE_DIR (the systemd unit sets it to
+its CacheDirectory), the package's own __pycache__, $XDG_CACHE_HOME/tigris-companion (or
+~/.cache/tigris-companion), the temporary directory. With none writable nothing is cached and
+every process compiles again.
 """
 
 from __future__ import annotations
@@ -34,33 +36,41 @@ def source_digest() -> str:
     return h.hexdigest()[:16]
 
 
-def _user_cache_base() -> Path:
+def _user_cache_base() -> Path | None:
     xdg = os.environ.get("XDG_CACHE_HOME")
     if xdg:
         return Path(xdg) / "tigris-companion"
     try:
         return Path.home() / ".cache" / "tigris-companion"
     except RuntimeError:  # no home directory (a bare service account)
-        return Path(tempfile.gettempdir()) / "tigris-companion"
+        return None
 
 
-def cache_dir() -> Path:
-    """Where the compiled kernels of these sources are cached."""
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            return True
+    except OSError:
+        return False
+
+
+def cache_dir() -> Path | None:
+    """Where the compiled kernels of these sources are cached (created), or None when nowhere is writable."""
     env = os.environ.get("NUMBA_CACHE_DIR")
-    if env:
-        base = Path(env)
-    elif os.access(PACKAGE_DIR / "__pycache__", os.W_OK) or os.access(PACKAGE_DIR, os.W_OK):
-        base = PACKAGE_DIR / "__pycache__"
-    else:
-        base = _user_cache_base()
-    return base / f"numba-{source_digest()}"
+    bases = [Path(env) if env else None, PACKAGE_DIR / "__pycache__", _user_cache_base(),
+             Path(tempfile.gettempdir()) / "tigris-companion"]
+    name = f"numba-{source_digest()}"
+    return next((base / name for base in bases if base is not None and _writable(base / name)), None)
 
 
-config.CACHE_DIR = str(cache_dir())  # read when each function below is decorated
+CACHE_DIR = cache_dir()
+if CACHE_DIR is not None:
+    config.CACHE_DIR = str(CACHE_DIR)  # read when each function below is decorated
 
 
 def njit(fn=None, **options):
-    """numba.njit with the keyed cache; `@njit` or `@njit(fastmath=...)`."""
+    """numba.njit with the keyed cache (when there is one); `@njit` or `@njit(fastmath=...)`."""
     if fn is None:
-        return lambda f: numba.njit(cache=True, **options)(f)
-    return numba.njit(cache=True, **options)(fn)
+        return lambda f: numba.njit(cache=CACHE_DIR is not None, **options)(f)
+    return numba.njit(cache=CACHE_DIR is not None, **options)(fn)

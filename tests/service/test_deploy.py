@@ -51,6 +51,12 @@ def test_the_service_may_write_its_data_dir():
     assert "/var/lib/" + s["StateDirectory"] == str(settings.data_path)
 
 
+def test_the_compiled_kernels_are_cached_where_the_service_may_write():
+    s = unit()["Service"]
+    env = dict(line.split("=", 1) for line in s["Environment"].split("\n"))
+    assert env["NUMBA_CACHE_DIR"] == "/var/cache/" + s["CacheDirectory"]
+
+
 def test_mavlink_router_sends_where_the_service_listens():
     router = configparser.ConfigParser(interpolation=None)
     router.read(DEPLOY / "mavlink-router.conf")
