@@ -7,6 +7,7 @@ asserts on timing.
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tigris_companion.bench import report, workload
+from tigris_companion.bench import ratio, report, workload
 from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import RESULT_FIELDS, TrialSpec, run_trial
 from tigris_companion.bench.iros2022 import scenario
@@ -198,3 +199,29 @@ def test_workload_repeats_identical_trees(capsys):
     workload.main(["--iterations", "3", "--seeds", "2", "--repeats", "1", "--planners", "rig-tree"])
     out = capsys.readouterr().out
     assert "rig-tree seed   2:" in out and "3 iterations" in out
+
+
+def _bench_folder(folder, time_limit_s, finals, anytime):
+    """A bench folder holding TIGRIS rows: finals {seed: reward}, anytime {(seed, at): reward}."""
+    folder.mkdir()
+    (folder / "bench.json").write_text(json.dumps({"time_limit_s": time_limit_s}))
+    with open(folder / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=RESULT_FIELDS, lineterminator="\n")
+        w.writeheader()
+        for seed, reward in finals.items():
+            w.writerow({k: 0 for k in RESULT_FIELDS} | {"seed": seed, "planner": "tigris", "reward": reward})
+    with open(folder / "anytime.csv", "w", newline="") as f:
+        f.write("seed,planner,at,reward\n")
+        for (seed, at), reward in anytime.items():
+            f.write(f"{seed},tigris,{at},{reward}\n")
+
+
+def test_ratio_reports_both_ratios_and_the_curve(tmp_path, capsys):
+    _bench_folder(tmp_path / "short", 5.0, {0: 90.0, 1: 80.0}, {})
+    _bench_folder(tmp_path / "long", 30.0, {0: 100.0, 1: 100.0},
+                  {(0, 1.0): 50.0, (1, 1.0): 70.0, (0, 5.0): 95.0, (1, 5.0): 85.0, (0, 5.5): 96.0, (1, 5.5): 86.0})
+    assert ratio.main([str(tmp_path / "short"), str(tmp_path / "long")]) == 0
+    out = capsys.readouterr().out
+    assert "separate runs: mean 85.00 at 5 s, 100.00 at 30 s: ratio 85.0 %" in out
+    assert "at its 5 s checkpoint: ratio 90.0 %" in out
+    assert "% of its final mean at: 1 s 60.0, 5 s 90.0" in out and "5.5 s" not in out

@@ -5,7 +5,8 @@
 SHORT_DIR and LONG_DIR are two `bench` output folders over the same protocol (e.g. --time-limit 5
 and --time-limit 30). Over the seeds both hold, it prints the mean reward of each run and their
 ratio, and the same ratio inside the long run alone (its anytime checkpoint at the short limit
-against its final reward), which needs no second run.
+against its final reward), which needs no second run, then that ratio at every whole second of
+the long run's checkpoints (the curve the target sits on).
 """
 
 from __future__ import annotations
@@ -40,6 +41,14 @@ def main(argv: list[str] | None = None) -> int:
     if len(inner) == len(seeds):
         print(f"within the {long_s:g} s run: mean {inner.mean():.2f} at its {short_s:g} s checkpoint: "
               f"ratio {100 * inner.mean() / b.mean():.1f} %")
+    curve: dict[float, dict[int, float]] = {}
+    for x in load_anytime(args.long):
+        if x["planner"] == args.planner and x["seed"] in long and float(x["at"]).is_integer():
+            curve.setdefault(float(x["at"]), {})[x["seed"]] = x["reward"]
+    points = [f"{at:g} s {100 * np.mean([by_seed[s] for s in seeds]) / b.mean():.1f}"
+              for at, by_seed in sorted(curve.items()) if len(by_seed) == len(seeds)]
+    if points:
+        print("within the long run, % of its final mean at: " + ", ".join(points))
     return 0
 
 
