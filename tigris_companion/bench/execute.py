@@ -10,7 +10,7 @@ import multiprocessing
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Iterable, Iterator
 
-from tigris_companion.bench.trial import TrialResult, TrialSpec, run_trial
+from tigris_companion.bench.trial import TrialResult, TrialSpec, run_trial, warm_up
 from tigris_companion.errors import ExitCode, TigrisError
 
 
@@ -32,7 +32,13 @@ def run_serial(specs: Iterable[TrialSpec]) -> Iterator[TrialResult]:
 
 def run_pool(specs: list[TrialSpec], jobs: int) -> Iterator[TrialResult]:
     """`jobs` worker processes (spawned, one trial each at a time); at most `jobs` trials in flight."""
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    context = multiprocessing.get_context("spawn")
+    if specs:
+        # Compile into the cache in a process of its own: the workers then load the kernels, and a
+        # child forked from a parent that had compiled would report the parent's peak memory as its own.
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as warm:
+            warm.submit(warm_up, specs[0]).result()
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
         queue = list(reversed(specs))
         running = set()
         try:

@@ -117,5 +117,17 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     return TrialResult(row, tuple(anytime))
 
 
+def warm_up(spec: TrialSpec) -> None:
+    """Compile (or load) every planner kernel in this process, into the on-disk cache.
+
+    Run once (in a process of its own) before spawning workers, so that they load the kernels
+    instead of each compiling them: a compile costs about 15 s and 200 MB of peak memory, which
+    would show in the trials' peak-memory figures.
+    """
+    problem = Problem.from_mission(PROTOCOLS[spec.protocol].scenario(spec.seed).mission())
+    TreeSearch(problem, True, True, np.random.default_rng(spec.seed)).run(None, WARM_UP_ITERATIONS)
+    evaluate_path(problem, lawnmower_path(problem)[0])
+
+
 def spec_key(spec: TrialSpec) -> tuple[int, str]:
     return spec.seed, spec.planner
