@@ -16,9 +16,9 @@ import pytest
 from scipy import stats
 
 from tigris_companion.bench import ratio, report, workload
+from tigris_companion.bench.iros2022 import scenario
 from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import RESULT_FIELDS, TrialSpec, run_trial
-from tigris_companion.bench.iros2022 import scenario
 from tigris_companion.cli import main
 from tigris_companion.errors import ExitCode
 from tigris_companion.planning.plan import run_planner

@@ -30,10 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tigris_companion.jit import njit
-
 from tigris_companion.belief.camera import Camera, body_to_enu
 from tigris_companion.belief.grid import GridGeometry
+from tigris_companion.jit import njit
 
 STRAIGHT_TOL_RAD = 1e-6  # consecutive poses whose yaw differs less than this are on a straight
 UNSEEN = 1e300  # the sweep's "no range yet": finite, because the sweep is compiled assuming no infinities

@@ -13,10 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from tigris_companion.jit import njit
 
 from tigris_companion.belief.sensor import PROB_FLOOR, SensorModel, entropy_bits, posterior
 from tigris_companion.config import RewardConfig
+from tigris_companion.jit import njit
 
 CONFIDENCE_THRESHOLD = 0.5
 

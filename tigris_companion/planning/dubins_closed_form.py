@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from tigris_companion.jit import njit
 
 TWO_PI = 2.0 * math.pi

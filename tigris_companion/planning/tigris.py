@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 import numpy as np
-from tigris_companion.jit import njit
 
+from tigris_companion.jit import njit
 from tigris_companion.planning import dubins_closed_form
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler

@@ -9,10 +9,10 @@ the rest. No node copies the grid: the dense scratch arrays are one per tree, no
 from __future__ import annotations
 
 import numpy as np
-from tigris_companion.jit import njit
 
-from tigris_companion.belief.coverage import Seen, edge_kernel, level_frame_kernel
-from tigris_companion.belief.reward import look_args, look_kernel
+from tigris_companion.belief.coverage import edge_kernel, level_frame_kernel
+from tigris_companion.belief.reward import look_kernel
+from tigris_companion.jit import njit
 from tigris_companion.planning.problem import Problem
 
 
