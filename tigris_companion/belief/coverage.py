@@ -189,7 +189,10 @@ def _row_span(planes, dn, lo_e, hi_e):
     return lo, hi
 
 
-@njit(fastmath=True)  # 1.4x faster; every value in it is finite (UNSEEN, a far edge below the horizon)
+# Only the flags that keep IEEE results for finite numbers: contraction and reassociation would make
+# the results depend on how a caller inlines the kernel, so code compiled in one process and loaded
+# from the cache in another gave different last bits. Every value in the sweep is finite.
+@njit(fastmath={"nnan", "ninf", "nsz"})
 def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, end_range, touched):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
