@@ -168,12 +168,12 @@ def _piece_breaks(poses, arc_chord_m):
 
 @njit
 def _row_span(planes, dn, lo_e, hi_e):
-    """The east interval [lo, hi] of a grid row where every half-plane of a piece holds.
+    """The east offsets [lo, hi] (within [lo_e, hi_e]) of a grid row where a piece's half-planes all hold.
 
-    planes[k] = (value per metre east, value per metre north, bound) with the east term already
-    inverted: a point (e0 + de, n0 + dn) satisfies plane k when k_e de + k_n dn <= gamma, stored
-    as (1 / k_e, k_n, gamma) (k_e = 0 stored as inv = 0, then the sign of gamma - k_n dn decides).
-    Empty when lo > hi.
+    Offsets are from the piece's start (e0, n0); the row lies `dn` metres north of it. A point
+    (e0 + de, n0 + dn) satisfies plane k when k_e de + k_n dn <= gamma, stored as
+    planes[k] = (1 / k_e, k_n, gamma), or (0, k_n, gamma) when k_e = 0 (then the row is all in
+    or all out). Empty when lo > hi.
     """
     lo, hi = lo_e, hi_e
     for k in range(planes.shape[0]):
