@@ -71,6 +71,10 @@ BELIEF_SNAPSHOT_S = 1.0  # at most one belief snapshot per wall second (the obse
 FIRST_PLAN_RETRY_S = 5.0  # after a failed first upload, plan again after this long
 HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
+# After the service commands a mode, a heartbeat still showing another mode is taken for the switch
+# under way only this long; after that it is the operator's (an operator switching within the
+# window must not go unseen until the vehicle happens to report the commanded mode).
+MODE_SWITCH_GRACE_S = 3.0
 PROGRESS_SLACK_M = 80.0  # progress may run this far ahead of the distance flown (cross-track, chords)
 
 
@@ -167,6 +171,7 @@ class Supervisor:
         self.kind: str | None = None if settings.link.autopilot == "auto" else settings.link.autopilot
         self.operator_has_control = False
         self._commanded_mode: int | None = None
+        self._commanded_until_s = 0.0  # MODE_SWITCH_GRACE_S after the last mode command
         self._pending: PendingPlan | None = None
         self._last_plan_vehicle_s: float | None = None
         self._last_plan_entropy = self.prior_entropy_bits
@@ -323,12 +328,17 @@ class Supervisor:
                 self.announcer.say("AUTO again: resuming")
                 self._start_plan(State.REPLANNING, "back in AUTO")
             self._commanded_mode = None
-        elif not self.operator_has_control and self._commanded_mode is None and self._in_search():
+        elif st.custom_mode == self._commanded_mode:
+            pass  # the mode the service asked for (RTL at the end)
+        elif not self.operator_has_control and not self._mode_switch_pending() and self._in_search():
             self.operator_has_control = True
             self.counters.operator_takeovers += 1
             log.warning("operator switched to %s: no more commands or uploads until AUTO", st.mode)
             self._event("operator_took_control", mode=st.mode)
             self.announcer.say(f"operator in {st.mode}: standing by", "warning")
+
+    def _mode_switch_pending(self) -> bool:
+        return self._commanded_mode is not None and self.clock() < self._commanded_until_s
 
     def _in_search(self) -> bool:
         return self.state in (State.SEARCHING, State.REPLANNING)
@@ -548,6 +558,8 @@ class Supervisor:
             self._after_failed_upload(state_before)
             return
         self.counters.uploads += 1
+        if set_auto:
+            self._commanded_until_s = self.clock() + MODE_SWITCH_GRACE_S  # AUTO was set as the upload ended
         self.active = ActiveMission(items, path)
         self.last_mission_plan = self.store.save_mission(
             items, kind=self.kind, home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
@@ -595,6 +607,7 @@ class Supervisor:
         if action == "rtl" and not self.operator_has_control:
             mode = rtl_mode(self.kind)
             self._commanded_mode = mode.custom_mode
+            self._commanded_until_s = self.clock() + MODE_SWITCH_GRACE_S
             try:
                 self.session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol())
             except (CommandError, LinkError) as err:
