@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest
 
@@ -28,6 +30,11 @@ def test_close_ends_a_long_plan_instead_of_waiting_for_it(default_mission):
     processes = list(worker._pool._processes.values())
     long = worker.submit(_request(default_mission, 60.0))
     worker.close(timeout_s=1.0)
+    # The executor's manager thread reaps the process as well; when its waitpid wins, is_alive()
+    # here reads True for a moment after the process has gone. Allow that moment, not a plan.
+    reaped_by = time.monotonic() + 5.0
+    while any(p.is_alive() for p in processes) and time.monotonic() < reaped_by:
+        time.sleep(0.05)
     assert not any(p.is_alive() for p in processes)
     # Had close() waited for it, the 60 s plan would have finished with a result.
     assert not long.done() or long.cancelled() or long.exception() is not None
