@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage, Trapezoid, _sweep_kernel
+from tigris_companion.belief.coverage import Coverage, Trapezoid, sweep_pieces
 from tigris_companion.belief.grid import GridGeometry
 
 CELL_M = 10.0
@@ -122,13 +122,16 @@ def _sweep_reference(cov: Coverage, starts: np.ndarray, ends: np.ndarray):
         t = Trapezoid.of(cov.camera, up)
         x = (east - a[0]) * math.cos(yaw) + (north - a[1]) * math.sin(yaw)
         c = np.abs(-(east - a[0]) * math.sin(yaw) + (north - a[1]) * math.cos(yaw))
-        low = np.maximum(t.near_at(c), x - length)
-        high = np.minimum(t.far_at(c), x)
+        slope = (t.far_m - t.near_m) / (t.far_half_width_m - t.near_half_width_m)
+        near = t.near_m + np.maximum(c - t.near_half_width_m, 0.0) * slope  # near(|c|): the near edge, then the sides
+        far = np.where(c <= t.far_half_width_m, t.far_m, -np.inf)
+        low = np.maximum(near, x - length)
+        high = np.minimum(far, x)
         rng = np.sqrt(np.minimum(np.maximum(0.0, low), high) ** 2 + c**2 + up**2)
         ok = cov.inside & (low <= high) & (rng <= cov.cutoff_m)
         best = np.where(ok, np.minimum(best, rng), best)
         if p == len(starts) - 1:
-            at_last = np.where(ok & (x - length > t.near_at(c)), rng, np.inf)
+            at_last = np.where(ok & (x - length > near), rng, np.inf)
     cells = np.flatnonzero(np.isfinite(best))
     return cells, best[cells], np.isfinite(at_last[cells]) & np.isclose(best[cells], at_last[cells])
 
@@ -147,9 +150,7 @@ def test_sweep_kernel_equals_the_rule_on_every_cell(camera):
         if rng.random() < 0.2:
             poses[1:, :2] = poses[0, :2]  # a piece without length keeps its start's heading
         cells, ranges, flag = _sweep_reference(cov, poses[:-1], poses[1:])
-        traps = np.array([0.5 * (a[2] + b[2]) * cov.kernel_args[1] for a, b in zip(poses[:-1], poses[1:])])
-        got_cells, got_ranges, got_flag = _sweep_kernel(poses[:-1].copy(), poses[1:].copy(), traps, cov.cutoff_m,
-                                                        *cov.kernel_args[4:])
+        got_cells, got_ranges, got_flag = sweep_pieces(poses[:-1].copy(), poses[1:].copy(), cov.kernel_args)
         np.testing.assert_array_equal(got_cells, cells)
         np.testing.assert_allclose(got_ranges, ranges, rtol=1e-9)
         np.testing.assert_array_equal(got_flag, flag)

@@ -53,13 +53,6 @@ class Trapezoid:
         (far, far_w), (near, near_w) = corners[0], corners[1]
         return cls(float(near), float(far), abs(float(near_w)), abs(float(far_w)))
 
-    def near_at(self, c_abs: np.ndarray) -> np.ndarray:
-        slope = (self.far_m - self.near_m) / (self.far_half_width_m - self.near_half_width_m)
-        return self.near_m + np.maximum(c_abs - self.near_half_width_m, 0.0) * slope
-
-    def far_at(self, c_abs: np.ndarray) -> np.ndarray:
-        return np.where(c_abs <= self.far_half_width_m, self.far_m, -np.inf)
-
 
 @dataclass(frozen=True)
 class Seen:
@@ -314,28 +307,38 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
 
 
 @njit
-def edge_kernel(poses, cov):
-    """Coverage.edge compiled: (cells sorted, r_min) swept along dense poses, end frame's cells excluded.
+def sweep_pieces(starts, ends, cov):
+    """`_sweep_kernel` over straight pieces starts[p] -> ends[p], with `cov` = `Coverage.kernel_args`.
 
-    `cov` is `Coverage.kernel_args`. Each piece's trapezoid is the unit-height one scaled by the
-    piece's mean height (the footprint of a level camera grows linearly with height).
+    Each piece's trapezoid is the unit-height one scaled by the piece's mean height (the footprint
+    of a level camera grows linearly with height).
     """
-    if poses.shape[0] < 2:
-        return np.empty(0, dtype=np.int64), np.empty(0)
-    unit_trap, arc_chord_m, cutoff_m = cov[1], cov[2], cov[3]
-    breaks = _piece_breaks(poses, arc_chord_m)
-    n = breaks.shape[0] - 1
-    starts = np.empty((n, 4))
-    ends = np.empty((n, 4))
-    traps = np.empty((n, 4))
-    for p in range(n):
-        starts[p] = poses[breaks[p]]
-        ends[p] = poses[breaks[p + 1]]
+    unit_trap = cov[1]
+    traps = np.empty((starts.shape[0], 4))
+    for p in range(starts.shape[0]):
         up = 0.5 * (starts[p, 2] + ends[p, 2])
         for q in range(4):
             traps[p, q] = up * unit_trap[q]
-    cells, ranges, at_end = _sweep_kernel(starts, ends, traps, cutoff_m, cov[4], cov[5], cov[6], cov[7], cov[8],
-                                          cov[9], cov[10], cov[11], cov[12])
+    return _sweep_kernel(starts, ends, traps, cov[3], cov[4], cov[5], cov[6], cov[7], cov[8], cov[9], cov[10],
+                         cov[11], cov[12])
+
+
+@njit
+def edge_kernel(poses, cov):
+    """Coverage.edge compiled: (cells sorted, r_min) swept along dense poses, end frame's cells excluded.
+
+    `cov` is `Coverage.kernel_args`.
+    """
+    if poses.shape[0] < 2:
+        return np.empty(0, dtype=np.int64), np.empty(0)
+    breaks = _piece_breaks(poses, cov[2])
+    n = breaks.shape[0] - 1
+    starts = np.empty((n, 4))
+    ends = np.empty((n, 4))
+    for p in range(n):
+        starts[p] = poses[breaks[p]]
+        ends[p] = poses[breaks[p + 1]]
+    cells, ranges, at_end = sweep_pieces(starts, ends, cov)
     keep = ~at_end
     return cells[keep], ranges[keep]
 
@@ -404,8 +407,7 @@ class Coverage:
         """
         starts = np.asarray(start, dtype=float)[None, :4].copy()
         ends = np.asarray(end, dtype=float)[None, :4].copy()
-        traps = np.array([0.5 * (starts[0, 2] + ends[0, 2]) * self.kernel_args[1]])
-        cells, ranges, at_end = _sweep_kernel(starts, ends, traps, self.cutoff_m, *self.kernel_args[4:])
+        cells, ranges, at_end = sweep_pieces(starts, ends, self.kernel_args)
         return Seen(cells, ranges), at_end
 
     def edge(self, poses: np.ndarray) -> Seen:
