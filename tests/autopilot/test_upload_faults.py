@@ -165,3 +165,32 @@ def test_reupload_in_auto_confirms_set_current_on_the_next_nav_item():
         _, report, _ = _upload(vehicle.url, "ardupilot", set_current=1)
         assert report.current_seq == 1 and vehicle.current_seq == 2
         assert vehicle.uploads_accepted == 2
+
+
+@pytest.mark.parametrize("profile,loiter", [("ardupilot", 12), ("px4", (4 << 16) | (3 << 24))])
+def test_a_mode_change_during_the_upload_is_not_overridden_by_auto(profile, loiter):
+    """Another ground station switches to LOITER mid-upload: the upload ends without DO_SET_MODE."""
+    with FakeVehicle(profile=profile, heartbeat_hz=10.0) as vehicle:
+        session = vehicle_contract.connect(vehicle.url)
+
+        def operator_switches(line):
+            if line.startswith("verify:"):
+                vehicle.custom_mode = loiter
+                assert session.wait_for(lambda m: m.name == "HEARTBEAT" and m["custom_mode"] == loiter, 5.0)
+
+        try:
+            report = upload_mission(session, vehicle_contract.contract_items(profile), kind=profile,
+                                    config=UploadConfig(set_current=1 if profile == "ardupilot" else 0, set_auto=True),
+                                    progress=operator_switches)
+        finally:
+            session.link.close()
+        assert vehicle.custom_mode == loiter and 176 not in vehicle.commands  # MAV_CMD_DO_SET_MODE
+    assert report.verified and report.mode is None
+    assert "AUTO not set" in report.notes[-1] and "LOITER" in report.notes[-1]
+
+
+def test_auto_is_still_set_when_the_mode_did_not_change():
+    with FakeVehicle(profile="ardupilot", heartbeat_hz=10.0) as vehicle:
+        _, report, _ = _upload(vehicle.url, "ardupilot", set_current=1, set_auto=True)
+        assert vehicle.custom_mode == 10
+    assert report.mode == "AUTO" and not report.notes

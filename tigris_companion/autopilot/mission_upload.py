@@ -3,7 +3,8 @@
 Stages, each reported through ``progress``: upload (MISSION_COUNT ... MISSION_ACK), verify
 (download and compare), set current (MAV_CMD_DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT as
 fallback, confirmed by MISSION_CURRENT), and optionally mode AUTO (MAV_CMD_DO_SET_MODE,
-confirmed by HEARTBEAT). Any failure raises a named error; for mission errors
+confirmed by HEARTBEAT). AUTO is not set over a mode change made during the upload by someone
+else (another ground station, a failsafe): their choice stands. Any failure raises a named error; for mission errors
 ``vehicle_mission`` says whether the vehicle holds the new mission, the old one, or an
 unknown mix. When the outcome of an upload is unknown and the link still works, the mission
 is downloaded to settle it: a lost final ACK with an exact read-back counts as uploaded.
@@ -30,7 +31,7 @@ class UploadConfig:
     command_timeouts: CommandTimeouts = CommandTimeouts()
     verify: bool = True
     set_current: int | None = None  # seq to make current after the verified upload (None: skip)
-    set_auto: bool = False  # switch to AUTO after the verified upload
+    set_auto: bool = False  # switch to AUTO after the verified upload, unless the mode changed meanwhile
     timeout_s: float = 120.0  # the whole operation's deadline [s]
 
 
@@ -93,6 +94,7 @@ def upload_mission(
     deadline = clock() + config.timeout_s
     skip_seq0 = kind == "ardupilot"
     report = UploadReport(items=len(items))
+    mode_at_start = session.state.custom_mode
 
     # 1. upload
     t0 = clock()
@@ -152,7 +154,11 @@ def upload_mission(
         progress(f"set current: MISSION_CURRENT = {report.current_seq}")
 
     # 4. mode
-    if config.set_auto:
+    if config.set_auto and _switched_by_someone_else(session, kind, mode_at_start):
+        report.notes.append(f"AUTO not set: the vehicle changed to {session.state.mode} during the upload "
+                            f"(another ground station or a failsafe), and that mode stands")
+        progress(f"mode: {report.notes[-1]}")
+    elif config.set_auto:
         t0 = clock()
         try:
             report.mode = set_auto_mode(session, kind, config.command_timeouts, deadline)
@@ -162,6 +168,12 @@ def upload_mission(
         report.stage_s["mode"] = clock() - t0
         progress(f"mode: {report.mode} confirmed by HEARTBEAT")
     return report
+
+
+def _switched_by_someone_else(session: VehicleSession, kind: str, mode_at_start: int | None) -> bool:
+    """The vehicle's newest mode is neither the one it had as the upload began nor AUTO."""
+    now = session.state.custom_mode
+    return mode_at_start is not None and now not in (mode_at_start, auto_mode(kind).custom_mode)
 
 
 NAV_COMMAND_LAST = 95  # MAV_CMD ids below this are NAV commands (MAV_CMD_NAV_LAST)

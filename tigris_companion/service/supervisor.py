@@ -71,10 +71,6 @@ BELIEF_SNAPSHOT_S = 1.0  # at most one belief snapshot per wall second (the obse
 FIRST_PLAN_RETRY_S = 5.0  # after a failed first upload, plan again after this long
 HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
-# After the service commands a mode, a heartbeat still showing another mode is taken for the switch
-# under way only this long; after that it is the operator's (an operator switching within the
-# window must not go unseen until the vehicle happens to report the commanded mode).
-MODE_SWITCH_GRACE_S = 3.0
 PROGRESS_SLACK_M = 80.0  # progress may run this far ahead of the distance flown (cross-track, chords)
 
 
@@ -170,8 +166,6 @@ class Supervisor:
         self.entropy_track: list[tuple[float, float]] = []  # (vehicle Unix time [s], belief entropy [bit])
         self.kind: str | None = None if settings.link.autopilot == "auto" else settings.link.autopilot
         self.operator_has_control = False
-        self._commanded_mode: int | None = None
-        self._commanded_until_s = 0.0  # MODE_SWITCH_GRACE_S after the last mode command
         self._pending: PendingPlan | None = None
         self._last_plan_vehicle_s: float | None = None
         self._last_plan_entropy = self.prior_entropy_bits
@@ -317,28 +311,27 @@ class Supervisor:
             self.announcer.say("mission re-verified")
 
     def _watch_mode(self) -> None:
+        """During the search AUTO is the service's mode and any other is the operator's.
+
+        No grace is needed after the service's own switch: an upload that sets AUTO returns only
+        once a HEARTBEAT shows AUTO, and heartbeats come in order, so a later one showing another
+        mode is a later switch. The service's RTL comes after the search.
+        """
         st = self.session.state
         if st.custom_mode is None or self.kind is None or self.active is None:
             return
-        auto = self._auto_custom_mode()
-        if st.custom_mode == auto:
+        if st.custom_mode == self._auto_custom_mode():
             if self.operator_has_control:
                 self.operator_has_control = False
                 self._event("operator_released", mode=st.mode)
                 self.announcer.say("AUTO again: resuming")
                 self._start_plan(State.REPLANNING, "back in AUTO")
-            self._commanded_mode = None
-        elif st.custom_mode == self._commanded_mode:
-            pass  # the mode the service asked for (RTL at the end)
-        elif not self.operator_has_control and not self._mode_switch_pending() and self._in_search():
+        elif not self.operator_has_control and self._in_search():
             self.operator_has_control = True
             self.counters.operator_takeovers += 1
             log.warning("operator switched to %s: no more commands or uploads until AUTO", st.mode)
             self._event("operator_took_control", mode=st.mode)
             self.announcer.say(f"operator in {st.mode}: standing by", "warning")
-
-    def _mode_switch_pending(self) -> bool:
-        return self._commanded_mode is not None and self.clock() < self._commanded_until_s
 
     def _in_search(self) -> bool:
         return self.state in (State.SEARCHING, State.REPLANNING)
@@ -530,8 +523,6 @@ class Supervisor:
             enforce(items, self._limits())
             set_auto = (self.settings.control.may_set_auto and not self.operator_has_control) or (
                 self.operator_has_control and self.settings.control.may_retake_control)
-            if set_auto:
-                self._commanded_mode = self._auto_custom_mode()
             config = UploadConfig(timeouts=self.settings.link.mission_timeouts.protocol(),
                                   command_timeouts=self.settings.link.command_timeouts.protocol(),
                                   set_current=first_new_item(self.kind), set_auto=set_auto,
@@ -558,14 +549,13 @@ class Supervisor:
             self._after_failed_upload(state_before)
             return
         self.counters.uploads += 1
-        if set_auto:
-            self._commanded_until_s = self.clock() + MODE_SWITCH_GRACE_S  # AUTO was set as the upload ended
         self.active = ActiveMission(items, path)
         self.last_mission_plan = self.store.save_mission(
             items, kind=self.kind, home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
             cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=report.verified)
         self.odometer.counting = True
-        self._event("uploaded", items=len(items), verified=report.verified, mode=report.mode, stages_s=report.stage_s)
+        self._event("uploaded", items=len(items), verified=report.verified, mode=report.mode, stages_s=report.stage_s,
+                    notes=report.notes)
         self._to(State.SEARCHING, f"{len(items)} items verified")
 
     def _after_failed_upload(self, state_before: State) -> None:
@@ -606,8 +596,6 @@ class Supervisor:
         action = self.settings.control.end_action
         if action == "rtl" and not self.operator_has_control:
             mode = rtl_mode(self.kind)
-            self._commanded_mode = mode.custom_mode
-            self._commanded_until_s = self.clock() + MODE_SWITCH_GRACE_S
             try:
                 self.session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol())
             except (CommandError, LinkError) as err:
