@@ -163,7 +163,7 @@ class Tree:
         self._cell_buf[self._used : self._used + n] = cells
         self._prob_buf[self._used : self._used + n] = probs
         self._used += n
-        self.edges.append(edge)
+        self.edges.append(edge.copy())  # a view would keep its whole batch (pruned extensions too) alive
         self.size += 1
         return k
 
