@@ -11,14 +11,12 @@ give, which keeps the figures honest on a machine other work shares).
 
 from __future__ import annotations
 
-import resource
-import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from tigris_companion.bench import iros2022
+from tigris_companion.bench import iros2022, memory
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.problem import Problem
@@ -52,14 +50,9 @@ class TrialResult:
     anytime: tuple[tuple[float, float], ...]  # (checkpoint, best path's common reward then)
 
 
-def peak_memory_mb() -> float:
-    """This process's peak resident set size so far [MB]."""
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return peak / 2**20 if sys.platform == "darwin" else peak / 1024  # bytes on macOS, KiB on Linux
-
-
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Plan scenario `spec.seed` with `spec.planner`; the anytime best paths are scored after the search."""
+    memory.reset_peak()
     scenario = PROTOCOLS[spec.protocol].scenario(spec.seed)
     problem = Problem.from_mission(scenario.mission())
     clock = CLOCKS[spec.clock]
@@ -112,7 +105,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         "cpu_time_s": cpu_s,
         "iterations_per_s": iterations / planning_s if tree_based and planning_s > 0 else "",
         "nodes_per_s": tree_size / planning_s if tree_based and planning_s > 0 else "",
-        "peak_memory_mb": peak_memory_mb(),
+        "peak_memory_mb": memory.peak_mb(),
     }
     return TrialResult(row, tuple(anytime))
 
