@@ -20,19 +20,17 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import CLOCKS
+from tigris_companion.bench.trial import CLOCKS, SEARCH_FLAGS, WARM_UP_ITERATIONS
 from tigris_companion.planning.evaluate import evaluate_path
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
-VARIANTS = {"rig-tree": (False, False), "uniform+edge": (False, True), "informed+node": (True, False), "tigris": (True, True)}
-
 
 def _one(args: tuple[int, str, float, str, tuple[float, float], float]) -> tuple[int, str, float, int]:
     seed, variant, time_limit_s, clock, sigma_m, background = args
-    informed, edge = VARIANTS[variant]
+    informed, edge = SEARCH_FLAGS[variant]
     problem = Problem.from_mission(iros2022.scenario(seed, sigma_m=sigma_m, background=background).mission())
-    TreeSearch(problem, informed, edge, np.random.default_rng(seed + 1)).run(None, 2)  # compile off the clock
+    TreeSearch(problem, informed, edge, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)  # compile off the clock
     result = TreeSearch(problem, informed, edge, np.random.default_rng(seed)).run(time_limit_s, None, clock=CLOCKS[clock])
     return seed, variant, evaluate_path(problem, result.tree.dense_path(result.best_node)), result.iterations
 
@@ -44,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=5.0)
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu")
-    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
+    parser.add_argument("--variants", nargs="+", choices=list(SEARCH_FLAGS), default=list(SEARCH_FLAGS))
     parser.add_argument("--sigma-m", type=float, nargs=2, default=iros2022.SIGMA_M, metavar=("LO", "HI"))
     parser.add_argument("--background", type=float, default=iros2022.BACKGROUND)
     args = parser.parse_args(argv)

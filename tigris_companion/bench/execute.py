@@ -34,8 +34,8 @@ def run_pool(specs: list[TrialSpec], jobs: int) -> Iterator[TrialResult]:
     """`jobs` worker processes (spawned, one trial each at a time); at most `jobs` trials in flight."""
     context = multiprocessing.get_context("spawn")
     if specs:
-        # Compile into the cache in a process of its own: the workers then load the kernels, and a
-        # child forked from a parent that had compiled would report the parent's peak memory as its own.
+        # Compile into the cache in a process of its own: the workers then load the kernels instead
+        # of each compiling them (about 15 s and 200 MB each), and the bench's own process stays small.
         with ProcessPoolExecutor(max_workers=1, mp_context=context) as warm:
             warm.submit(warm_up, specs[0]).result()
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:

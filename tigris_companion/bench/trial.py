@@ -25,6 +25,9 @@ from tigris_companion.planning.tigris import TreeSearch
 PROTOCOLS = {iros2022.NAME: iros2022}
 CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 WARM_UP_ITERATIONS = 2  # compiles (or loads) the numba kernels before the clock starts
+# (informed sampling, edge rewards) of each tree search: TIGRIS, RIG-tree, and the two halves between
+SEARCH_FLAGS = {"rig-tree": (False, False), "uniform+edge": (False, True), "informed+node": (True, False),
+                "tigris": (True, True)}
 
 RESULT_FIELDS = (
     "seed", "n_centroids", "group", "planner", "time_limit_s", "iterations_limit", "reward", "internal_reward",
@@ -61,7 +64,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         raise ValueError(f"unknown planner {spec.planner!r}")
     wall0, cpu0 = time.monotonic(), time.process_time()
     if tree_based:
-        informed = edge_reward = spec.planner == "tigris"
+        informed, edge_reward = SEARCH_FLAGS[spec.planner]
         warm = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed + 1))
         warm.run(None, WARM_UP_ITERATIONS)
         search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed))

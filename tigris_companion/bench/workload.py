@@ -16,18 +16,18 @@ import time
 import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import WARM_UP_ITERATIONS
+from tigris_companion.bench.trial import SEARCH_FLAGS, WARM_UP_ITERATIONS
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
-PLANNER_FLAGS = {"tigris": True, "rig-tree": False}  # informed sampling and edge rewards together
+PLANNERS = ("tigris", "rig-tree")
 
 
 def cpu_time_s(problem: Problem, planner: str, seed: int, iterations: int) -> tuple[float, int, float]:
     """(CPU seconds, tree size, best internal reward) of one run of `iterations` iterations."""
-    flag = PLANNER_FLAGS[planner]
-    TreeSearch(problem, flag, flag, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)
-    search = TreeSearch(problem, flag, flag, np.random.default_rng(seed))
+    informed, edge_reward = SEARCH_FLAGS[planner]
+    TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)
+    search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed))
     t0 = time.process_time()
     result = search.run(None, iterations)
     return time.process_time() - t0, result.tree.size, float(result.tree.reward[result.best_node])
@@ -38,7 +38,7 @@ def main(argv=None) -> None:
     ap.add_argument("--iterations", type=int, default=300)
     ap.add_argument("--seeds", type=int, nargs="+", default=[3, 7, 11])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--planners", nargs="+", default=list(PLANNER_FLAGS), choices=list(PLANNER_FLAGS))
+    ap.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS)
     args = ap.parse_args(argv)
     for planner in args.planners:
         total_s = 0.0
