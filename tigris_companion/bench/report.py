@@ -17,7 +17,7 @@ from scipy import stats
 
 from tigris_companion.bench.iros2022 import GROUPS
 
-NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower"}
+NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey"}
 PAPER = {  # the paper's Table I at 5 s, for reference (mean, SD)
     "tigris": {"1-3": (314, 132), "4-6": (423, 99), "7-9": (469, 86), "10-12": (502, 78), "all": (427.53, 126.82)},
     "rig-tree": {"1-3": (235, 121), "4-6": (351, 108), "7-9": (411, 98), "10-12": (452, 91), "all": (362.38, 136.26)},

@@ -19,6 +19,7 @@ import numpy as np
 from tigris_companion.bench import iros2022, memory
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
+from tigris_companion.planning.plan import COVERAGE_PATHS
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
@@ -60,7 +61,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     problem = Problem.from_mission(scenario.mission())
     clock = CLOCKS[spec.clock]
     tree_based = spec.planner in ("tigris", "rig-tree")
-    if not tree_based and spec.planner != "lawnmower":
+    if not tree_based and spec.planner not in COVERAGE_PATHS:
         raise ValueError(f"unknown planner {spec.planner!r}")
     wall0, cpu0 = time.monotonic(), time.process_time()
     if tree_based:
@@ -84,7 +85,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         internal = float(tree.reward[result.best_node])
     else:
         t0 = clock()
-        poses, _ = lawnmower_path(problem)
+        poses, _ = COVERAGE_PATHS[spec.planner](problem)
         planning_s = clock() - t0
         wall_s, cpu_s = time.monotonic() - wall0, time.process_time() - cpu0
         reward = internal = evaluate_path(problem, poses)

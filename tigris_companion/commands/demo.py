@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tigris_companion.argtypes import positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.planning.plan import PLANNERS
 from tigris_companion.service.demo import DemoOptions, run_demo
 
 HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and write a report folder"
@@ -15,7 +16,7 @@ HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and wr
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", type=Path, default=DEFAULT_MISSION, help="mission file (default: the embedded one)")
-    parser.add_argument("--planner", choices=("tigris", "rig-tree", "lawnmower"), default="tigris")
+    parser.add_argument("--planner", choices=PLANNERS, default="tigris")
     parser.add_argument("--out", type=Path, help="report folder (default: out/demo-PLANNER)")
     parser.add_argument("--speedup", default="10", help="SITL speed-up: a number (default 10), or 'max'. Plans take "
                         "wall-clock time, so at 'max' the aircraft flies far while each plan is made")

@@ -14,7 +14,7 @@ from tigris_companion.planning.plot import plot_plan
 from tigris_companion.planning.problem import Problem
 from tigris_companion.progress import Progress
 
-HELP = "plan an informative search path (TIGRIS, RIG-tree or lawnmower) for a mission file"
+HELP = "plan an informative search path (TIGRIS, RIG-tree, lawnmower or survey) for a mission file"
 
 
 def _start(text: str):

@@ -80,12 +80,17 @@ def lawnmower_waypoints(problem: Problem) -> np.ndarray:
 
 def lawnmower_path(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(dense poses, the turn-point poses used) of the lawnmower cut at the budget."""
+    return fly_waypoints(problem, lawnmower_waypoints(problem))
+
+
+def fly_waypoints(problem: Problem, waypoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(dense poses, the poses reached) of Dubins curves from the start through `waypoints`, cut at the budget."""
     dubins = problem.dubins
     spacing = problem.spacing_m
     nodes = [np.asarray(problem.start, dtype=float)]
     dense = [nodes[0][None, :]]
     remaining = problem.budget_m
-    for target in lawnmower_waypoints(problem):
+    for target in waypoints:
         length = dubins.length_m(nodes[-1], target)
         if length <= 1e-6:
             continue

@@ -1,6 +1,6 @@
 """Run a planner on a problem and describe the result as a `Plan` (the `plan.json` contents).
 
-The schema is docs/plan-file.md. Planners: `tigris`, `rig-tree`, `lawnmower`.
+The schema is docs/plan-file.md. Planners: `tigris`, `rig-tree`, `lawnmower`, `survey`.
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import reroot
+from tigris_companion.planning.survey import survey_path
 from tigris_companion.planning.tigris import SearchResult, TreeSearch
 
-PLANNERS = ("tigris", "rig-tree", "lawnmower")
+PLANNERS = ("tigris", "rig-tree", "lawnmower", "survey")
+COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # patterns, no search
 FORMAT = "tigris-companion/plan"
 
 
@@ -37,7 +39,7 @@ class Plan:
     poses_enu: np.ndarray  # (N, 4) dense poses
     nodes_enu: np.ndarray  # (M, 4) the planner's own vertices
     reward: float
-    internal_reward: float  # the planner's own estimate (tree planners); equals `reward` for lawnmower
+    internal_reward: float  # the planner's own estimate (tree planners); equals `reward` for a coverage pattern
     anytime: list[tuple[float, int, float]] = field(default_factory=list)
     reused_nodes: int = 0  # nodes of the previous plan's tree it started from
     search: SearchResult | None = field(default=None, repr=False, compare=False)  # tree planners only
@@ -58,8 +60,8 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
     t0 = clock()
-    if planner == "lawnmower":
-        poses, nodes = lawnmower_path(problem)
+    if planner in COVERAGE_PATHS:
+        poses, nodes = COVERAGE_PATHS[planner](problem)
         reward = evaluate_path(problem, poses)
         return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward)
     edge_reward = planner == "tigris"

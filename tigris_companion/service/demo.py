@@ -59,7 +59,7 @@ def free_udp_port() -> int:
 
 def settings_text(opts: DemoOptions, mavlink_port: int, obs_port: int, data_dir: Path) -> str:
     """Service settings for flying the local SITL (like deploy/companion-sitl.yaml)."""
-    coverage_only = opts.planner == "lawnmower"  # a coverage pattern is flown as planned, never replanned
+    coverage_only = opts.planner in ("lawnmower", "survey")  # a coverage pattern is flown as planned, never replanned
     return f"""
 link:
   url: udpout:127.0.0.1:{mavlink_port}

@@ -21,7 +21,7 @@ from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, Problem
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
-PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower")
+PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower", "survey")
 
 
 class _Strict(BaseModel):
@@ -81,7 +81,7 @@ class ReplanSettings(_Strict):
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
     entropy_drop_bits: float | None = Field(default=25.0, gt=0)  # null: not a trigger
-    planner: Literal["tigris", "rig-tree", "lawnmower"] = "tigris"
+    planner: Literal["tigris", "rig-tree", "lawnmower", "survey"] = "tigris"
     planning_time_s: float = Field(default=3.0, gt=0, le=600)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
     reuse_tree: bool = True
