@@ -29,6 +29,10 @@ import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from tigris_companion.autopilot.limits import default_params
+from tigris_companion.autopilot.messages import Message
+from tigris_companion.autopilot.param_protocol import DictStore, ParamServer
+
 # mavutil starts in MAVLink 1 unless told otherwise; ArduPilot and PX4 speak MAVLink 2.
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -84,7 +88,7 @@ _NON_INT = {6: 3, 5: 0, 11: 10}
 class FakeVehicle:
     def __init__(self, url: str = "udpin:127.0.0.1:0", *, profile: str = "ardupilot", faults: Faults | None = None,
                  heartbeat_hz: float = 2.0, stream_hz: float = 4.0, sysid: int = 1, compid: int = 1,
-                 max_items: int = 700, seed: int = 0):
+                 max_items: int = 700, seed: int = 0, params: dict[str, float] | None = None):
         assert profile in ("ardupilot", "px4")
         self.profile = profile
         self.faults = faults or Faults()
@@ -92,6 +96,8 @@ class FakeVehicle:
         self.stream_hz = stream_hz
         self.sysid, self.compid = sysid, compid
         self.max_items = max_items
+        # parameters: the project's ParamServer over the flavour's documented defaults (autopilot/limits.py)
+        self.params = ParamServer(DictStore(default_params(profile) if params is None else params))
         self._rng = np.random.default_rng(seed)
         self._scheme = url.split(":")[0]
         self._url = url
@@ -242,6 +248,11 @@ class FakeVehicle:
             self._command(m, peer)
         elif name == "REQUEST_DATA_STREAM":
             self.data_streams[m.req_stream_id] = m.req_message_rate
+        elif name in ("PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "PARAM_SET"):
+            for out in self.params.handle(Message(name, m.to_dict())):
+                f = out.fields
+                self.mav.param_value_send(f["param_id"].encode(), f["param_value"], f["param_type"], f["param_count"],
+                                          f["param_index"])
 
     def _on_item(self, m, peer, now: float) -> None:
         if not self.receiving:
