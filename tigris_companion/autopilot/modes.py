@@ -6,9 +6,11 @@ from dataclasses import dataclass
 
 from tigris_companion.autopilot.mavlink_ids import (
     ARDUPLANE_MODE_AUTO,
+    ARDUPLANE_MODE_LOITER,
     ARDUPLANE_MODE_RTL,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     PX4_MAIN_MODE_AUTO,
+    PX4_SUB_MODE_AUTO_LOITER,
     PX4_SUB_MODE_AUTO_MISSION,
     PX4_SUB_MODE_AUTO_RTL,
 )
@@ -50,3 +52,21 @@ def rtl_mode(kind: str) -> ModeRequest:
             px4_custom_mode(PX4_MAIN_MODE_AUTO, PX4_SUB_MODE_AUTO_RTL),
         )
     raise ValueError(f"no RTL mode known for autopilot kind {kind!r}")
+
+
+def loiter_mode(kind: str) -> ModeRequest:
+    """LOITER (ArduPlane custom mode 12) or PX4 AUTO.LOITER (main 4, sub 3): circle where the aircraft is."""
+    if kind == "ardupilot":
+        return ModeRequest("LOITER", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_LOITER, 0), ARDUPLANE_MODE_LOITER)
+    if kind == "px4":
+        return ModeRequest(
+            "AUTO.LOITER",
+            (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_AUTO, PX4_SUB_MODE_AUTO_LOITER),
+            px4_custom_mode(PX4_MAIN_MODE_AUTO, PX4_SUB_MODE_AUTO_LOITER),
+        )
+    raise ValueError(f"no LOITER mode known for autopilot kind {kind!r}")
+
+
+def end_action_mode(kind: str, end_action: str) -> ModeRequest:
+    """The mode of the service's `control.end_action` (`loiter` or `rtl`)."""
+    return rtl_mode(kind) if end_action == "rtl" else loiter_mode(kind)

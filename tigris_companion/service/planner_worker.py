@@ -20,8 +20,11 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
+from tigris_companion.planning.evaluate import arc_length_m
 from tigris_companion.planning.plan import Plan, run_planner
 from tigris_companion.planning.problem import Problem
+from tigris_companion.service.replan import join_paths
+from tigris_companion.service.transit import outside_m, transit_path
 
 
 @dataclass(frozen=True)
@@ -46,12 +49,26 @@ _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mis
 
 
 def plan_request(request: PlanRequest) -> Plan:
-    """Run one request (in the worker, or in-process); the returned plan carries no tree."""
-    previous = _previous.get(request.mission.name) if request.reuse_tree else None
+    """Run one request (in the worker, or in-process); the returned plan carries no tree.
+
+    A start outside the area's margin first gets a Dubins transit to the nearest pose inside
+    (service/transit.py); the search starts there with the budget the transit left, and the
+    returned path is the transit followed by the search. A plan whose search found no edge
+    (no budget left for one, a start the tree cannot extend) has a path of one pose.
+    """
+    mission = request.mission
+    transit = np.empty((0, 4))
+    if outside_m(mission.area_en_m, request.start) > mission.area.margin_m:
+        transit = transit_path(mission.area_en_m, request.start, mission.vehicle.min_turn_radius_m,
+                               mission.planner.sample_spacing_m)
+        request = dataclasses.replace(request, start=tuple(float(v) for v in transit[-1]),
+                                      budget_m=max(request.budget_m - float(arc_length_m(transit)[-1]), 0.0))
+    previous = _previous.get(mission.name) if request.reuse_tree else None
     plan = run_planner(problem_for(request), request.planner, seed=request.seed, time_limit_s=request.time_limit_s,
                        reuse=previous)
-    _previous[request.mission.name] = plan
-    return dataclasses.replace(plan, search=None)  # the tree stays here; only the plan crosses back
+    _previous[mission.name] = plan
+    # the tree stays here; only the plan crosses back
+    return dataclasses.replace(plan, search=None, poses_enu=join_paths(transit, plan.poses_enu))
 
 
 PARENT_CHECK_S = 1.0  # how often the worker checks that the service is still alive

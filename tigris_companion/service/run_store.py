@@ -264,6 +264,12 @@ class RunStore:
                                  "unix_s": self.clock()}))
         return plan_path
 
+    def save_autopilot_limits(self, doc: dict) -> Path:
+        """Write the autopilot's limits as read over MAVLink (autopilot/limits.py) as autopilot_limits.json."""
+        path = self.run_dir / "autopilot_limits.json"
+        write_atomic(path, _dumps({"unix_s": self.clock(), **doc}))
+        return path
+
     def finish(self, summary: dict) -> None:
         """Mark the run finished (it will not be resumed) and clear the current-run pointer."""
         write_atomic(self.run_dir / "finished.json", _dumps({"unix_s": self.clock(), **summary}))

@@ -30,14 +30,16 @@ from enum import Enum
 import numpy as np
 
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, SafetyError, VehicleMission
+from tigris_companion.autopilot.limits import AutopilotLimits, check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.mavlink_ids import MavCmd, MsgId
+from tigris_companion.autopilot.mavlink_ids import NAV_COMMANDS, MavCmd, MsgId
 from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_items import MissionOptions, first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, download_mission, upload_mission
-from tigris_companion.autopilot.modes import auto_mode, rtl_mode
+from tigris_companion.autopilot.modes import auto_mode, end_action_mode
+from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.plan_file import plan_from_dict
-from tigris_companion.autopilot.safety import SafetyLimits, enforce
+from tigris_companion.autopilot.safety import SafetyLimits, violations
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage
@@ -45,6 +47,7 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
+from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.plan import Plan, plan_json
 from tigris_companion.service.belief_update import apply_frame
 from tigris_companion.service.notify import Notifier
@@ -63,6 +66,7 @@ from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings, area_margin_m, safety_band_m
 from tigris_companion.service.statustext import Announcer
 from tigris_companion.service.telemetry import Odometer, Telemetry
+from tigris_companion.service.transit import outside_m
 
 log = logging.getLogger("tigris_companion.service")
 
@@ -72,6 +76,18 @@ FIRST_PLAN_RETRY_S = 5.0  # after a failed first upload, plan again after this l
 HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
 PROGRESS_SLACK_M = 80.0  # progress may run this far ahead of the distance flown (cross-track, chords)
+LIMITS_RECHECK_S = 30.0  # a mission the autopilot's limits refuse is checked again this often
+PARAM_TIMEOUTS = ParamTimeouts(timeout_s=1.0, retries=3)  # PARAM_REQUEST_READ resends at vehicle_known
+
+
+class ServiceFailure(TigrisError):
+    """An unexpected error inside the running loop (a bug): logged with its traceback, restarted by systemd."""
+
+    exit_code = ExitCode.FAILURE
+
+    def __init__(self, state: str, error: BaseException):
+        super().__init__(f"unexpected error in state {state}: {error!r} (traceback in the log); "
+                         f"exit {int(ExitCode.FAILURE)} so that systemd restarts the service")
 
 
 class State(str, Enum):
@@ -95,6 +111,8 @@ class Counters:
     replans: int = 0
     link_losses: int = 0
     operator_takeovers: int = 0
+    plan_failures: int = 0  # plans that raised or had no edge
+    safe_mode_switches: int = 0  # end_action mode commanded over an unknown mission in AUTO
 
 
 @dataclass(frozen=True)
@@ -180,6 +198,10 @@ class Supervisor:
         self._streams_how = ""
         self._next_home_request_s = 0.0
         self._applied_seq = -1  # the last acknowledged observation folded into the belief
+        self.autopilot_limits: AutopilotLimits | None = None  # read at vehicle_known
+        self._limits_check_at_s = 0.0  # when to read (again) the autopilot's limits
+        self._flyable = False  # the autopilot's limits were read and allow the mission
+        self._warned: set[str] = set()  # warnings already logged once
         self.last_mission_plan: Path | None = None
         self.worker = PlannerWorker()
         self.link: Link | None = None
@@ -230,7 +252,12 @@ class Supervisor:
                 self._event("stop", state=self.state.value)
                 self.notifier.stopping(f"stopping in {self.state.value}")
                 break
-            self.step()
+            try:
+                self.step()
+            except Exception as err:  # a bug, not the vehicle or the planner: end so that systemd restarts us
+                log.exception("unexpected error in the service loop in %s", self.state.value)
+                self._event("failed", state=self.state.value, error=repr(err))
+                raise ServiceFailure(self.state.value, err) from err
             if on_step is not None:
                 on_step(self)
         return self.state
@@ -305,10 +332,40 @@ class Supervisor:
         if diffs:
             log.warning("the vehicle's mission differs from the verified one (%s); replanning", diffs[0])
             self._event("reverify_differs", differences=diffs[:5])
+            self._mission_lost("mission changed on the vehicle")
             self._start_plan(State.REPLANNING, "mission changed on the vehicle")
         else:
             self._event("reverified", items=len(held))
             self.announcer.say("mission re-verified")
+
+    def _mission_lost(self, why: str) -> None:
+        """The vehicle no longer holds a mission we verified: it must not fly it in AUTO.
+
+        In AUTO (and with `control.may_set_auto`, the operator not in control) the vehicle is
+        switched to the end action's mode (LOITER or RTL) until a verified upload sets AUTO again;
+        without `may_set_auto` the service only reports it.
+        """
+        self.active = None
+        st = self.session.state
+        if self.kind is None or st.custom_mode != self._auto_custom_mode() or self.operator_has_control:
+            return  # not flying a mission on its own: nothing to stop
+        if not self.settings.control.may_set_auto:
+            log.error("the vehicle flies an unknown mission in AUTO (%s); may_set_auto is false: only reporting", why)
+            self._event("mission_unknown_in_auto", why=why, commanded=None)
+            self.announcer.say("AUTO ON UNKNOWN MISSION: pilot action", "error")
+            return
+        mode = end_action_mode(self.kind, self.settings.control.end_action)
+        try:
+            self.session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol(),
+                                 confirm=lambda m: m.name == "HEARTBEAT" and int(m["custom_mode"]) == mode.custom_mode)
+        except (CommandError, LinkError) as err:
+            log.error("could not switch the vehicle to %s over an unknown mission: %s", mode.name, err)
+            self._event("safe_mode_failed", mode=mode.name, why=why, error=str(err))
+            return
+        self.counters.safe_mode_switches += 1
+        log.warning("the vehicle's mission is unknown (%s): switched to %s until a verified upload", why, mode.name)
+        self._event("safe_mode", mode=mode.name, why=why)
+        self.announcer.say(f"mission unknown: {mode.name}, retrying", "warning")
 
     def _watch_mode(self) -> None:
         """During the search AUTO is the service's mode and any other is the operator's.
@@ -364,7 +421,7 @@ class Supervisor:
                                target_component=self.session.target_component, command=int(MavCmd.REQUEST_MESSAGE),
                                param1=float(MsgId.HOME_POSITION))
             return
-        if st.lat_deg is None or self.history.latest() is None:
+        if st.lat_deg is None or self.history.latest() is None or not self._check_autopilot_limits():
             return
         self.history.set_home_alt_amsl_m(st.home_alt_amsl_m)
         self._event("vehicle_known", autopilot=self.kind, mode=st.mode, streams=self._streams_how)
@@ -374,6 +431,44 @@ class Supervisor:
             self._reverify()
         else:
             self._start_plan(State.PLANNING, "first plan")
+
+    def _check_autopilot_limits(self) -> bool:
+        """Read the autopilot's limits (once they allow the mission, never again); False while they refuse it.
+
+        A refused mission keeps the service waiting, and the limits are read again every
+        LIMITS_RECHECK_S (an operator may change the parameter, or the mission file and restart).
+        """
+        now = self.clock()
+        if self._flyable or now < self._limits_check_at_s:
+            return self._flyable
+        self._limits_check_at_s = now + LIMITS_RECHECK_S
+        try:
+            limits = read_limits(self.session, self.kind, PARAM_TIMEOUTS)
+        except LinkError as err:
+            log.warning("reading the autopilot's limits failed (trying again in %.0f s): %s", LIMITS_RECHECK_S, err)
+            return False
+        self.autopilot_limits = limits
+        self.store.save_autopilot_limits(limits.to_json())
+        self._event("autopilot_limits", **limits.to_json())
+        v = self.mission.vehicle
+        result = check_flyable(limits, turn_radius_m=v.min_turn_radius_m, airspeed_m_s=v.airspeed_m_s)
+        self._warn_once(result.warnings)
+        if result.refusals:
+            for refusal in result.refusals:
+                log.error("mission refused by the autopilot's limits (checking again in %.0f s): %s",
+                          LIMITS_RECHECK_S, refusal)
+            self._event("mission_not_flyable", refusals=result.refusals)
+            self.announcer.say("MISSION NOT FLYABLE: see the log", "error")
+            return False
+        self._flyable = True
+        return True
+
+    def _warn_once(self, warnings: list[str]) -> None:
+        for text in warnings:
+            if text not in self._warned:
+                self._warned.add(text)
+                log.warning("autopilot limits: %s", text)
+                self._event("autopilot_warning", warning=text)
 
     def _stream_rates(self) -> dict[int, float]:
         hz = self.settings.link.telemetry_rate_hz
@@ -452,7 +547,8 @@ class Supervisor:
                 self._to(State.SEARCHING, "final leg: no more replans")
             return
         request = PlanRequest(self.mission, self.belief.prob.copy(), tuple(float(v) for v in start), budget,
-                              rs.planner, self.seed + self.counters.plans, rs.planning_time_s, rs.reuse_tree)
+                              rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
+                              rs.planning_time_s, rs.reuse_tree)
         try:
             future = self.worker.submit(request)
         except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one
@@ -471,6 +567,11 @@ class Supervisor:
             if self.clock() >= self._retry_plan_at_s:
                 self._start_plan(self.state, "retry")
             return
+        if self.remaining_budget_m <= 0:  # spent while the plan was being made: it has nothing left to fly
+            self._pending = None
+            self._event("plan_dropped", why="budget spent while planning")
+            self._to(State.FINISHING, "budget spent")
+            return
         if not self._pending.future.done():
             return
         pending, self._pending = self._pending, None
@@ -479,6 +580,12 @@ class Supervisor:
         except Exception as err:  # the worker died or the planner failed: keep flying what we have
             log.error("planning failed: %s", err)
             self._event("plan_failed", error=repr(err))
+            self._after_failed_plan()
+            return
+        if len(plan.poses_enu) < 2:  # no edge: no budget for one, or a start the tree cannot extend
+            log.warning("the plan has no edge (budget %.0f m from %s)", pending.request.budget_m,
+                        [round(v, 1) for v in pending.request.start])
+            self._event("plan_empty", budget_m=round(pending.request.budget_m, 1), start=list(pending.request.start))
             self._after_failed_plan()
             return
         self.counters.plans += 1
@@ -497,6 +604,8 @@ class Supervisor:
         self._upload(doc, join_paths(committed, plan.poses_enu))
 
     def _after_failed_plan(self) -> None:
+        """Keep flying the verified mission, or plan again in a while (the aircraft will have moved)."""
+        self.counters.plan_failures += 1
         if self.active is None:
             self._retry_plan_at_s = self.clock() + FIRST_PLAN_RETRY_S
         else:
@@ -511,6 +620,39 @@ class Supervisor:
                             max_items=self.settings.limits.max_items,
                             home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
 
+    def _check_items(self, items: list) -> None:
+        """The safety checks (SafetyError) and the autopilot's limits (SafetyError; warnings logged once).
+
+        A transit into the area (the leading positional items outside its margin) may lie as
+        far out as the aircraft is now plus two turn radii; everything after it as far as the margin.
+        """
+        limits = self._limits()
+        pose = self.history.latest()
+        turn_m = self.mission.vehicle.min_turn_radius_m
+        reach_m = 0.0 if pose is None else outside_m(limits.polygon_en_m, (pose.east_m, pose.north_m)) + 2 * turn_m
+        n = self._transit_items(items, limits) if reach_m > limits.margin_m else 0
+        unbounded = dataclasses.replace(limits, max_items=len(items))  # the count is checked once, on the whole
+        found = violations(items[:n], dataclasses.replace(unbounded, margin_m=reach_m)) + violations(items[n:], unbounded)
+        if len(items) > limits.max_items:
+            found.insert(0, f"{len(items)} items exceed the autopilot's limit of {limits.max_items}")
+        if found:
+            raise SafetyError(found)
+        v = self.mission.vehicle
+        result = check_flyable(self.autopilot_limits or AutopilotLimits.from_params(self.kind, {}),
+                               turn_radius_m=v.min_turn_radius_m, airspeed_m_s=v.airspeed_m_s, items=items)
+        self._warn_once(result.warnings)
+        enforce_flyable(result)
+
+    @staticmethod
+    def _transit_items(items: list, limits: SafetyLimits) -> int:
+        """How many leading items come before the first positional item within the area's margin."""
+        for k, item in enumerate(items):
+            if item.command in NAV_COMMANDS and not (limits.skip_seq0 and item.seq == 0):
+                e, n, _ = limits.origin.to_enu(item.lat_deg, item.lon_deg, limits.origin.alt_amsl_m)
+                if outside_m(limits.polygon_en_m, (float(e), float(n))) <= limits.margin_m:
+                    return k
+        return len(items)
+
     def _upload(self, doc: dict, path: np.ndarray) -> None:
         st = self.session.state
         plan_file = dataclasses.replace(plan_from_dict(doc, source="plan"), poses_enu=path)
@@ -520,7 +662,7 @@ class Supervisor:
         self._to(State.UPLOADING, f"{len(path)} poses")
         try:
             items = plan_to_items(plan_file, options)
-            enforce(items, self._limits())
+            self._check_items(items)
             set_auto = (self.settings.control.may_set_auto and not self.operator_has_control) or (
                 self.operator_has_control and self.settings.control.may_retake_control)
             config = UploadConfig(timeouts=self.settings.link.mission_timeouts.protocol(),
@@ -543,7 +685,7 @@ class Supervisor:
             self._event("upload_failed", error=str(err), vehicle_mission=getattr(holds, "value", None))
             if holds is VehicleMission.UNKNOWN:
                 self.announcer.say("UPLOAD FAILED: MISSION UNKNOWN", "error")
-                self.active = None  # we no longer know what the vehicle flies
+                self._mission_lost(f"upload failed: {err}")  # we no longer know what the vehicle flies
             else:
                 self.announcer.say("upload failed: old mission kept", "warning")
             self._after_failed_upload(state_before)
@@ -593,13 +735,16 @@ class Supervisor:
             self._start_plan(State.REPLANNING, why)
 
     def _finishing(self) -> None:
+        """The end action: RTL, or LOITER unless the vehicle already circles the mission's final loiter."""
         action = self.settings.control.end_action
-        if action == "rtl" and not self.operator_has_control:
-            mode = rtl_mode(self.kind)
+        flown = self.active is not None and self.active.progress.remaining_m() < 1.0
+        in_auto = self.kind is not None and self.session.state.custom_mode == self._auto_custom_mode()
+        if not self.operator_has_control and (action == "rtl" or (in_auto and not flown)):
+            mode = end_action_mode(self.kind, action)
             try:
                 self.session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol())
             except (CommandError, LinkError) as err:
-                log.error("RTL failed: %s", err)
+                log.error("%s failed: %s", mode.name, err)
                 self._event("end_action_failed", error=str(err))
         self._event("finished", action=action, flown_m=round(self.odometer.flown_m, 1))
         self._to(State.DONE, f"{action} after {self.odometer.flown_m:.0f} m")
