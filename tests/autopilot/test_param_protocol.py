@@ -102,3 +102,37 @@ def test_older_arduplane_names_are_read_when_the_new_ones_do_not_answer():
     assert limits.values["cruise_airspeed_m_s"] == pytest.approx(18.0) and limits.min_airspeed_m_s == 11.0
     assert limits.defaulted == {"loiter_radius_m": "WP_LOITER_RAD"} and limits.loiter_radius_m == 60.0
     assert any("WP_LOITER_RAD" in w for w in limits.warnings())
+
+
+def test_status_shows_the_limits_and_names_a_parameter_that_did_not_answer(capsys):
+    from tigris_companion.cli import main
+
+    params = {**default_params("ardupilot"), "ROLL_LIMIT_DEG": 30.0}
+    del params["NAVL1_PERIOD"]
+    with FakeVehicle(profile="ardupilot", params=params) as vehicle:
+        assert main(["status", "--connect", vehicle.url, "--once", "--gather-s", "0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "limits    roll 30 deg  cruise 12 m/s  min 9 m/s  waypoint radius 90 m  loiter radius 60 m" in out
+    assert "(defaults, no answer: NAVL1_PERIOD)" in out
+
+
+def test_upload_refuses_a_plan_the_autopilots_roll_limit_cannot_fly(tmp_path, capsys):
+    """The plan's 100 m turns at 20 m/s need 1.5 x 20^2 / (g tan 25 deg) = 131 m at a 25 deg roll limit."""
+    import json
+
+    from plan_builders import plan_dict
+
+    from tigris_companion.cli import main
+    from tigris_companion.errors import ExitCode
+
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(plan_dict()))
+    with FakeVehicle(profile="ardupilot", params={**default_params("ardupilot"), "ROLL_LIMIT_DEG": 25.0}) as vehicle:
+        assert main(["upload", str(path), "--connect", vehicle.url]) == ExitCode.SAFETY
+        assert vehicle.uploads_accepted == 0 and "MISSION_COUNT" not in vehicle.received
+    err = capsys.readouterr().err
+    assert "turn radius 100 m at 20 m/s" in err and "roll limit is 25 deg" in err and "at least 131 m" in err
+    with FakeVehicle(profile="ardupilot") as vehicle:  # the documented 45 deg: flyable
+        assert main(["upload", str(path), "--connect", vehicle.url]) == 0
+        assert vehicle.uploads_accepted == 1
+    assert "limits: turn radius 100 m at 20 m/s within the roll limit 45 deg" in capsys.readouterr().out

@@ -65,11 +65,12 @@ class FakeFlight:
     """A Supervisor (in this process) against a PlacedVehicle; `fly(hook, until)` runs it."""
 
     def __init__(self, tmp_path: Path, *, east_m: float, north_m: float, budget_m: float = 3000.0,
-                 faults=None, start_mode: int = ARDUPLANE_AUTO, wall_limit_s: float = 120.0, **settings_over):
+                 faults=None, params: dict[str, float] | None = None, start_mode: int = ARDUPLANE_AUTO,
+                 wall_limit_s: float = 120.0, **settings_over):
         self.mission_path = short_mission(tmp_path, budget_m)
         self.mission = load_mission(self.mission_path)
         self.vehicle = PlacedVehicle(self.mission.origin.geo(), east_m, north_m, profile="ardupilot", faults=faults,
-                                     stream_hz=10.0)
+                                     params=params, stream_hz=10.0)
         self.vehicle.custom_mode = start_mode
         self.data_dir = tmp_path / "runs"
         port = int(self.vehicle.url.rsplit(":", 1)[1])

@@ -17,7 +17,9 @@ from fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, UNIT_WATCHDOG_S, FakeF
 from fake_vehicle import Faults
 from sitl_flight import events
 from tigris_companion import geometry
+from tigris_companion.autopilot.limits import default_params
 from tigris_companion.autopilot.mavlink_ids import MavCmd
+from tigris_companion.service import supervisor
 from tigris_companion.service.supervisor import State
 
 pytestmark = pytest.mark.slow
@@ -114,4 +116,30 @@ def test_a_budget_that_runs_out_mid_plan_finishes_with_the_end_action(tmp_path, 
     assert "plan_dropped" in kinds and kinds.index("plan_dropped") < kinds.index("finished")
     assert flight.vehicle.custom_mode == ARDUPLANE_LOITER
     assert sup.odometer.flown_m >= 1500.0
+    _alive(flight)
+
+
+def test_a_mission_the_roll_limit_cannot_fly_is_not_uploaded_until_the_limit_allows_it(tmp_path, default_mission,
+                                                                                        monkeypatch):
+    """ROLL_LIMIT_DEG 25: the mission's 100 m turns at 20 m/s need 131 m. The service records the
+    limits, says so, uploads nothing and keeps checking; once the parameter is 45 it plans and flies."""
+    monkeypatch.setattr(supervisor, "LIMITS_RECHECK_S", 1.0)
+    east, north = _inside(default_mission)
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, params={**default_params("ardupilot"),
+                                                                      "ROLL_LIMIT_DEG": 25.0})
+    seen = {}
+
+    def hook(sup):
+        if sup.autopilot_limits is not None and "refused" not in seen:
+            seen["refused"] = (sup.state, sup.counters.uploads, flight.vehicle.uploads_accepted)
+            flight.vehicle.params.store.set("ROLL_LIMIT_DEG", 45.0)  # the operator fixes it
+
+    flight.fly(until=lambda sup: sup.counters.uploads >= 1, hook=hook)
+    assert seen["refused"] == (State.WAITING_FOR_VEHICLE, 0, 0)
+    ev = events(flight.data_dir)
+    refusals = [e for e in ev if e["event"] == "mission_not_flyable"]
+    assert len(refusals) == 1 and "roll limit is 25 deg" in refusals[0]["refusals"][0]
+    limits = json.loads((flight.store.run_dir / "autopilot_limits.json").read_text())
+    assert limits["params"]["ROLL_LIMIT_DEG"] == 45.0 and limits["defaulted"] == {}  # the last reading
+    assert flight.sup.counters.uploads == 1 and "STATUSTEXT" in flight.vehicle.received
     _alive(flight)

@@ -32,6 +32,7 @@ from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.param_protocol import ParamReader, ParamTimeouts
+from tigris_companion.autopilot.session import VehicleSession
 
 GRAVITY_M_S2 = 9.80665
 TURN_MARGIN = 1.5  # the mission's turn radius must be this many times the tightest turn the roll limit allows
@@ -165,11 +166,12 @@ def enforce_flyable(result: Flyability) -> None:
         raise SafetyError([f"not flyable by this autopilot: {r}" for r in result.refusals])
 
 
-def read_limits(session, kind: str, timeouts: ParamTimeouts = ParamTimeouts(), deadline_s: float | None = None
+def read_limits(session: VehicleSession, kind: str, timeouts: ParamTimeouts = ParamTimeouts(), deadline_s: float | None = None
                 ) -> AutopilotLimits:
     """Read the limits over a live ``VehicleSession``: the newest names, then older ones for the rest.
 
-    Raises ``LinkError`` if the link is lost; a name that does not answer is only missing.
+    Raises ``LinkError`` if the link is lost; a name that does not answer is only missing. When no
+    name answers at all (a vehicle without the parameter protocol) the older names are not tried.
     """
     specs = param_specs(kind)
     params: dict[str, float] = {}
@@ -181,4 +183,6 @@ def read_limits(session, kind: str, timeouts: ParamTimeouts = ParamTimeouts(), d
         reader = ParamReader(names, target_system=session.target_system,
                              target_component=session.target_component, timeouts=timeouts)
         params.update(session.run(reader, deadline_s=deadline_s).values)
+        if not params:
+            break  # nothing answered at all: the vehicle does not serve parameters, older names will not help
     return AutopilotLimits.from_params(kind, params)

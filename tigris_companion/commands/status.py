@@ -8,9 +8,12 @@ import sys
 
 from tigris_companion.argtypes import positive
 from tigris_companion.autopilot.cli_support import add_link_arguments, open_session
+from tigris_companion.autopilot.limits import AutopilotLimits, read_limits
+from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.session import VehicleSession
 
-HELP = "show a live one-screen view of the vehicle (mode, position, attitude, airspeed, mission, link)"
+HELP = "show a live one-screen view of the vehicle (mode, position, attitude, airspeed, mission, limits, link)"
+PARAM_TIMEOUTS = ParamTimeouts(timeout_s=0.5, retries=2)  # the limits are read once, at the start
 
 _CLEAR = "\x1b[H\x1b[2J"
 
@@ -33,8 +36,22 @@ def _fmt(value, spec: str, unit: str = "") -> str:
     return "-" if value is None else f"{format(value, spec)}{unit}"
 
 
-def render(session: VehicleSession) -> str:
-    """The screen: one line per group, each with its age."""
+def _limits_line(limits: AutopilotLimits | None) -> str:
+    if limits is None:
+        return "limits    - (not read: unknown autopilot)"
+    v = limits.values
+    text = (f"limits    roll {v['roll_limit_deg']:g} deg  cruise {v['cruise_airspeed_m_s']:g} m/s"
+            f"  min {v['min_airspeed_m_s']:g} m/s  waypoint radius {v['waypoint_radius_m']:g} m"
+            f"  loiter radius {v['loiter_radius_m']:g} m")
+    if "l1_period_s" in v:
+        text += f"  L1 period {v['l1_period_s']:g} s"
+    if limits.defaulted:
+        text += f"  (defaults, no answer: {', '.join(limits.defaulted.values())})"
+    return text
+
+
+def render(session: VehicleSession, limits: AutopilotLimits | None = None) -> str:
+    """The screen: one line per group, each with its age; `limits` as read at the start."""
     s = session.state
     now = session.clock()
     c = session.link.counters
@@ -56,6 +73,7 @@ def render(session: VehicleSession) -> str:
         f"   ({_age(session, 'home', now)})",
         f"mission   current {_fmt(s.mission_seq, 'd')} of {_fmt(s.mission_total, 'd')}  last reached "
         f"{_fmt(s.last_item_reached, 'd')}   ({_age(session, 'mission_current', now)})",
+        _limits_line(limits),
         f"link      rx {c.rx_messages}  tx {c.tx_messages}  garbage {c.garbage_bytes} B  bad CRC {c.bad_crc}"
         f"  unknown {c.unknown}  NaN {c.nan_fields}  filtered {c.filtered}  reconnects {c.reconnects}",
     ]
@@ -68,12 +86,14 @@ def run(args: argparse.Namespace) -> int:
     session = open_session(args)
     try:
         session.request_streams()
+        kind = session.state.kind
+        limits = read_limits(session, kind, PARAM_TIMEOUTS) if kind in ("ardupilot", "px4") else None
         clock = session.clock
         if args.once:
             end = clock() + args.gather_s
             while clock() < end:
                 session.pump(0.05)
-            print(render(session))
+            print(render(session, limits))
             return 0
         end = math.inf if args.duration_s is None else clock() + args.duration_s
         period = 1.0 / args.refresh_hz
@@ -82,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             next_draw = clock() + period
             while clock() < next_draw:
                 session.pump(0.05)
-            print((_CLEAR if live else "") + render(session) + ("" if live else "\n"), flush=True)
+            print((_CLEAR if live else "") + render(session, limits) + ("" if live else "\n"), flush=True)
     finally:
         session.link.close()
     return 0

@@ -16,6 +16,7 @@ from tigris_companion.autopilot.cli_support import (
     protocol_timeouts,
     safety_limits,
 )
+from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.plan_file import load_plan
@@ -77,6 +78,13 @@ def run(args: argparse.Namespace) -> int:
         safety.enforce(items, safety_limits(args, kind, plan, None if home is None else home[2]))
         print(f"safety: {len(items)} items inside the area (+{args.margin_m:g} m), altitudes in "
               f"[{plan.alt_min_agl_m:g}, {plan.alt_max_agl_m:g}] m, count <= {args.max_items}")
+        limits = read_limits(session, kind)
+        flyable = check_flyable(limits, turn_radius_m=plan.min_turn_radius_m, airspeed_m_s=plan.airspeed_m_s, items=items)
+        for warning in flyable.warnings:
+            print(f"limits: warning: {warning}")
+        enforce_flyable(flyable)
+        print(f"limits: turn radius {plan.min_turn_radius_m:g} m at {plan.airspeed_m_s:g} m/s within the roll limit "
+              f"{limits.roll_limit_deg:g} deg, above the minimum airspeed {limits.min_airspeed_m_s:g} m/s")
 
         timeouts, command_timeouts = protocol_timeouts(args)
         config = UploadConfig(
