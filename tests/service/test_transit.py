@@ -55,3 +55,16 @@ def test_a_budget_the_transit_uses_up_leaves_a_transit_only_plan(default_mission
     prob = BeliefGrid.from_mission(default_mission).prob.copy()
     plan = plan_request(PlanRequest(default_mission, prob, start, 1500.0, "tigris", 0, 0.2))
     assert plan.budget_m == 0.0 and outside_m(area, plan.poses_enu[-1]) == 0.0  # it ends inside, then loiters
+
+
+def test_a_start_at_the_edge_heading_out_gets_a_transit_back_in(default_mission):
+    """Inside the margin but flying away from the area, no edge of the tree fits the margin."""
+    area = default_mission.area_en_m
+    west = float(area[:, 0].min())
+    start = (west - default_mission.area.margin_m + 5.0, float(np.median(area[:, 1])), 120.0, np.pi)  # heading west
+    prob = BeliefGrid.from_mission(default_mission).prob.copy()
+    plan = plan_request(PlanRequest(default_mission, prob, start, 3000.0, "tigris", 0, 0.3))
+    assert plan.poses_enu[0] == pytest.approx(start) and len(plan.poses_enu) > 100
+    out = geometry.distance_outside_m(area, plan.poses_enu[:, 0], plan.poses_enu[:, 1])
+    assert out.max() < default_mission.area.margin_m + 2 * default_mission.vehicle.min_turn_radius_m
+    assert out[-1] <= default_mission.area.margin_m

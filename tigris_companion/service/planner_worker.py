@@ -48,25 +48,37 @@ def problem_for(request: PlanRequest) -> Problem:
 _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mission, with its tree
 
 
+def _search(request: PlanRequest) -> Plan:
+    previous = _previous.get(request.mission.name) if request.reuse_tree else None
+    plan = run_planner(problem_for(request), request.planner, seed=request.seed, time_limit_s=request.time_limit_s,
+                       reuse=previous)
+    _previous[request.mission.name] = plan
+    return plan
+
+
+def _after_transit(request: PlanRequest) -> tuple[np.ndarray, PlanRequest]:
+    """The transit into the area from the request's start, and the request from its end with the budget left."""
+    m = request.mission
+    transit = transit_path(m.area_en_m, request.start, m.vehicle.min_turn_radius_m, m.planner.sample_spacing_m)
+    return transit, dataclasses.replace(request, start=tuple(float(v) for v in transit[-1]),
+                                        budget_m=max(request.budget_m - float(arc_length_m(transit)[-1]), 0.0))
+
+
 def plan_request(request: PlanRequest) -> Plan:
     """Run one request (in the worker, or in-process); the returned plan carries no tree.
 
-    A start outside the area's margin first gets a Dubins transit to the nearest pose inside
-    (service/transit.py); the search starts there with the budget the transit left, and the
-    returned path is the transit followed by the search. A plan whose search found no edge
-    (no budget left for one, a start the tree cannot extend) has a path of one pose.
+    A start outside the area's margin, or one the tree cannot extend (at the edge, heading out),
+    gets a Dubins transit to the nearest pose inside first (service/transit.py); the search starts
+    there with the budget the transit left, and the returned path is the transit followed by the
+    search. A plan whose search still found no edge (no budget left for one) ends where the transit does.
     """
-    mission = request.mission
     transit = np.empty((0, 4))
-    if outside_m(mission.area_en_m, request.start) > mission.area.margin_m:
-        transit = transit_path(mission.area_en_m, request.start, mission.vehicle.min_turn_radius_m,
-                               mission.planner.sample_spacing_m)
-        request = dataclasses.replace(request, start=tuple(float(v) for v in transit[-1]),
-                                      budget_m=max(request.budget_m - float(arc_length_m(transit)[-1]), 0.0))
-    previous = _previous.get(mission.name) if request.reuse_tree else None
-    plan = run_planner(problem_for(request), request.planner, seed=request.seed, time_limit_s=request.time_limit_s,
-                       reuse=previous)
-    _previous[mission.name] = plan
+    if outside_m(request.mission.area_en_m, request.start) > request.mission.area.margin_m:
+        transit, request = _after_transit(request)
+    plan = _search(request)
+    if len(plan.poses_enu) < 2 and len(transit) == 0:
+        transit, request = _after_transit(request)
+        plan = _search(request)
     # the tree stays here; only the plan crosses back
     return dataclasses.replace(plan, search=None, poses_enu=join_paths(transit, plan.poses_enu))
 

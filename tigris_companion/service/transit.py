@@ -1,9 +1,10 @@
 """Getting into the search area from outside it (pure): the entry pose and the Dubins transit to it.
 
 An aircraft outside the area widened by its margin cannot start a search there: every edge of
-the tree must stay within the margin. The service then flies a Dubins transit to the nearest
-pose inside (on the boundary point nearest the aircraft, `ENTRY_INSET_TURNS` turn radii deep,
-heading on inwards) and searches from there; the transit is charged to the budget.
+the tree must stay within the margin (nor can one at the edge heading out). The service then
+flies a Dubins transit to the nearest pose inside (`ENTRY_INSET_TURNS` turn radii in from the
+boundary point nearest the aircraft, heading inwards) and searches from there; the transit is
+charged to the budget.
 """
 
 from __future__ import annotations
@@ -27,15 +28,17 @@ def _nearest_boundary_point(polygon_en_m: np.ndarray, east_m: float, north_m: fl
 
 
 def entry_pose(polygon_en_m: np.ndarray, start: np.ndarray, inset_m: float) -> np.ndarray:
-    """The pose (east_m, north_m, up_m, yaw_rad) inside the area nearest `start`, heading inwards.
+    """The pose (east_m, north_m, up_m, yaw_rad) `inset_m` inside the boundary point nearest `start`, heading inwards.
 
     On a concave boundary the inset point may fall outside; the inset is halved until it lies
     inside, and the area's vertex mean is the last resort.
     """
     start = np.asarray(start, dtype=float)
     edge = _nearest_boundary_point(polygon_en_m, start[0], start[1])
-    away = edge - start[:2]
-    direction = away / max(float(np.linalg.norm(away)), 1e-9)
+    inwards = edge - start[:2]  # from outside, towards the boundary; from inside, away from it
+    if geometry.contains(polygon_en_m, start[0], start[1]).all():
+        inwards = -inwards
+    direction = inwards / max(float(np.linalg.norm(inwards)), 1e-9)
     depth = inset_m
     point = polygon_en_m.mean(axis=0)
     for _ in range(6):
