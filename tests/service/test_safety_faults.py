@@ -143,3 +143,30 @@ def test_a_mission_the_roll_limit_cannot_fly_is_not_uploaded_until_the_limit_all
     assert limits["params"]["ROLL_LIMIT_DEG"] == 45.0 and limits["defaulted"] == {}  # the last reading
     assert flight.sup.counters.uploads == 1 and "STATUSTEXT" in flight.vehicle.received
     _alive(flight)
+
+
+def test_a_mission_changed_on_the_vehicle_during_a_link_loss_stops_auto(tmp_path, default_mission):
+    """The search flies a verified mission in AUTO; the vehicle goes silent for 4 s (link_timeout_s
+    3) and comes back holding a mission that differs from the verified one: LOITER until a
+    verified upload, which this vehicle no longer allows."""
+    import threading
+
+    east, north = _inside(default_mission)
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north)
+    cut = {}
+
+    def hook(sup):
+        if not cut and sup.state is State.SEARCHING and sup.counters.uploads >= 1:
+            flight.vehicle.faults.corrupt_download_seq = 3
+            cut["thread"] = threading.Thread(target=flight.vehicle.restart, args=(4.0,))
+            cut["thread"].start()
+
+    flight.fly(until=lambda sup: sup.counters.upload_failures >= 1, hook=hook)
+    cut["thread"].join()
+    kinds = [e["event"] for e in events(flight.data_dir)]
+    assert kinds.index("link_lost") < kinds.index("link_restored") < kinds.index("reverify_differs")
+    assert kinds.index("reverify_differs") < kinds.index("safe_mode")
+    assert flight.sup.counters.safe_mode_switches == 1 and flight.vehicle.custom_mode == ARDUPLANE_LOITER
+    after = flight.modes[flight.modes.index(ARDUPLANE_LOITER):]
+    assert ARDUPLANE_AUTO not in after
+    _alive(flight)

@@ -13,6 +13,12 @@ Operator authority: once the search is flying in AUTO, a mode change the service
 command hands control to the operator. The service then stops commanding modes and uploads,
 keeps folding observations into the belief, and resumes when the vehicle is back in AUTO (or,
 with `control.may_retake_control`, switches it back to AUTO at the next replan).
+
+Safety: AUTO is set only over a verified mission; a vehicle left in AUTO over a mission the
+service no longer knows is switched to the `end_action` mode (with `control.may_set_auto`) or
+reported. Nothing the vehicle or the planner does ends the loop (a plan with no edge, an
+aircraft outside the area, a refused or failed upload are states); an unexpected error does,
+as `ServiceFailure` (exit 1, restarted by systemd). docs/service.md has the rules.
 """
 
 from __future__ import annotations
