@@ -26,9 +26,10 @@ pytestmark = pytest.mark.slow
 
 
 def _alive(flight: FakeFlight) -> None:
-    """The loop ran to the end: watchdog pings throughout, and our HEARTBEAT at about 1 Hz."""
+    """The loop ran to the end: WATCHDOG=1 never further apart than the unit's WatchdogSec (a
+    parameter read or an upload blocks the loop for a few seconds), and our HEARTBEAT at about 1 Hz."""
     assert flight.max_watchdog_gap_s() < UNIT_WATCHDOG_S, flight.max_watchdog_gap_s()
-    assert len(flight.watchdog_s) >= flight.wall_s  # one every 0.5 s
+    assert len(flight.watchdog_s) >= flight.wall_s / 4  # one every 0.5 s while the loop is not blocked
     ours = [h for h in flight.vehicle.peer_heartbeats if h[1] == 191]
     assert len(ours) >= 0.5 * flight.wall_s
 
@@ -122,11 +123,14 @@ def test_a_budget_that_runs_out_mid_plan_finishes_with_the_end_action(tmp_path, 
 def test_a_mission_the_roll_limit_cannot_fly_is_not_uploaded_until_the_limit_allows_it(tmp_path, default_mission,
                                                                                         monkeypatch):
     """ROLL_LIMIT_DEG 25: the mission's 100 m turns at 20 m/s need 131 m. The service records the
-    limits, says so, uploads nothing and keeps checking; once the parameter is 45 it plans and flies."""
+    limits, says so, uploads nothing and keeps checking; once the parameter is 45 it plans and flies.
+    NAVL1_PERIOD does not answer: its default (17 s, libraries/AP_L1_Control/AP_L1_Control.cpp
+    `AP_GROUPINFO("PERIOD", 0, AP_L1_Control, _L1_period, 17)`) is used and the warning names it."""
     monkeypatch.setattr(supervisor, "LIMITS_RECHECK_S", 1.0)
     east, north = _inside(default_mission)
-    flight = FakeFlight(tmp_path, east_m=east, north_m=north, params={**default_params("ardupilot"),
-                                                                      "ROLL_LIMIT_DEG": 25.0})
+    params = {**default_params("ardupilot"), "ROLL_LIMIT_DEG": 25.0}
+    del params["NAVL1_PERIOD"]  # does not answer: named in a warning, its default used
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, params=params)
     seen = {}
 
     def hook(sup):
@@ -140,7 +144,10 @@ def test_a_mission_the_roll_limit_cannot_fly_is_not_uploaded_until_the_limit_all
     refusals = [e for e in ev if e["event"] == "mission_not_flyable"]
     assert len(refusals) == 1 and "roll limit is 25 deg" in refusals[0]["refusals"][0]
     limits = json.loads((flight.store.run_dir / "autopilot_limits.json").read_text())
-    assert limits["params"]["ROLL_LIMIT_DEG"] == 45.0 and limits["defaulted"] == {}  # the last reading
+    assert limits["params"]["ROLL_LIMIT_DEG"] == 45.0  # the last reading
+    assert limits["defaulted"] == {"l1_period_s": "NAVL1_PERIOD"} and limits["values"]["l1_period_s"] == 17.0
+    warnings = [e["warning"] for e in ev if e["event"] == "autopilot_warning"]
+    assert len(warnings) == 1 and warnings[0].startswith("NAVL1_PERIOD did not answer")  # logged once
     assert flight.sup.counters.uploads == 1 and "STATUSTEXT" in flight.vehicle.received
     _alive(flight)
 

@@ -427,11 +427,14 @@ class Supervisor:
                                target_component=self.session.target_component, command=int(MavCmd.REQUEST_MESSAGE),
                                param1=float(MsgId.HOME_POSITION))
             return
-        if st.lat_deg is None or self.history.latest() is None or not self._check_autopilot_limits():
+        if st.lat_deg is None or self.history.latest() is None:
             return
-        self.history.set_home_alt_amsl_m(st.home_alt_amsl_m)
-        self._event("vehicle_known", autopilot=self.kind, mode=st.mode, streams=self._streams_how)
-        self.notifier.ready(f"vehicle {self.kind} in {st.mode}")
+        if not self.notifier.is_ready:  # the vehicle is known: READY=1 once, the watchdog from now on
+            self.history.set_home_alt_amsl_m(st.home_alt_amsl_m)
+            self._event("vehicle_known", autopilot=self.kind, mode=st.mode, streams=self._streams_how)
+            self.notifier.ready(f"vehicle {self.kind} in {st.mode}")
+        if not self._check_autopilot_limits():
+            return
         if self.active is not None:  # restored after a restart
             self._to(State.SEARCHING, "resuming the restored mission")
             self._reverify()
