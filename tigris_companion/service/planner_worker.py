@@ -20,8 +20,11 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
+from tigris_companion.planning.evaluate import arc_length_m
 from tigris_companion.planning.plan import Plan, run_planner
 from tigris_companion.planning.problem import Problem
+from tigris_companion.service.replan import join_paths
+from tigris_companion.service.transit import outside_m, transit_path
 
 
 @dataclass(frozen=True)
@@ -45,13 +48,39 @@ def problem_for(request: PlanRequest) -> Problem:
 _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mission, with its tree
 
 
-def plan_request(request: PlanRequest) -> Plan:
-    """Run one request (in the worker, or in-process); the returned plan carries no tree."""
+def _search(request: PlanRequest) -> Plan:
     previous = _previous.get(request.mission.name) if request.reuse_tree else None
     plan = run_planner(problem_for(request), request.planner, seed=request.seed, time_limit_s=request.time_limit_s,
                        reuse=previous)
     _previous[request.mission.name] = plan
-    return dataclasses.replace(plan, search=None)  # the tree stays here; only the plan crosses back
+    return plan
+
+
+def _after_transit(request: PlanRequest) -> tuple[np.ndarray, PlanRequest]:
+    """The transit into the area from the request's start, and the request from its end with the budget left."""
+    m = request.mission
+    transit = transit_path(m.area_en_m, request.start, m.vehicle.min_turn_radius_m, m.planner.sample_spacing_m)
+    return transit, dataclasses.replace(request, start=tuple(float(v) for v in transit[-1]),
+                                        budget_m=max(request.budget_m - float(arc_length_m(transit)[-1]), 0.0))
+
+
+def plan_request(request: PlanRequest) -> Plan:
+    """Run one request (in the worker, or in-process); the returned plan carries no tree.
+
+    A start outside the area's margin, or one the tree cannot extend (at the edge, heading out),
+    gets a Dubins transit to the nearest pose inside first (service/transit.py); the search starts
+    there with the budget the transit left, and the returned path is the transit followed by the
+    search. A plan whose search still found no edge (no budget left for one) ends where the transit does.
+    """
+    transit = np.empty((0, 4))
+    if outside_m(request.mission.area_en_m, request.start) > request.mission.area.margin_m:
+        transit, request = _after_transit(request)
+    plan = _search(request)
+    if len(plan.poses_enu) < 2 and len(transit) == 0:
+        transit, request = _after_transit(request)
+        plan = _search(request)
+    # the tree stays here; only the plan crosses back
+    return dataclasses.replace(plan, search=None, poses_enu=join_paths(transit, plan.poses_enu))
 
 
 PARENT_CHECK_S = 1.0  # how often the worker checks that the service is still alive
