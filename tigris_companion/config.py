@@ -19,9 +19,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from tigris_companion import geometry
 from tigris_companion.errors import Problem
 from tigris_companion.geo import Origin as GeoOrigin
+from tigris_companion.package_data import MISSION_DIR
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
-DEFAULT_MISSION = Path(__file__).resolve().parent.parent / "mission" / "default.yaml"
+DEFAULT_MISSION = MISSION_DIR / "default.yaml"
 
 Point = tuple[float, float]
 

@@ -21,6 +21,7 @@ class ExitCode(IntEnum):
     SAFETY = 4  # a mission would violate the configured limits; nothing was sent
     LINK = 5  # the vehicle link failed or the vehicle did not answer
     MISSION = 6  # a MAVLink mission transfer or mode change failed
+    MISSING_EXTRA = 7  # the command needs an optional extra that is not installed (e.g. [sitl])
     INTERRUPTED = 130  # Ctrl-C / SIGINT
 
 

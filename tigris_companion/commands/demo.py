@@ -8,6 +8,7 @@ from pathlib import Path
 
 from tigris_companion.argtypes import positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.extras import require_extra
 from tigris_companion.service.demo import DemoOptions, run_demo
 
 HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and write a report folder"
@@ -27,6 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    require_extra("sitl")  # the SITL runs as its own process: find out here, not in its log
     mission = load_mission(args.mission)
     out = args.out or Path("out") / f"demo-{args.planner}"
     opts = DemoOptions(mission_path=args.mission, out_dir=out, planner=args.planner, speedup=args.speedup,

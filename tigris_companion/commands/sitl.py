@@ -11,6 +11,7 @@ from pathlib import Path
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.argtypes import non_negative, positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.extras import require_extra
 from tigris_companion.sitl.flight import StartPose
 from tigris_companion.sitl.runner import SitlSession, SitlSettings, parse_udp_url
 
@@ -102,6 +103,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    require_extra("sitl")
     mission = load_mission(args.mission)
     settings = SitlSettings(
         mavlink_url=args.mavlink,

@@ -1,9 +1,11 @@
 """The one adapter to JSBSim: load the project's airframe, step it, read its true state.
 
-Nothing else in the project imports ``jsbsim``. The airframe is read from
-``sim/jsbsim_aircraft/`` through the package's path setters (nothing is written into
-site-packages). Frames at this edge: geodetic position, NED velocities, heading from north
-clockwise (the MAVLink convention); JSBSim's feet and knots never leave this module.
+Nothing else in the project imports ``jsbsim``, and this module only when a model is built
+(it is the ``[sitl]`` extra, which the aircraft does not install). The airframe is read from
+``sim/jsbsim_aircraft/`` (``tigris_companion/jsbsim_aircraft/`` in a wheel) through the
+package's path setters (nothing is written into site-packages). Frames at this edge:
+geodetic position, NED velocities, heading from north clockwise (the MAVLink convention);
+JSBSim's feet and knots never leave this module.
 """
 
 from __future__ import annotations
@@ -13,11 +15,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import jsbsim
-
 from tigris_companion.errors import TigrisError
+from tigris_companion.package_data import AIRCRAFT_DIR
 
-AIRCRAFT_DIR = Path(__file__).resolve().parents[2] / "sim" / "jsbsim_aircraft"
 MODEL_NAME = "tigris_uav"
 FT_M = 0.3048
 _SPINUP_THROTTLE = 0.027  # one step at this throttle spins the prop from rest to ~3000 rpm
@@ -87,6 +87,8 @@ class JSBSimModel:
     def __init__(self, rate_hz: float = 120.0, aircraft_dir: Path = AIRCRAFT_DIR):
         if rate_hz <= 0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
+        import jsbsim  # the [sitl] extra: the aircraft never builds a model
+
         os.environ.setdefault("JSBSIM_DEBUG", "0")  # JSBSim reads it when the executive is built
         root = Path(aircraft_dir).resolve()
         self._fdm = jsbsim.FGFDMExec(str(root))
