@@ -216,3 +216,18 @@ def test_the_wheel_check_fails_for_a_dependency_without_aarch64_wheels(tmp_path)
     assert done.returncode == EXIT_MISSING, done.stdout + done.stderr
     verdict = done.stdout.splitlines()[-1]
     assert verdict.startswith("wheel check FAILED: 1 of ") and "jsbsim==1.2 (linux-aarch64, Python 3.11" in verdict
+
+
+# --- the start-up bench's /proc readers (docs/deployment.md's memory figures) -------------------
+
+def test_the_startup_bench_sums_a_process_and_its_children():
+    """`_tree` finds a child process, `_status_kb` reads its VmRSS, and a finished one reads 0."""
+    from tigris_companion.bench.startup_bench import _status_kb, _tree
+
+    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    try:
+        assert {os.getpid(), child.pid} <= set(_tree(os.getpid()))
+        assert _status_kb(child.pid, "VmRSS") > 1000  # a Python interpreter: several MB
+    finally:
+        child.communicate(b"")
+    assert _status_kb(child.pid, "VmRSS") == 0
