@@ -43,7 +43,7 @@ def _checkout_packages() -> set[str]:
 
 # --- the base package without jsbsim ---------------------------------------------------------
 
-def test_every_module_outside_a_built_model_imports_without_jsbsim():
+def test_every_module_imports_without_jsbsim():
     """Importing the whole package (the SITL's modules too) never needs jsbsim: only building a
     JSBSimModel does, so no command can fail at import time on the aircraft."""
     code = NO_JSBSIM + (
