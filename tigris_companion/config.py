@@ -4,7 +4,10 @@
 polygon shape, priors inside the area) and raises one `ConfigError` listing every problem
 with its key path and YAML line. The returned `Mission` holds only local-frame geometry:
 vertices given as latitude/longitude are converted to east/north metres about `origin`.
-The schema is documented key by key in docs/mission-file.md.
+The schema is documented key by key in docs/mission-file.md, with the limits below
+(docs/mission-file.md, "Limits"): every number finite and within a range that makes sense
+geometrically, bounded list lengths and a bounded grid, so that no file, however hostile,
+makes loading or planning allocate without bound, divide by zero or run for minutes.
 """
 
 from __future__ import annotations
@@ -23,11 +26,23 @@ from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
 DEFAULT_MISSION = Path(__file__).resolve().parent.parent / "mission" / "default.yaml"
 
-Point = tuple[float, float]
+MAX_COORD_M = 1_000_000.0  # |east|, |north| of any local point [m]
+MAX_POLYGON_VERTICES = 2_000  # per polygon (the self-intersection check is bounded by it)
+MAX_PRIOR_SHAPES = 100  # Gaussians
+MAX_TABLE_ROWS = 1_000  # sensor table
+MAX_LATLON_DROP_M = 2_000.0  # a lat/lon point this far below the origin's tangent plane (~160 km away) is refused
+MAX_GRID_CELLS = 1_000_000  # belief cells over the area's bounding box (8 MB per float64 layer)
+MAX_PRIOR_POLYGONS = 20  # each is rasterised over the whole grid
+
+Metres = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
+Point = tuple[Metres, Metres]
+LatLon = tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)]]
+Polygon = Annotated[list[Point], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
+LatLonPolygon = Annotated[list[LatLon], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class OriginConfig(_Strict):
@@ -57,8 +72,8 @@ class _Placed(_Strict):
 
 
 class AreaConfig(_Placed):
-    polygon_en_m: list[Point] | None = Field(default=None, min_length=3)
-    polygon_latlon_deg: list[Point] | None = Field(default=None, min_length=3)
+    polygon_en_m: Polygon | None = None
+    polygon_latlon_deg: LatLonPolygon | None = None
     margin_m: float = Field(default=150.0, ge=0, le=5000)  # how far outside the polygon the path may turn
 
     @classmethod
@@ -67,15 +82,15 @@ class AreaConfig(_Placed):
 
 
 class GridConfig(_Strict):
-    cell_size_m: float = Field(gt=0, le=1000)
+    cell_size_m: float = Field(ge=1, le=1000)
 
 
 class GaussianPrior(_Placed):
     """A Gaussian bump of belief: `peak` at the centre, falling off with `sigma_m`."""
 
     center_en_m: Point | None = None
-    center_latlon_deg: Point | None = None
-    sigma_m: float = Field(gt=0)
+    center_latlon_deg: LatLon | None = None
+    sigma_m: float = Field(ge=1, le=MAX_COORD_M)
     peak: float = Field(gt=0, le=1)
 
     @classmethod
@@ -86,8 +101,8 @@ class GaussianPrior(_Placed):
 class PolygonPrior(_Placed):
     """A region of uniform belief (e.g. a trail corridor or a lake shore)."""
 
-    polygon_en_m: list[Point] | None = Field(default=None, min_length=3)
-    polygon_latlon_deg: list[Point] | None = Field(default=None, min_length=3)
+    polygon_en_m: Polygon | None = None
+    polygon_latlon_deg: LatLonPolygon | None = None
     probability: float = Field(ge=0, le=1)
 
     @classmethod
@@ -97,8 +112,8 @@ class PolygonPrior(_Placed):
 
 class PriorConfig(_Strict):
     background_probability: float = Field(ge=0, lt=1)
-    gaussians: list[GaussianPrior] = Field(default_factory=list)
-    polygons: list[PolygonPrior] = Field(default_factory=list)
+    gaussians: list[GaussianPrior] = Field(default_factory=list, max_length=MAX_PRIOR_SHAPES)
+    polygons: list[PolygonPrior] = Field(default_factory=list, max_length=MAX_PRIOR_POLYGONS)
 
 
 class AltitudeBand(_Strict):
@@ -115,9 +130,9 @@ class AltitudeBand(_Strict):
 class StartPose(_Strict):
     """Where planning starts when no vehicle position is known; heading is a compass heading."""
 
-    east_m: float
-    north_m: float
-    alt_agl_m: float = Field(gt=0)
+    east_m: Metres
+    north_m: Metres
+    alt_agl_m: float = Field(gt=0, le=5000)
     heading_deg: float = Field(ge=0, lt=360)
 
     @property
@@ -127,8 +142,8 @@ class StartPose(_Strict):
 
 
 class VehicleConfig(_Strict):
-    airspeed_m_s: float = Field(gt=0, le=100)
-    min_turn_radius_m: float = Field(gt=0, le=5000)
+    airspeed_m_s: float = Field(ge=1, le=100)
+    min_turn_radius_m: float = Field(ge=1, le=5000)
     altitude_agl_m: AltitudeBand
     max_climb_angle_deg: float = Field(gt=0, le=45)
     budget_m: float = Field(gt=0, le=1_000_000)
@@ -138,8 +153,8 @@ class VehicleConfig(_Strict):
 class CameraConfig(_Strict):
     """A forward-facing camera at a fixed pitch, measured from straight down (nadir)."""
 
-    hfov_deg: float = Field(gt=0, lt=180)
-    vfov_deg: float = Field(gt=0, lt=180)
+    hfov_deg: float = Field(ge=1, le=150)  # a pinhole model: wider lenses need another model
+    vfov_deg: float = Field(ge=1, le=150)
     pitch_from_nadir_deg: float = Field(ge=0, lt=90)
 
     @model_validator(mode="after")
@@ -156,19 +171,19 @@ class LogisticSensor(_Strict):
     """The paper's equation (1): TPR(r) = 1 / (a + exp(b (r - c))) up to `cutoff_m`, 0.5 beyond."""
 
     model: Literal["logistic"]
-    a: float = Field(ge=1)
-    b_per_m: float = Field(gt=0)
-    c_m: float
-    cutoff_m: float = Field(gt=0)
+    a: float = Field(ge=1, le=1e6)
+    b_per_m: float = Field(gt=0, le=10)
+    c_m: float = Field(ge=-MAX_COORD_M, le=MAX_COORD_M)
+    cutoff_m: float = Field(gt=0, le=MAX_COORD_M)
 
 
 class TableSensor(_Strict):
     """TPR by range, linearly interpolated; 0.5 beyond `cutoff_m`."""
 
     model: Literal["table"]
-    range_m: list[float] = Field(min_length=2)
-    tpr: list[float] = Field(min_length=2)
-    cutoff_m: float = Field(gt=0)
+    range_m: list[float] = Field(min_length=2, max_length=MAX_TABLE_ROWS)
+    tpr: list[float] = Field(min_length=2, max_length=MAX_TABLE_ROWS)
+    cutoff_m: float = Field(gt=0, le=MAX_COORD_M)
 
     @model_validator(mode="after")
     def _table_shape(self):
@@ -188,26 +203,26 @@ SensorConfig = Annotated[Union[LogisticSensor, TableSensor], Field(discriminator
 class RewardConfig(_Strict):
     """The paper's R_p (positive, belief >= 0.5) and R_n (negative, belief < 0.5) weights."""
 
-    positive_weight: float = Field(ge=0)
-    negative_weight: float = Field(ge=0)
+    positive_weight: float = Field(ge=0, le=1e6)
+    negative_weight: float = Field(ge=0, le=1e6)
 
 
 class PlannerConfig(_Strict):
-    extend_distance_m: float = Field(gt=0)
-    near_radius_m: float = Field(gt=0)
-    prune_radius_m: float = Field(ge=0)
+    extend_distance_m: float = Field(ge=1, le=100_000)
+    near_radius_m: float = Field(gt=0, le=MAX_COORD_M)
+    prune_radius_m: float = Field(ge=0, le=MAX_COORD_M)
     time_limit_s: float = Field(default=5.0, gt=0, le=3600)
-    iterations: int | None = Field(default=None, gt=0)
-    seed: int = Field(default=0, ge=0)
-    eval_piece_m: float | None = Field(default=None, gt=0)
-    sample_spacing_m: float = Field(default=10.0, gt=0, le=50)
+    iterations: int | None = Field(default=None, gt=0, le=10_000_000)
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)
+    eval_piece_m: float | None = Field(default=None, ge=1, le=100_000)
+    sample_spacing_m: float = Field(default=10.0, ge=1, le=50)  # pose spacing of sampled paths: budget_m / it poses
     viewpoint_v: float = Field(default=0.6, ge=-1, le=1)  # image row informed samples aim at (1 = bottom edge)
 
 
 class Mission(_Strict):
     """A whole mission file, with every shape resolved to local east/north metres."""
 
-    name: str = Field(min_length=1)
+    name: str = Field(min_length=1, max_length=200)
     origin: OriginConfig
     area: AreaConfig
     grid: GridConfig
@@ -223,23 +238,26 @@ class Mission(_Strict):
         """Convert every latitude/longitude form to local metres, so later code reads one form."""
         origin = self.origin.geo()
 
-        def en(points):
+        def en(points, key: str):
             lat, lon = np.asarray(points, dtype=float).T
-            east, north, _ = origin.to_enu(lat, lon, np.full_like(lat, origin.alt_amsl_m))
+            east, north, up = origin.to_enu(lat, lon, np.full_like(lat, origin.alt_amsl_m))
+            if np.any(np.abs(up) > MAX_LATLON_DROP_M):  # far away (or beyond the horizon): not flat ground
+                raise ValueError(f"{key} lies too far from the origin for a flat local frame (the Earth curves "
+                                 f"{float(np.max(np.abs(up))):.0f} m away from its tangent plane; at most {MAX_LATLON_DROP_M:g} m)")
             return [(float(e), float(n)) for e, n in zip(np.atleast_1d(east), np.atleast_1d(north))]
 
         updates: dict[str, Any] = {}
         if self.area.polygon_latlon_deg is not None:
-            updates["area"] = AreaConfig(polygon_en_m=en(self.area.polygon_latlon_deg), margin_m=self.area.margin_m)
+            updates["area"] = AreaConfig(polygon_en_m=en(self.area.polygon_latlon_deg, "area.polygon_latlon_deg"), margin_m=self.area.margin_m)
         gaussians = [
             g if g.center_latlon_deg is None
-            else g.model_copy(update={"center_en_m": en([g.center_latlon_deg])[0], "center_latlon_deg": None})
-            for g in self.prior.gaussians
+            else g.model_copy(update={"center_en_m": en([g.center_latlon_deg], f"prior.gaussians[{k}].center_latlon_deg")[0], "center_latlon_deg": None})
+            for k, g in enumerate(self.prior.gaussians)
         ]
         polygons = [
             p if p.polygon_latlon_deg is None
-            else p.model_copy(update={"polygon_en_m": en(p.polygon_latlon_deg), "polygon_latlon_deg": None})
-            for p in self.prior.polygons
+            else p.model_copy(update={"polygon_en_m": en(p.polygon_latlon_deg, f"prior.polygons[{k}].polygon_latlon_deg"), "polygon_latlon_deg": None})
+            for k, p in enumerate(self.prior.polygons)
         ]
         updates["prior"] = self.prior.model_copy(update={"gaussians": gaussians, "polygons": polygons})
         self.__dict__.update(updates)  # frozen to users; this validator is the one writer
@@ -257,9 +275,32 @@ class Mission(_Strict):
         return self.planner.eval_piece_m or self.planner.extend_distance_m
 
 
+def _extent_problems(m: Mission) -> list[Problem]:
+    """Shapes given as latitude/longitude far from the origin, and grids too large to allocate."""
+    problems: list[Problem] = []
+    shapes = [("area", np.asarray(m.area.polygon_en_m, dtype=float))]
+    shapes += [(f"prior.gaussians[{k}]", np.asarray([g.center_en_m], dtype=float)) for k, g in enumerate(m.prior.gaussians)]
+    shapes += [(f"prior.polygons[{k}]", np.asarray(p.polygon_en_m, dtype=float)) for k, p in enumerate(m.prior.polygons)]
+    for key, points in shapes:
+        if not np.all(np.abs(points) <= MAX_COORD_M):
+            problems.append(Problem(key, f"lies more than {MAX_COORD_M / 1000:g} km from the origin"))
+    if problems:
+        return problems
+    area = shapes[0][1]
+    width_m, height_m = area.max(axis=0) - area.min(axis=0)
+    cells = math.ceil(width_m / m.grid.cell_size_m) * math.ceil(height_m / m.grid.cell_size_m)
+    if cells > MAX_GRID_CELLS:
+        problems.append(Problem("grid.cell_size_m", f"{m.grid.cell_size_m:g} m cells over the area's "
+                                f"{width_m:.0f} x {height_m:.0f} m make {cells:.3g} cells, more than {MAX_GRID_CELLS:,}; "
+                                "use larger cells"))
+    return problems
+
+
 def _semantic_problems(m: Mission) -> list[Problem]:
     """Checks that need the whole file: polygon shape, shapes inside the area, start pose."""
-    problems: list[Problem] = []
+    problems = _extent_problems(m)
+    if problems:
+        return problems  # the shapes below would be meaningless (or too costly to test)
     area = np.asarray(m.area.polygon_en_m, dtype=float)
     area_key = "area.polygon_en_m"
     cross = geometry.self_intersection(area)

@@ -11,55 +11,99 @@ def signed_area_m2(polygon_en_m: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _segments_cross(p1, p2, q1, q2) -> bool:
-    """True when closed segments p1-p2 and q1-q2 intersect (touching counts)."""
+def _orient(ax, ay, bx, by, cx, cy):
+    """Twice the signed area of triangle abc (vectorised): > 0 when c is left of a->b."""
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
-    def orient(a, b, c) -> float:
-        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 
-    def on_segment(a, b, c) -> bool:
-        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(a[1], b[1])
+def _between(ax, ay, bx, by, cx, cy):
+    """c lies in the bounding box of a-b (vectorised)."""
+    return (np.minimum(ax, bx) <= cx) & (cx <= np.maximum(ax, bx)) & (np.minimum(ay, by) <= cy) & (cy <= np.maximum(ay, by))
 
-    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
-    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
-    if ((d1 > 0) != (d2 > 0)) and ((d3 > 0) != (d4 > 0)) and d1 * d2 < 0 and d3 * d4 < 0:
-        return True
-    return (
-        (d1 == 0 and on_segment(q1, q2, p1))
-        or (d2 == 0 and on_segment(q1, q2, p2))
-        or (d3 == 0 and on_segment(p1, p2, q1))
-        or (d4 == 0 and on_segment(p1, p2, q2))
+
+def _segments_cross(p1x, p1y, p2x, p2y, q1x, q1y, q2x, q2y) -> np.ndarray:
+    """Closed segments p1-p2 against q1-q2 (broadcast arrays): True where they meet (touching counts)."""
+    d1 = _orient(q1x, q1y, q2x, q2y, p1x, p1y)
+    d2 = _orient(q1x, q1y, q2x, q2y, p2x, p2y)
+    d3 = _orient(p1x, p1y, p2x, p2y, q1x, q1y)
+    d4 = _orient(p1x, p1y, p2x, p2y, q2x, q2y)
+    proper = (d1 * d2 < 0) & (d3 * d4 < 0)
+    touch = (
+        ((d1 == 0) & _between(q1x, q1y, q2x, q2y, p1x, p1y))
+        | ((d2 == 0) & _between(q1x, q1y, q2x, q2y, p2x, p2y))
+        | ((d3 == 0) & _between(p1x, p1y, p2x, p2y, q1x, q1y))
+        | ((d4 == 0) & _between(p1x, p1y, p2x, p2y, q2x, q2y))
     )
+    return proper | touch
+
+
+def _x_overlapping_pairs(ax, bx) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair (i, j), i != j listed once, of edges whose east extents overlap (sort and sweep)."""
+    lo, hi = np.minimum(ax, bx), np.maximum(ax, bx)
+    order = np.argsort(lo, kind="stable")
+    lo_sorted = lo[order]
+    # edge order[p] overlaps every later-sorted edge whose low end is at or before its high end
+    stop = np.searchsorted(lo_sorted, hi[order], side="right")
+    count = np.maximum(stop - np.arange(len(order)) - 1, 0)
+    first = np.repeat(np.arange(len(order)), count)
+    offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    i, j = order[first], order[first + 1 + offset]
+    return np.minimum(i, j), np.maximum(i, j)
 
 
 def self_intersection(polygon_en_m: np.ndarray) -> tuple[int, int] | None:
-    """The first pair of non-adjacent edges (i, j) that intersect, or None for a simple polygon.
+    """The first pair of non-adjacent edges (i, j), i < j, that intersect, or None for a simple polygon.
 
-    Edge i joins vertex i to vertex i+1 (the last edge closes the ring).
+    Edge i joins vertex i to vertex i+1 (the last edge closes the ring). A sort-and-sweep on the
+    edges' east extents picks the candidate pairs, which are then tested exactly: about
+    O(n log n) for an ordinary outline, O(n^2) for a comb of long overlapping edges (callers
+    bound n: config.MAX_POLYGON_VERTICES; figures in scripts/bench_hostile_inputs.py).
     """
-    n = len(polygon_en_m)
-    for i in range(n):
-        for j in range(i + 1, n):
-            if j == i + 1 or (i == 0 and j == n - 1):
-                continue  # adjacent edges share a vertex
-            if _segments_cross(polygon_en_m[i], polygon_en_m[(i + 1) % n], polygon_en_m[j], polygon_en_m[(j + 1) % n]):
-                return i, j
-    return None
+    poly = np.asarray(polygon_en_m, dtype=float)
+    n = len(poly)
+    ax, ay = poly[:, 0], poly[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    i, j = _x_overlapping_pairs(ax, bx)
+    keep = (j >= i + 2) & ~((i == 0) & (j == n - 1))  # adjacent edges share a vertex
+    keep &= (np.minimum(ay[i], by[i]) <= np.maximum(ay[j], by[j])) & (np.minimum(ay[j], by[j]) <= np.maximum(ay[i], by[i]))
+    i, j = i[keep], j[keep]
+    hit = _segments_cross(ax[i], ay[i], bx[i], by[i], ax[j], ay[j], bx[j], by[j])
+    if not hit.any():
+        return None
+    i, j = i[hit], j[hit]
+    k = np.lexsort((j, i))[0]
+    return int(i[k]), int(j[k])
 
 
 def contains(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:
-    """Even-odd point-in-polygon test, vectorised over points; returns a bool array."""
+    """Even-odd point-in-polygon test, vectorised over points; returns a bool array.
+
+    The points are sorted by north once, and each edge only visits the points in its own
+    north band: O(P log P + P k) for P points and k edges crossing a typical east-west line.
+    """
     east = np.asarray(east_m, dtype=float)
     north = np.asarray(north_m, dtype=float)
-    inside = np.zeros(np.broadcast(east, north).shape, dtype=bool)
-    x0, y0 = polygon_en_m[:, 0], polygon_en_m[:, 1]
+    shape = np.broadcast(east, north).shape
+    east_flat = np.broadcast_to(east, shape).ravel()
+    north_flat = np.broadcast_to(north, shape).ravel()
+    order = np.argsort(north_flat, kind="stable")
+    ys, xs = north_flat[order], east_flat[order]
+    inside_sorted = np.zeros(ys.shape, dtype=bool)
+    poly = np.asarray(polygon_en_m, dtype=float)
+    x0, y0 = poly[:, 0], poly[:, 1]
     x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
-    for ax, ay, bx, by in zip(x0, y0, x1, y1):
-        crosses = (ay > north) != (by > north)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_at = ax + (north - ay) * (bx - ax) / (by - ay)
-        inside ^= crosses & (east < x_at)
-    return inside
+    lo_y, hi_y = np.minimum(y0, y1), np.maximum(y0, y1)
+    # an edge crosses the east-west line through a point when lo_y <= north < hi_y
+    starts = np.searchsorted(ys, lo_y, side="left")
+    stops = np.searchsorted(ys, hi_y, side="left")
+    for ax, ay, bx, by, i0, i1 in zip(x0, y0, x1, y1, starts, stops):
+        if i1 <= i0:
+            continue
+        x_at = ax + (ys[i0:i1] - ay) * (bx - ax) / (by - ay)
+        inside_sorted[i0:i1] ^= xs[i0:i1] < x_at
+    inside = np.empty_like(inside_sorted)
+    inside[order] = inside_sorted
+    return inside.reshape(shape)
 
 
 def distance_to_boundary_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:

@@ -6,11 +6,19 @@ every problem with its dotted key path (`vehicle.start.alt_agl_m`, `prior.gaussi
 1-based YAML line and the bad value. Duplicate keys and the problems found by an optional
 whole-file `semantic_check(model) -> [Problem]` are reported the same way. Used by the
 mission file (config.py) and the service settings (service/settings.py).
+
+Hostile input is bounded before anything is built (limits in docs/mission-file.md, "Limits"):
+the file's size (`MAX_FILE_BYTES`), its nesting depth (`MAX_DEPTH`, which also stops recursive
+anchors), the number of aliases and of nodes once aliases are expanded (`MAX_ALIASES`,
+`MAX_NODES`: a "billion laughs" is refused at once), integer digits (`MAX_INT_DIGITS`), and
+only YAML's plain core types may appear (no `!!binary`, `!!set`, `!custom` tags). Every number
+must be finite: NaN and infinities are reported with their key path.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import TypeVar
@@ -22,6 +30,111 @@ from tigris_companion.errors import ConfigError, Problem
 
 M = TypeVar("M", bound=BaseModel)
 
+MAX_FILE_BYTES = 1 << 20  # 1 MiB: a mission with thousands of vertices is a few hundred kB
+MAX_DEPTH = 20  # nested mappings and lists
+MAX_ALIASES = 100
+MAX_NODES = 200_000  # scalars, lists and mappings, counting every alias expansion
+MAX_INT_DIGITS = 30
+_TAG = "tag:yaml.org,2002:"
+ALLOWED_TAGS = frozenset(_TAG + t for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp", "merge"))
+
+
+class _Bounded(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing depth beyond MAX_DEPTH and more than MAX_ALIASES aliases while composing."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self._depth = 0
+        self._aliases = 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            self._aliases += 1
+            if self._aliases > MAX_ALIASES:
+                raise _Refused(f"more than {MAX_ALIASES} aliases", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise _Refused(f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+class _Refused(Exception):
+    """A structural limit was hit; carries the YAML mark where it was hit."""
+
+    def __init__(self, message: str, mark, path: str = "(file)"):
+        super().__init__(message)
+        self.line = mark.line + 1 if mark is not None else None
+        self.path = path
+
+
+def _check_nodes(root: yaml.Node) -> None:
+    """Walk the composed graph (aliases expanded): node budget, depth, tags, integer digits."""
+    budget = MAX_NODES
+    stack: list[tuple[yaml.Node, tuple]] = [(root, ())]
+    while stack:
+        node, path = stack.pop()
+        budget -= 1
+        if budget < 0:
+            raise _Refused(f"more than {MAX_NODES} values once aliases are expanded", node.start_mark)
+        if len(path) >= MAX_DEPTH:
+            raise _Refused(f"nested deeper than {MAX_DEPTH} levels (a recursive anchor?)", node.start_mark, dotted(path))
+        if node.tag not in ALLOWED_TAGS:
+            raise _Refused(f"tag {node.tag!r} is not allowed (only plain strings, numbers, booleans, "
+                           "null, lists and mappings)", node.start_mark, dotted(path))
+        if isinstance(node, yaml.ScalarNode):
+            if node.tag == _TAG + "int" and sum(c.isdigit() for c in node.value) > MAX_INT_DIGITS:
+                raise _Refused(f"an integer of more than {MAX_INT_DIGITS} digits", node.start_mark, dotted(path))
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((child, path + (i,)) for i, child in enumerate(node.value))
+        else:
+            for key, value in node.value:
+                name = key.value if isinstance(key, yaml.ScalarNode) else "?"
+                stack.append((key, path + (name,)))
+                stack.append((value, path + (name,)))
+
+
+def _not_plain(data, lines: Mapping[tuple, int], path: tuple = ()) -> list[Problem]:
+    """A Problem for every NaN or infinite number and every key that is not a string."""
+    if isinstance(data, float) and not math.isfinite(data):
+        return [Problem(dotted(path), f"must be a finite number (got {data!r})", line_for(path, lines))]
+    found: list[Problem] = []
+    if isinstance(data, dict):
+        for key, value in data.items():
+            if not isinstance(key, str):
+                found.append(Problem(dotted(path), f"key {key!r} is not a string", line_for(path, lines)))
+                continue
+            found += _not_plain(value, lines, path + (key,))
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            found += _not_plain(value, lines, path + (i,))
+    return found
+
+
+def compose_bounded(text: str, source: str):
+    """(constructed data, composed root) of YAML `text` within the limits above; ConfigError otherwise."""
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(source, [Problem("(file)", f"{size} bytes is larger than the limit of {MAX_FILE_BYTES}")])
+    loader = _Bounded(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None, None
+        _check_nodes(root)
+        return loader.construct_document(root), root
+    except _Refused as err:
+        raise ConfigError(source, [Problem(err.path, str(err), err.line)]) from None
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        raise ConfigError(source, [Problem("(file)", f"not valid YAML: {getattr(err, 'problem', None) or err}", line)]) from None
+    finally:
+        loader.dispose()
+
 
 def node_lines(node: yaml.Node, path: tuple = (), out: dict | None = None, dupes: list | None = None) -> dict:
     """Map every key path in a composed YAML tree to its 1-based line; collect duplicate keys."""
@@ -30,7 +143,7 @@ def node_lines(node: yaml.Node, path: tuple = (), out: dict | None = None, dupes
     if isinstance(node, yaml.MappingNode):
         seen = set()
         for key_node, value_node in node.value:
-            key = key_node.value
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else repr(key_node.tag)
             if key in seen and dupes is not None:
                 dupes.append(Problem(dotted(path + (key,)), "duplicate key", key_node.start_mark.line + 1))
             seen.add(key)
@@ -92,17 +205,14 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
                      union_tags: Mapping[str, Collection[str]] | None = None,
                      top_level_hint: str = "the file is a mapping of keys") -> M:
     """Validate YAML `text` as `model_cls`; raise ConfigError(source, every problem found)."""
-    try:
-        root = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        line = mark.line + 1 if mark is not None else None
-        raise ConfigError(source, [Problem("(file)", f"not valid YAML: {getattr(err, 'problem', err)}", line)]) from None
+    data, root = compose_bounded(text, source)
     if not isinstance(data, dict):
         raise ConfigError(source, [Problem("(top level)", top_level_hint, 1)])
     dupes: list[Problem] = []
     lines = node_lines(root, dupes=dupes)
+    not_plain = _not_plain(data, lines)
+    if not_plain:
+        raise ConfigError(source, dupes + not_plain)
     try:
         # Through JSON so that strict mode accepts YAML's natural forms (lists for tuples).
         model = model_cls.model_validate_json(json.dumps(data, default=str))
@@ -116,10 +226,14 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
 
 
 def read_config_text(path: Path) -> str:
-    """A config file's text; ConfigError if it cannot be read or is not UTF-8."""
+    """A config file's text; ConfigError if it cannot be read, is too large or is not UTF-8."""
     try:
-        return path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise ConfigError(str(path), [Problem("(file)", f"larger than the limit of {MAX_FILE_BYTES} bytes")])
+        return data.decode("utf-8")
     except OSError as err:
         raise ConfigError(str(path), [Problem("(file)", f"cannot read: {err.strerror}")]) from None
-    except UnicodeDecodeError:
-        raise ConfigError(str(path), [Problem("(file)", "not UTF-8 text")]) from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(str(path), [Problem("(file)", f"not UTF-8 text (byte {err.start})")]) from None

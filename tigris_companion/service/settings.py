@@ -4,12 +4,13 @@ Validated exactly like the mission file (tigris_companion/yaml_validation.py): u
 types and ranges are checked and every problem is reported at once with its key path, YAML
 line and bad value in one `ConfigError`. Relative paths (`mission_file`, `data_dir`) are
 relative to the settings file's directory. Documented key by key in docs/service.md.
+Numbers must be finite; strings (URLs, paths) are bounded in length and may not hold NUL.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -25,7 +26,10 @@ PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+Text = Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")]  # a URL or a path
 
 
 class MissionTimeouts(_Strict):
@@ -51,7 +55,7 @@ class CommandTimeoutSettings(_Strict):
 
 
 class LinkSettings(_Strict):
-    url: str = Field(min_length=1)
+    url: Text
     autopilot_system_id: int = Field(default=1, ge=1, le=255)
     autopilot_component_id: int = Field(default=1, ge=1, le=255)
     own_component_id: int = Field(default=191, ge=1, le=255)  # MAV_COMP_ID_ONBOARD_COMPUTER
@@ -70,7 +74,7 @@ class LinkSettings(_Strict):
 
 
 class ObservationSettings(_Strict):
-    url: str = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
+    url: Text = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
     pending_timeout_s: float = Field(default=3.0, gt=0, le=60)  # a frame waits this long for telemetry [wall s]
@@ -80,7 +84,7 @@ class ReplanSettings(_Strict):
     period_s: float | None = Field(default=60.0, gt=0, le=3600)  # null: no periodic replans
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
-    entropy_drop_bits: float | None = Field(default=25.0, gt=0)  # null: not a trigger
+    entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
     planner: Literal["tigris", "rig-tree", "lawnmower"] = "tigris"
     planning_time_s: float = Field(default=3.0, gt=0, le=600)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
@@ -105,8 +109,8 @@ class ShutdownSettings(_Strict):
 
 class Settings(_Strict):
     link: LinkSettings
-    mission_file: str = Field(min_length=1)
-    data_dir: str = Field(min_length=1)
+    mission_file: Text
+    data_dir: Text
     observations: ObservationSettings = Field(default_factory=ObservationSettings)
     replanning: ReplanSettings = Field(default_factory=ReplanSettings)
     control: ControlSettings = Field(default_factory=ControlSettings)
@@ -131,7 +135,7 @@ def parse_udp_url(url: str) -> tuple[str, int]:
     """'udp:HOST:PORT' -> (host, port); ValueError if malformed."""
     scheme, _, rest = url.partition(":")
     host, _, port = rest.rpartition(":")
-    if scheme != "udp" or not host or not port.isdigit() or int(port) > 65535:
+    if scheme != "udp" or not host or not (port.isascii() and port.isdigit()) or len(port) > 5 or int(port) > 65535:
         raise ValueError(f"expected udp:HOST:PORT (port 0..65535), got {url!r}")
     return host, int(port)
 
@@ -142,6 +146,8 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
         parse_url(s.link.url)
     except LinkError as err:
         problems.append(Problem("link.url", f"{err.reason} (got {s.link.url!r})"))
+    except ValueError:  # a non-ASCII digit that int() refuses
+        problems.append(Problem("link.url", f"the port or baud rate is not a decimal number (got {s.link.url!r})"))
     try:
         parse_udp_url(s.observations.url)
     except ValueError as err:
@@ -149,8 +155,14 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(Problem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
-    if base_dir is not None and not (base_dir / s.mission_file).is_file():
-        problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
+    if base_dir is not None:
+        try:
+            found = (base_dir / s.mission_file).is_file()
+        except OSError as err:  # e.g. a name too long
+            problems.append(Problem("mission_file", f"cannot look at {(base_dir / s.mission_file)}: {err.strerror}"))
+        else:
+            if not found:
+                problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
     return problems
 
 
