@@ -12,12 +12,13 @@ makes loading or planning allocate without bound, divide by zero or run for minu
 
 from __future__ import annotations
 
+import hashlib
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from tigris_companion import geometry
 from tigris_companion.errors import Problem
@@ -232,6 +233,12 @@ class Mission(_Strict):
     sensor: SensorConfig
     reward: RewardConfig
     planner: PlannerConfig
+    _source_sha256: str | None = PrivateAttr(default=None)
+
+    @property
+    def source_sha256(self) -> str | None:
+        """SHA-256 (hex) of the UTF-8 text this mission was parsed from (recorded in plan.json)."""
+        return self._source_sha256
 
     @model_validator(mode="after")
     def _resolve_latlon(self):
@@ -331,12 +338,19 @@ def _semantic_problems(m: Mission) -> list[Problem]:
 
 def parse_mission(text: str, source: str = "<mission>") -> Mission:
     """Validate mission YAML text; raise ConfigError with every problem found."""
-    return parse_yaml_model(
+    mission = parse_yaml_model(
         text, Mission, source,
         semantic_check=_semantic_problems,
         union_tags={"sensor": ("logistic", "table")},  # pydantic puts the sensor's tag into locations
         top_level_hint="a mission file is a mapping of keys (name, origin, area, ...)",
     )
+    mission._source_sha256 = text_sha256(text)
+    return mission
+
+
+def text_sha256(text: str) -> str:
+    """SHA-256 (hex) of `text` as UTF-8: the same as of the file it was read from."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def load_mission(path: str | Path | None = None) -> Mission:

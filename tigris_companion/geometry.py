@@ -106,17 +106,73 @@ def contains(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:
     return inside.reshape(shape)
 
 
+_ELEMENTS_PER_CHUNK = 1 << 20
+
+
 def distance_to_boundary_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:
-    """Distance [m] from each point to the nearest edge of the polygon, inside or out."""
+    """Distance [m] from each point to the nearest edge of the polygon, inside or out.
+
+    Points are taken in chunks so that memory stays bounded (about 50 MB) whatever their number.
+    """
     east = np.atleast_1d(np.asarray(east_m, dtype=float))
     north = np.atleast_1d(np.asarray(north_m, dtype=float))
-    p = np.stack([east, north], axis=-1)[:, None, :]
+    points = np.stack([east, north], axis=-1)
     a = polygon_en_m[None, :, :]
-    b = np.roll(polygon_en_m, -1, axis=0)[None, :, :]
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-12), 0.0, 1.0)
-    nearest = a + t[..., None] * ab
-    return np.min(np.linalg.norm(p - nearest, axis=-1), axis=-1)
+    ab = np.roll(polygon_en_m, -1, axis=0)[None, :, :] - a
+    ab2 = np.maximum(np.sum(ab * ab, axis=-1), 1e-12)
+    out = np.empty(len(points))
+    step = max(1, _ELEMENTS_PER_CHUNK // len(polygon_en_m))
+    for first in range(0, len(points), step):
+        p = points[first:first + step, None, :]
+        t = np.clip(np.sum((p - a) * ab, axis=-1) / ab2, 0.0, 1.0)
+        out[first:first + step] = np.min(np.linalg.norm(p - (a + t[..., None] * ab), axis=-1), axis=-1)
+    return out
+
+
+def segments_outside_m(polygon_en_m: np.ndarray, starts_en_m: np.ndarray, ends_en_m: np.ndarray, *,
+                       resolution_m: float = 1.0, max_samples: int = 512) -> np.ndarray:
+    """For each segment start-end, the greatest distance [m] of any of its points outside the polygon.
+
+    Exact where a segment stays inside (0): each segment is cut where it crosses an edge and
+    only its outside pieces are sampled, at most ``resolution_m`` apart (at most ``max_samples``
+    per piece). The distance to the polygon changes by at most 1 m per metre along a piece, so
+    half the sample spacing is added: the figure never under-states the truth.
+    """
+    poly = np.asarray(polygon_en_m, dtype=float)
+    starts = np.atleast_2d(np.asarray(starts_en_m, dtype=float))
+    ends = np.atleast_2d(np.asarray(ends_en_m, dtype=float))
+    e = np.roll(poly, -1, axis=0) - poly
+    pieces: list[tuple[int, float, float]] = []  # (segment, t0, t1)
+    for k, (a, b) in enumerate(zip(starts, ends)):
+        d = b - a
+        denom = d[0] * e[:, 1] - d[1] * e[:, 0]
+        rel = poly - a
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (rel[:, 0] * e[:, 1] - rel[:, 1] * e[:, 0]) / denom
+            u = (rel[:, 0] * d[1] - rel[:, 1] * d[0]) / denom
+        cut = (denom != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+        ts = np.unique(np.concatenate([[0.0, 1.0], t[cut]]))
+        pieces += [(k, t0, t1) for t0, t1 in zip(ts[:-1], ts[1:])]
+    seg = np.array([p[0] for p in pieces], dtype=int)
+    t0 = np.array([p[1] for p in pieces])
+    t1 = np.array([p[2] for p in pieces])
+    mid = starts[seg] + ((t0 + t1) / 2)[:, None] * (ends[seg] - starts[seg])
+    outside = ~contains(poly, mid[:, 0], mid[:, 1])
+    worst = np.zeros(len(starts))
+    seg, t0, t1 = seg[outside], t0[outside], t1[outside]
+    if seg.size == 0:
+        return worst
+    length = (t1 - t0) * np.linalg.norm(ends[seg] - starts[seg], axis=1)
+    n = np.clip(np.ceil(length / resolution_m), 1, max_samples).astype(int)
+    owner = np.repeat(np.arange(len(seg)), n + 1)
+    frac = np.arange(int((n + 1).sum())) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
+    t = t0[owner] + (t1 - t0)[owner] * frac / n[owner]
+    points = starts[seg][owner] + t[:, None] * (ends[seg] - starts[seg])[owner]
+    dist = distance_to_boundary_m(poly, points[:, 0], points[:, 1])
+    piece_worst = np.full(len(seg), -np.inf)
+    np.maximum.at(piece_worst, owner, dist)
+    np.maximum.at(worst, seg, piece_worst + length / (2 * n))
+    return worst
 
 
 def distance_outside_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:

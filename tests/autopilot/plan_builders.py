@@ -83,3 +83,39 @@ def long_plan_dict(n_turns: int, *, turn_radius_m=100.0, spacing_m=10.0) -> dict
     poses.append((x, y, 120.0, 0.0))
     arr = np.array(poses)
     return plan_dict(arr, half_size_m=max(3000.0, float(np.abs(arr[:, :2]).max()) + 500.0))
+
+
+def mission_yaml_for(plan: dict, *, alt_band=None, margin_m: float = 150.0) -> str:
+    """A valid mission file matching ``plan`` (origin, area, vehicle), the operator's file behind it."""
+    import yaml
+
+    from tigris_companion.config import DEFAULT_MISSION
+
+    data = yaml.safe_load(DEFAULT_MISSION.read_text())
+    v = plan["vehicle"]
+    band = alt_band or (v["altitude_agl_m"]["min"], v["altitude_agl_m"]["max"])
+    data["name"] = plan["mission_name"]
+    data["origin"] = dict(plan["origin"])
+    data["area"] = {"polygon_en_m": plan["area"]["polygon_en_m"], "margin_m": margin_m}
+    data["prior"] = {"background_probability": 0.05,
+                     "gaussians": [{"center_en_m": [0.0, 0.0], "sigma_m": 300.0, "peak": 0.5}]}
+    data["vehicle"].update(airspeed_m_s=v["airspeed_m_s"], min_turn_radius_m=v["min_turn_radius_m"],
+                           altitude_agl_m={"min_m": band[0], "max_m": band[1]})
+    data["vehicle"]["start"] = {"east_m": 0.0, "north_m": 0.0, "alt_agl_m": band[0], "heading_deg": 90.0}
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def write_plan_and_mission(directory, plan: dict, *, name: str = "plan.json", **mission_kw):
+    """Write ``plan`` and its mission file (recorded in the plan with its SHA-256) into ``directory``; the plan's path."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    directory = Path(directory)
+    text = mission_yaml_for(plan, **mission_kw)
+    mission_path = directory / (Path(name).stem + ".mission.yaml")
+    mission_path.write_text(text, encoding="utf-8")
+    plan = {**plan, "mission_file": str(mission_path), "mission_sha256": hashlib.sha256(text.encode()).hexdigest()}
+    path = directory / name
+    path.write_text(json.dumps(plan))
+    return path

@@ -6,7 +6,7 @@ import json
 
 import pytest
 from fake_vehicle import FakeVehicle, Faults
-from plan_builders import plan_dict
+from plan_builders import plan_dict, write_plan_and_mission
 
 from tigris_companion.autopilot.export import parse_wpl
 from tigris_companion.cli import main
@@ -15,18 +15,13 @@ from tigris_companion.errors import ExitCode
 
 @pytest.fixture
 def plan_file(tmp_path):
-    path = tmp_path / "plan.json"
-    path.write_text(json.dumps(plan_dict()))
-    return path
+    return write_plan_and_mission(tmp_path, plan_dict())
 
 
 @pytest.fixture
 def unsafe_plan_file(tmp_path):
-    data = plan_dict()
-    data["vehicle"]["altitude_agl_m"] = {"min": 150.0, "max": 200.0}  # the path flies at 120 m
-    path = tmp_path / "unsafe.json"
-    path.write_text(json.dumps(data))
-    return path
+    # the operator's mission file says 150-200 m; the path flies at 120 m
+    return write_plan_and_mission(tmp_path, plan_dict(), name="unsafe.json", alt_band=(150.0, 200.0))
 
 
 def test_mission_writes_qgc_plan_and_wpl(plan_file, tmp_path, capsys):

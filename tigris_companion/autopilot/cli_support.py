@@ -11,7 +11,6 @@ from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
 from tigris_companion.autopilot.mission_items import ALTITUDE_FRAMES, MissionOptions
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.autopilot.plan_file import PlanFile
-from tigris_companion.autopilot.safety import SafetyLimits
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.argtypes import non_negative, positive
 
@@ -28,9 +27,10 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
                    help="radius of the final NAV_LOITER_UNLIM (default 1.2 x the plan's min turn radius)")
     s = parser.add_argument_group("safety checks (a violation is an error; nothing is sent)")
     s.add_argument("--margin-m", type=positive(float), default=100.0, metavar="M",
-                   help="how far outside the search area a waypoint may lie (default 100)")
+                   help="how far outside the search area a waypoint or leg may lie, at most the mission "
+                        "file's area.margin_m (default 100)")
     s.add_argument("--max-items", type=positive(int), default=700, metavar="N",
-                   help="the autopilot's mission size limit (default 700)")
+                   help="the autopilot's mission size limit (default 700; --settings' limits.max_items if smaller)")
 
 
 def add_link_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,15 +62,6 @@ def mission_options(args: argparse.Namespace, kind: str, plan: PlanFile, home=No
         home_lat_deg=None if home is None else home[0],
         home_lon_deg=None if home is None else home[1],
         home_alt_amsl_m=None if home is None else home[2],
-    )
-
-
-def safety_limits(args: argparse.Namespace, kind: str, plan: PlanFile, home_alt_amsl_m=None) -> SafetyLimits:
-    return SafetyLimits(
-        polygon_en_m=plan.polygon_en_m, origin=plan.origin,
-        alt_min_agl_m=plan.alt_min_agl_m, alt_max_agl_m=plan.alt_max_agl_m,
-        margin_m=args.margin_m, max_items=args.max_items,
-        home_alt_amsl_m=home_alt_amsl_m, skip_seq0=kind == "ardupilot",
     )
 
 

@@ -1,9 +1,14 @@
 """Safety checks run before anything is sent (pure). A violation raises ``SafetyError``.
 
-- every positional item (and the whole final loiter circle) inside the search area plus
-  ``margin_m``;
+- every positional item, every leg between consecutive positional items (the aircraft flies
+  the straight line, and a chord across a concave area can leave it between two waypoints
+  inside) and the whole final loiter circle inside the search area plus ``margin_m``;
 - every altitude, converted to metres above the plan's ground, inside ``[alt_min, alt_max]``;
+- every DO_CHANGE_SPEED inside the airspeed band, every loiter radius at least the turn radius;
 - the item count within the autopilot's limit.
+
+The limits come from the operator's files (``limits_for_mission``: the mission file, and the
+settings where serve has them), never from the plan being checked.
 """
 
 from __future__ import annotations
@@ -15,10 +20,12 @@ import numpy as np
 from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import FRAME_MEANING, MavCmd
 from tigris_companion.autopilot.messages import MissionItem
+from tigris_companion.config import Mission
 from tigris_companion.geo import Origin
-from tigris_companion.geometry import distance_outside_m
+from tigris_companion.geometry import segments_outside_m
 
-_CIRCLE_SAMPLES = 24
+_CIRCLE_CHORDS = 48  # a chord of a 48-gon lies within 0.22 % of the radius inside the circle
+_NO_CHANGE = -1.0  # DO_CHANGE_SPEED param2: leave the speed alone
 
 
 @dataclass(frozen=True)
@@ -32,6 +39,27 @@ class SafetyLimits:
     home_alt_amsl_m: float | None = None  # datum of relative altitudes (default: origin altitude)
     skip_seq0: bool = False  # ArduPilot's home placeholder is not a flown point
     alt_tolerance_m: float = 0.5  # rounding slack on the altitude band [m]
+    airspeed_band_m_s: tuple[float, float] | None = None  # allowed DO_CHANGE_SPEED speeds [m/s] (None: unchecked)
+    min_loiter_radius_m: float | None = None  # the vehicle's turn radius [m] (None: unchecked)
+    speed_tolerance_m_s: float = 0.01  # float rounding slack on the airspeed band [m/s]
+
+
+def limits_for_mission(mission: Mission, *, band_agl_m: tuple[float, float] | None = None,
+                       margin_m: float | None = None, max_items: int = 700, home_alt_amsl_m: float | None = None,
+                       skip_seq0: bool = False) -> SafetyLimits:
+    """The limits an upload of a plan for ``mission`` must meet: its area, altitude band, airspeed and turn radius.
+
+    ``band_agl_m`` and ``margin_m`` override the mission's (serve's ``limits`` settings).
+    The airspeed band is the mission's one cruise airspeed: the plan's turns assume it.
+    """
+    v = mission.vehicle
+    lo, hi = band_agl_m or (v.altitude_agl_m.min_m, v.altitude_agl_m.max_m)
+    return SafetyLimits(
+        polygon_en_m=mission.area_en_m, origin=mission.origin.geo(), alt_min_agl_m=lo, alt_max_agl_m=hi,
+        margin_m=mission.area.margin_m if margin_m is None else margin_m, max_items=max_items,
+        home_alt_amsl_m=home_alt_amsl_m, skip_seq0=skip_seq0,
+        airspeed_band_m_s=(v.airspeed_m_s, v.airspeed_m_s), min_loiter_radius_m=v.min_turn_radius_m,
+    )
 
 
 def _agl_m(item: MissionItem, limits: SafetyLimits) -> float:
@@ -44,12 +72,38 @@ def _agl_m(item: MissionItem, limits: SafetyLimits) -> float:
     return item.z + home - limits.origin.alt_amsl_m
 
 
+def _circle_chords(centre: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(starts, ends) of the chords of a regular polygon circumscribing the circle (so it contains it)."""
+    angles = np.linspace(0.0, 2 * np.pi, _CIRCLE_CHORDS + 1)
+    r = radius_m / np.cos(np.pi / _CIRCLE_CHORDS)
+    ring = centre + r * np.column_stack([np.cos(angles), np.sin(angles)])
+    return ring[:-1], ring[1:]
+
+
+def _speed_problem(item: MissionItem, limits: SafetyLimits) -> str | None:
+    speed = item.param2
+    if limits.airspeed_band_m_s is None or speed == _NO_CHANGE:
+        return None
+    lo, hi = limits.airspeed_band_m_s
+    if not lo - limits.speed_tolerance_m_s <= speed <= hi + limits.speed_tolerance_m_s:
+        band = f"{lo:g} m/s" if lo == hi else f"[{lo:g}, {hi:g}] m/s"
+        return f"seq {item.seq}: speed {speed:g} m/s is not the vehicle's airspeed ({band})"
+    return None
+
+
 def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
     """Every violation, as a readable line naming the item's seq."""
     out: list[str] = []
     if len(items) > limits.max_items:
         out.append(f"{len(items)} items exceed the autopilot's limit of {limits.max_items}")
+    flown: list[tuple[int, np.ndarray]] = []  # (seq, east/north) of every positional item, in order
+    shapes: list[tuple[str, np.ndarray, np.ndarray]] = []  # (what, starts, ends) checked against the area
     for item in items:
+        if item.command == MavCmd.DO_CHANGE_SPEED:
+            problem = _speed_problem(item, limits)
+            if problem:
+                out.append(problem)
+            continue
         if limits.skip_seq0 and item.seq == 0:
             continue
         if item.command not in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_UNLIM):
@@ -58,21 +112,32 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
             out.append(f"seq {item.seq}: positional command {item.command} in non-global frame {item.frame}")
             continue
         e, n, _ = limits.origin.to_enu(item.lat_deg, item.lon_deg, limits.origin.alt_amsl_m)
-        points = np.array([[float(e), float(n)]])
-        what = "waypoint"
+        point = np.array([float(e), float(n)])
+        shapes.append((f"seq {item.seq}: waypoint", point[None, :], point[None, :]))
+        if flown:
+            shapes.append((f"seq {item.seq}: the leg from seq {flown[-1][0]}", flown[-1][1][None, :], point[None, :]))
+        flown.append((item.seq, point))
         if item.command == MavCmd.NAV_LOITER_UNLIM:
-            angles = np.linspace(0.0, 2 * np.pi, _CIRCLE_SAMPLES, endpoint=False)
             r = abs(item.param3)
-            points = np.vstack([points, points + r * np.column_stack([np.cos(angles), np.sin(angles)])])
-            what = f"loiter circle (radius {r:.0f} m)"
-        outside = float(np.max(distance_outside_m(limits.polygon_en_m, points[:, 0], points[:, 1])))
-        if outside > limits.margin_m:
-            out.append(f"seq {item.seq}: {what} lies {outside:.1f} m outside the search area (margin {limits.margin_m:g} m)")
+            shapes.append((f"seq {item.seq}: loiter circle (radius {r:.0f} m)", *_circle_chords(point, r)))
+            if limits.min_loiter_radius_m is not None and r < limits.min_loiter_radius_m:
+                out.append(f"seq {item.seq}: loiter radius {r:g} m is below the vehicle's turn radius "
+                           f"{limits.min_loiter_radius_m:g} m")
         agl = _agl_m(item, limits)
         lo, hi = limits.alt_min_agl_m - limits.alt_tolerance_m, limits.alt_max_agl_m + limits.alt_tolerance_m
         if not lo <= agl <= hi:
             out.append(f"seq {item.seq}: altitude {agl:.1f} m above ground outside the band "
                        f"[{limits.alt_min_agl_m:g}, {limits.alt_max_agl_m:g}] m")
+    if shapes:
+        starts = np.vstack([s for _, s, _ in shapes])
+        ends = np.vstack([e for _, _, e in shapes])
+        outside = segments_outside_m(limits.polygon_en_m, starts, ends)
+        owner = np.repeat(np.arange(len(shapes)), [len(s) for _, s, _ in shapes])
+        worst = np.full(len(shapes), 0.0)
+        np.maximum.at(worst, owner, outside)
+        for (what, _, _), w in zip(shapes, worst):
+            if w > limits.margin_m:
+                out.append(f"{what} lies {w:.1f} m outside the search area (margin {limits.margin_m:g} m)")
     return out
 
 

@@ -6,10 +6,11 @@ import argparse
 from pathlib import Path
 
 from tigris_companion.autopilot import safety
-from tigris_companion.autopilot.cli_support import add_mission_arguments, mission_options, safety_limits
+from tigris_companion.autopilot.cli_support import add_mission_arguments, mission_options
 from tigris_companion.autopilot.export import qgc_plan_text, wpl_text
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import plan_to_items
+from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
 from tigris_companion.autopilot.plan_file import load_plan
 from tigris_companion.errors import ExitCode, TigrisError
 
@@ -33,15 +34,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
                         help="item layout: ArduPilot has a home placeholder at seq 0, PX4 does not (default ardupilot)")
     add_mission_arguments(parser)
+    add_operator_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     fmt = FORMATS.get(args.out.suffix.lower())
     if fmt is None:
         raise OutputFormatError(args.out)
-    plan = load_plan(args.plan)
+    operator = resolve(load_plan(args.plan), args)
+    plan = operator.plan
     items = plan_to_items(plan, mission_options(args, args.autopilot, plan))
-    safety.enforce(items, safety_limits(args, args.autopilot, plan))
+    safety.enforce(items, operator.safety_limits(args.autopilot))
     home = (plan.origin.lat_deg, plan.origin.lon_deg, plan.origin.alt_amsl_m)
     if fmt == "qgc-plan":
         text = qgc_plan_text(items, kind=args.autopilot, home=home, cruise_speed_m_s=plan.airspeed_m_s)

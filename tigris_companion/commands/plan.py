@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     with Progress(f"planning ({args.planner})", total=iterations or time_limit, unit=unit) as bar:
         plan = run_planner(problem, args.planner, seed=seed, time_limit_s=time_limit, iterations=iterations,
                            progress=bar.fraction)
-    prior = save_plan(plan, problem, args.out, str(args.mission))
+    prior = save_plan(plan, problem, args.out, str(args.mission.resolve()))
     print(f"{args.planner}: reward {plan.reward:.2f}, length {plan.length_m:.0f} m of {plan.budget_m:.0f} m, "
           f"{plan.iterations} iterations, {plan.tree_size} nodes, {plan.planning_time_s:.2f} s, seed {seed}")
     print(f"wrote {args.out} and {prior}")

@@ -14,10 +14,10 @@ from tigris_companion.autopilot.cli_support import (
     mission_options,
     open_session,
     protocol_timeouts,
-    safety_limits,
 )
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
+from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
 from tigris_companion.autopilot.plan_file import load_plan
 from tigris_companion.errors import ExitCode, TigrisError
 
@@ -45,14 +45,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="how long to wait for HOME_POSITION, the datum of relative altitudes (default 3)")
     add_link_arguments(parser)
     add_mission_arguments(parser)
+    add_operator_arguments(parser)
     add_protocol_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    plan = load_plan(args.plan)
+    operator = resolve(load_plan(args.plan), args)  # the limits come from the operator's files
+    plan = operator.plan
     # a first safety pass before touching the link (home = the plan origin)
     pre_kind = "ardupilot" if args.autopilot == "auto" else args.autopilot
-    safety.enforce(plan_to_items(plan, mission_options(args, pre_kind, plan)), safety_limits(args, pre_kind, plan))
+    safety.enforce(plan_to_items(plan, mission_options(args, pre_kind, plan)), operator.safety_limits(pre_kind))
 
     print(f"link: connecting to {args.connect}")
     session = open_session(args)
@@ -74,9 +76,11 @@ def run(args: argparse.Namespace) -> int:
                   f"plan origin ({plan.origin.alt_amsl_m:.1f} m AMSL)")
 
         items = plan_to_items(plan, mission_options(args, kind, plan, home))
-        safety.enforce(items, safety_limits(args, kind, plan, None if home is None else home[2]))
-        print(f"safety: {len(items)} items inside the area (+{args.margin_m:g} m), altitudes in "
-              f"[{plan.alt_min_agl_m:g}, {plan.alt_max_agl_m:g}] m, count <= {args.max_items}")
+        limits = operator.safety_limits(kind, None if home is None else home[2])
+        safety.enforce(items, limits)
+        print(f"safety: {len(items)} items and their legs inside the area (+{limits.margin_m:g} m), altitudes in "
+              f"[{limits.alt_min_agl_m:g}, {limits.alt_max_agl_m:g}] m, count <= {limits.max_items} "
+              f"(limits from {operator.mission_path})")
 
         timeouts, command_timeouts = protocol_timeouts(args)
         config = UploadConfig(

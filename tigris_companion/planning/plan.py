@@ -114,6 +114,7 @@ def plan_json(plan: Plan, problem: Problem, prior_file: str, mission_file: str |
         "version": 1,
         "mission_name": m.name,
         "mission_file": mission_file,
+        "mission_sha256": m.source_sha256,  # the operator's file: mission/upload take their limits from it
         "planner": plan.planner,
         "seed": plan.seed,
         "time_limit_s": plan.time_limit_s,

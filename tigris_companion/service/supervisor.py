@@ -37,7 +37,7 @@ from tigris_companion.autopilot.mission_items import MissionOptions, first_new_i
 from tigris_companion.autopilot.mission_upload import UploadConfig, download_mission, upload_mission
 from tigris_companion.autopilot.modes import auto_mode, rtl_mode
 from tigris_companion.autopilot.plan_file import plan_from_dict
-from tigris_companion.autopilot.safety import SafetyLimits, enforce
+from tigris_companion.autopilot.safety import SafetyLimits, enforce, limits_for_mission
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage
@@ -505,11 +505,10 @@ class Supervisor:
     # --- upload -------------------------------------------------------------------------------
 
     def _limits(self) -> SafetyLimits:
-        lo, hi = safety_band_m(self.settings, self.mission)
-        return SafetyLimits(polygon_en_m=self.mission.area_en_m, origin=self.mission.origin.geo(), alt_min_agl_m=lo,
-                            alt_max_agl_m=hi, margin_m=area_margin_m(self.settings, self.mission),
-                            max_items=self.settings.limits.max_items,
-                            home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
+        return limits_for_mission(self.mission, band_agl_m=safety_band_m(self.settings, self.mission),
+                                  margin_m=area_margin_m(self.settings, self.mission),
+                                  max_items=self.settings.limits.max_items,
+                                  home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
 
     def _upload(self, doc: dict, path: np.ndarray) -> None:
         st = self.session.state

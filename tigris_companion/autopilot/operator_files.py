@@ -1,0 +1,109 @@
+"""The operator's files behind ``mission`` and ``upload``: their safety limits never come from the plan alone.
+
+plan.json records the mission file it was made from (``mission_file``) and the SHA-256 of that
+file (``mission_sha256``). ``resolve(plan, mission_path, settings_path)`` loads the mission file
+(``--mission FILE``, else the recorded path, tried as written and then beside the plan) and
+refuses, with ``MissionFileError``, a plan without a hash or a file whose hash differs. It
+returns the plan with the mission's origin, area, altitude band, airspeed and turn radius put
+in place of the plan's own copies, and the safety limits: the mission's, tightened by the
+settings' ``limits`` (the same as serve applies) when ``--settings`` is given, and by the
+command-line margin and item count (which can only tighten them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from tigris_companion.autopilot.plan_file import PlanFile
+from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission
+from tigris_companion.config import Mission, load_mission
+from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.service.settings import area_margin_m, check_against_mission, load_settings, safety_band_m
+
+
+class MissionFileError(TigrisError):
+    """The mission file a plan was made from cannot be found or is not the one the plan was made from."""
+
+    exit_code = ExitCode.SAFETY
+
+    def __init__(self, plan_source: str, reason: str):
+        self.reason = reason
+        super().__init__(f"{plan_source}: refused, nothing sent: {reason}")
+
+
+def add_operator_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("operator files (the source of the safety limits)")
+    g.add_argument("--mission", type=Path, metavar="FILE",
+                   help="the mission file the plan was made from (default: the one recorded in the plan); "
+                        "it must hash to the plan's mission_sha256")
+    g.add_argument("--settings", type=Path, metavar="FILE",
+                   help="serve's settings file: its limits (altitude band, area margin, item count) apply too")
+
+
+@dataclass(frozen=True)
+class OperatorLimits:
+    plan: PlanFile  # with the mission's origin, area, band, airspeed and turn radius
+    mission: Mission
+    mission_path: Path
+    band_agl_m: tuple[float, float]
+    margin_m: float
+    max_items: int
+
+    def safety_limits(self, kind: str, home_alt_amsl_m: float | None = None) -> SafetyLimits:
+        return limits_for_mission(self.mission, band_agl_m=self.band_agl_m, margin_m=self.margin_m,
+                                  max_items=self.max_items, home_alt_amsl_m=home_alt_amsl_m,
+                                  skip_seq0=kind == "ardupilot")
+
+
+def _candidates(plan: PlanFile, explicit: Path | None) -> list[Path]:
+    if explicit is not None:
+        return [explicit]
+    if plan.mission_file is None:
+        return []
+    recorded = Path(plan.mission_file)
+    return [recorded] if recorded.is_absolute() else [recorded, Path(plan.source).parent / recorded]
+
+
+def load_plan_mission(plan: PlanFile, explicit: Path | None) -> tuple[Mission, Path]:
+    """The mission file the plan was made from, checked by its SHA-256; MissionFileError otherwise."""
+    if plan.mission_sha256 is None:
+        raise MissionFileError(plan.source, "the plan records no mission_sha256, so the mission file it was made "
+                                            "from cannot be checked; make the plan again with `tigris-companion plan`")
+    candidates = _candidates(plan, explicit)
+    found = [p for p in candidates if p.is_file()]
+    if not found:
+        where = ", ".join(str(p) for p in candidates) or "no path recorded in the plan"
+        raise MissionFileError(plan.source, f"mission file not found ({where}); pass --mission FILE")
+    mission = load_mission(found[0])  # a ConfigError if it does not validate
+    if mission.source_sha256 != plan.mission_sha256:
+        raise MissionFileError(plan.source, f"{found[0]} is not the mission file the plan was made from "
+                                            f"(SHA-256 {mission.source_sha256[:12]}..., the plan records "
+                                            f"{plan.mission_sha256[:12]}...); make the plan again or pass the right --mission")
+    return mission, found[0]
+
+
+def with_mission_values(plan: PlanFile, mission: Mission) -> PlanFile:
+    """``plan`` with every limit-bearing field replaced by the mission file's value."""
+    band = mission.vehicle.altitude_agl_m
+    return dataclasses.replace(
+        plan, origin=mission.origin.geo(), polygon_en_m=mission.area_en_m, airspeed_m_s=mission.vehicle.airspeed_m_s,
+        min_turn_radius_m=mission.vehicle.min_turn_radius_m, alt_min_agl_m=band.min_m, alt_max_agl_m=band.max_m,
+    )
+
+
+def resolve(plan: PlanFile, args: argparse.Namespace) -> OperatorLimits:
+    """The operator's limits for ``plan`` from ``args.mission`` / ``args.settings`` / ``args.margin_m`` / ``args.max_items``."""
+    mission, path = load_plan_mission(plan, args.mission)
+    band = (mission.vehicle.altitude_agl_m.min_m, mission.vehicle.altitude_agl_m.max_m)
+    margin = mission.area.margin_m
+    max_items = args.max_items
+    if args.settings is not None:
+        settings = load_settings(args.settings)
+        check_against_mission(settings, mission, str(args.settings))
+        band, margin = safety_band_m(settings, mission), area_margin_m(settings, mission)
+        max_items = min(max_items, settings.limits.max_items)
+    return OperatorLimits(plan=with_mission_values(plan, mission), mission=mission, mission_path=path,
+                          band_agl_m=band, margin_m=min(margin, args.margin_m), max_items=max_items)
