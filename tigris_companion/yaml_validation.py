@@ -119,8 +119,9 @@ def compose_bounded(text: str, source: str):
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_FILE_BYTES:
         raise ConfigError(source, [Problem("(file)", f"{size} bytes is larger than the limit of {MAX_FILE_BYTES}")])
-    loader = _Bounded(text)
+    loader = None
     try:
+        loader = _Bounded(text)  # the reader refuses control characters here
         root = loader.get_single_node()
         if root is None:
             return None, None
@@ -128,12 +129,17 @@ def compose_bounded(text: str, source: str):
         return loader.construct_document(root), root
     except _Refused as err:
         raise ConfigError(source, [Problem(err.path, str(err), err.line)]) from None
+    except yaml.reader.ReaderError as err:
+        code = ord(err.character) if isinstance(err.character, str) else err.character
+        raise ConfigError(source, [Problem("(file)", f"not valid YAML: character #x{code:04x} at offset "
+                                                     f"{err.position} is not allowed")]) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
         raise ConfigError(source, [Problem("(file)", f"not valid YAML: {getattr(err, 'problem', None) or err}", line)]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def node_lines(node: yaml.Node, path: tuple = (), out: dict | None = None, dupes: list | None = None) -> dict:

@@ -54,7 +54,13 @@ class PlanFile:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    """A finite JSON number (an integer too large for a float is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 class _Checker:
@@ -156,6 +162,8 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
     if lon is not None and not -180 <= lon <= 180:
         c.problem("origin.lon_deg", f"must be in [-180, 180], got {lon!r}")
         lon = None
+    if alt is not None and not -500 <= alt <= 9000:  # as the mission file's origin.alt_amsl_m
+        c.problem("origin.alt_amsl_m", f"must be in [-500, 9000], got {alt!r}")
     polygon = c.rows("area.polygon_en_m", 2, 3, MAX_POLYGON_VERTICES, (MAX_COORD_M, MAX_COORD_M))
     if polygon is not None and _signed_area(polygon) == 0:
         c.problem("area.polygon_en_m", "has zero area")
@@ -187,7 +195,7 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
         source=source,
         mission_name=name,
         planner=str(planner),
-        origin=Origin(lat, lon, alt),
+        origin=Origin(float(lat), float(lon), float(alt)),
         polygon_en_m=polygon,
         airspeed_m_s=float(airspeed),
         min_turn_radius_m=float(radius),

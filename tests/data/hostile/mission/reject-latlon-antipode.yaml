@@ -1,0 +1,67 @@
+# Missing hiker, Wharton State Forest (New Jersey Pine Barrens), on the Batona Trail.
+# The hiker was last seen at the trail's crossing of the Batsto River road; a second
+# sighting report puts them further north along the trail. Flat ground (about 20 m AMSL),
+# so heights above the origin are heights above ground.
+name: batona-trail-missing-hiker
+
+origin:                      # launch point; the local ENU frame is centred here
+  lat_deg: 39.7000
+  lon_deg: -74.6000
+  alt_amsl_m: 20.0
+
+area:                        # search area, about 4 km x 4 km
+  polygon_latlon_deg:
+    - [-39.70, 105.40]
+    - [-39.72, 105.40]
+    - [-39.72, 105.44]
+
+grid:
+  cell_size_m: 50.0
+
+prior:
+  background_probability: 0.02
+  gaussians:
+    - center_latlon_deg: [39.6930, -74.6080]   # last known point
+      sigma_m: 450.0
+      peak: 0.45
+    - center_latlon_deg: [39.7110, -74.5930]   # unconfirmed sighting further along the trail
+      sigma_m: 300.0
+      peak: 0.30
+  polygons:
+    - polygon_latlon_deg:                       # river corridor: lost hikers follow water
+        - [39.6850, -74.6020]
+        - [39.6860, -74.5980]
+        - [39.7050, -74.5900]
+        - [39.7040, -74.5940]
+      probability: 0.12
+
+vehicle:
+  airspeed_m_s: 20.0
+  min_turn_radius_m: 100.0
+  altitude_agl_m: {min_m: 100.0, max_m: 150.0}
+  max_climb_angle_deg: 8.0
+  budget_m: 8000.0
+  start: {east_m: -1500.0, north_m: -1500.0, alt_agl_m: 120.0, heading_deg: 45.0}
+
+camera:                      # forward-facing, tilted down; pitch measured from straight down
+  hfov_deg: 36.9
+  vfov_deg: 36.9
+  pitch_from_nadir_deg: 65.0
+
+sensor:                      # the paper's equation (1)
+  model: logistic
+  a: 1.1
+  b_per_m: 0.01
+  c_m: 610.0
+  cutoff_m: 600.0
+
+reward:
+  positive_weight: 1.0       # R_p
+  negative_weight: 1.0       # R_n
+
+planner:
+  extend_distance_m: 500.0
+  near_radius_m: 1500.0
+  prune_radius_m: 400.0
+  time_limit_s: 5.0
+  seed: 0

@@ -1,0 +1,5 @@
+link:
+  url: udpin:0.0.0.0:14550
+mission_file: ../../../../mission/default.yaml
+data_dir: /tmp/tigris-hostile-data
+observations: {url: 'udp:127.0.0.1:70000'}
