@@ -69,18 +69,33 @@ def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
 
 
 def chord_indices(points_m: np.ndarray, tolerance_m: float) -> list[int]:
-    """Indices of ``points_m`` (N, 3) kept as chord ends: greedy, every dropped point within
-    ``tolerance_m`` of its chord. Always keeps the first and last point."""
+    """Indices of ``points_m`` (N, 3) kept as chord ends: every dropped point within ``tolerance_m``
+    of its chord. Always keeps the first and last point.
+
+    Each chord is grown as far as it fits by doubling its span, then bisecting between the last
+    span that fits and the first that does not: O(N log N) point tests, where growing it one
+    point at a time was O(N^2) (minutes for a long straight of dense poses).
+    """
     n = len(points_m)
+
+    def fits(i: int, j: int) -> bool:
+        return bool(np.all(_segment_distances(points_m[i + 1 : j], points_m[i], points_m[j]) <= tolerance_m))
+
     keep = [0]
     i = 0
     while i < n - 1:
-        j = i + 1
-        # grow the chord while every intermediate point stays within tolerance
-        while j + 1 < n and np.all(_segment_distances(points_m[i + 1 : j + 1], points_m[i], points_m[j + 1]) <= tolerance_m):
-            j += 1
-        keep.append(j)
-        i = j
+        good, bad, step = i + 1, None, 1  # a chord to the next point always fits
+        while good < n - 1:
+            candidate = min(good + step, n - 1)
+            if not fits(i, candidate):
+                bad = candidate
+                break
+            good, step = candidate, 2 * step
+        while bad is not None and bad - good > 1:
+            mid = (good + bad) // 2
+            good, bad = (mid, bad) if fits(i, mid) else (good, mid)
+        keep.append(good)
+        i = good
     return keep
 
 
