@@ -30,22 +30,38 @@ from tigris_companion.errors import ConfigError, Problem
 
 M = TypeVar("M", bound=BaseModel)
 
-MAX_FILE_BYTES = 1 << 20  # 1 MiB: a mission with thousands of vertices is a few hundred kB
+MAX_FILE_BYTES = 512 << 10  # 512 KiB: a 2,000-vertex lat/lon polygon is about 52 kB
 MAX_DEPTH = 20  # nested mappings and lists
 MAX_ALIASES = 100
-MAX_NODES = 200_000  # scalars, lists and mappings, counting every alias expansion
+MAX_NODES = 100_000  # scalars, lists and mappings, counting every alias expansion
 MAX_INT_DIGITS = 30
 _TAG = "tag:yaml.org,2002:"
 ALLOWED_TAGS = frozenset(_TAG + t for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp", "merge"))
 
 
-class _Bounded(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing depth beyond MAX_DEPTH and more than MAX_ALIASES aliases while composing."""
+if yaml.__with_libyaml__:  # libyaml scans and parses about 10x faster than PyYAML's pure-Python reader
+
+    class _SafeEvents(yaml.composer.Composer, yaml._yaml.CParser, yaml.constructor.SafeConstructor, yaml.resolver.Resolver):
+        """libyaml's parser under PyYAML's (Python) composer and safe constructor."""
+
+        def __init__(self, text: str):
+            yaml._yaml.CParser.__init__(self, text)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            yaml.composer.Composer.__init__(self)
+else:
+    _SafeEvents = yaml.SafeLoader
+
+
+class _Bounded(_SafeEvents):
+    """A safe loader refusing, while composing, depth beyond MAX_DEPTH, more than MAX_ALIASES aliases and
+    more than MAX_NODES nodes (so that a huge flat list stops early)."""
 
     def __init__(self, text: str):
         super().__init__(text)
         self._depth = 0
         self._aliases = 0
+        self._nodes = 0
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
@@ -53,6 +69,9 @@ class _Bounded(yaml.SafeLoader):
             if self._aliases > MAX_ALIASES:
                 raise _Refused(f"more than {MAX_ALIASES} aliases", self.peek_event().start_mark)
             return super().compose_node(parent, index)
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _Refused(f"more than {MAX_NODES} values", self.peek_event().start_mark)
         self._depth += 1
         if self._depth > MAX_DEPTH:
             raise _Refused(f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark)
