@@ -57,7 +57,7 @@ def self_intersection(polygon_en_m: np.ndarray) -> tuple[int, int] | None:
     Edge i joins vertex i to vertex i+1 (the last edge closes the ring). A sort-and-sweep on the
     edges' east extents picks the candidate pairs, which are then tested exactly: about
     O(n log n) for an ordinary outline, O(n^2) for a comb of long overlapping edges (callers
-    bound n: config.MAX_POLYGON_VERTICES; figures in scripts/bench_hostile_inputs.py).
+    bound n: config.MAX_POLYGON_VERTICES; figures in tests/bench_hostile_inputs.py).
     """
     poly = np.asarray(polygon_en_m, dtype=float)
     n = len(poly)

@@ -139,3 +139,33 @@ def test_limits_override_and_cross_check(default_mission):
     assert area_margin_m(plain, default_mission) == default_mission.area.margin_m
     bad = problems(MINIMAL + "limits:\n  altitude_agl_m: {min_m: 150, max_m: 100}\n")
     assert "above max_m" in bad["limits.altitude_agl_m"][1]
+
+
+def _serve_settings(tmp_path, link_url: str, obs_url: str) -> Path:
+    from tigris_companion.config import DEFAULT_MISSION
+
+    path = tmp_path / "companion.yaml"
+    path.write_text(f"link: {{url: '{link_url}'}}\nmission_file: {DEFAULT_MISSION}\ndata_dir: data\n"
+                    f"observations: {{url: '{obs_url}'}}\n")
+    return path
+
+
+def test_settings_that_cannot_be_honoured_stop_serve_with_exit_2_before_anything_opens(tmp_path, capsys):
+    """A tcp: host that does not resolve (.invalid never does, RFC 2606), an observation port in use,
+    an address that is not this machine's: every one named, exit code 2, no traceback."""
+    import socket
+
+    from tigris_companion.cli import main
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        code = main(["serve", "--config", str(_serve_settings(tmp_path, "tcp:no-such-host.invalid:5760", f"udp:127.0.0.1:{port}"))])
+    err = capsys.readouterr().err
+    assert code == ExitCode.USAGE == 2
+    assert "link.url: host 'no-such-host.invalid' does not resolve" in err
+    assert f"observations.url: cannot listen on 127.0.0.1:{port}: Address already in use" in err
+    assert "Traceback" not in err and not (tmp_path / "data").exists()
+
+    code = main(["serve", "--config", str(_serve_settings(tmp_path, "udpin:127.0.0.1:0", "udp:192.0.2.1:14600"))])
+    assert code == 2 and "cannot listen on 192.0.2.1:14600: Cannot assign requested address" in capsys.readouterr().err

@@ -10,7 +10,7 @@ from pathlib import Path
 from tigris_companion.config import load_mission
 from tigris_companion.service.notify import Notifier
 from tigris_companion.service.run_store import RunStore
-from tigris_companion.service.settings import check_against_mission, load_settings
+from tigris_companion.service.settings import check_against_mission, check_startup, load_settings
 from tigris_companion.service.signals import StopSignals
 from tigris_companion.service.supervisor import Supervisor
 
@@ -27,6 +27,7 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(args.config)
     mission = load_mission(settings.mission_path)
     check_against_mission(settings, mission, str(args.config))
+    check_startup(settings, str(args.config))  # a host that does not resolve, a port in use: exit 2
     store, restored = RunStore.resume_or_create(settings.data_path, {"mission": mission.name,
                                                                      "mission_file": str(settings.mission_path)})
     with Notifier.from_environment() as notifier, StopSignals() as stop:

@@ -9,6 +9,7 @@ Numbers must be finite; strings (URLs, paths) are bounded in length and may not 
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -19,7 +20,7 @@ from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, ExitCode, Problem
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
 PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower")
@@ -208,3 +209,38 @@ def area_margin_m(settings: Settings, mission: Mission) -> float:
     """How far outside the search area an uploaded item may lie [m]."""
     m = settings.limits.area_margin_m
     return mission.area.margin_m if m is None else m
+
+
+class UnusableSettingsError(ConfigError):
+    """Valid settings that cannot be honoured on this machine now (a host that does not resolve, a port in use)."""
+
+    exit_code = ExitCode.USAGE
+
+
+def startup_problems(settings: Settings) -> list[Problem]:
+    """What stops serve from honouring `settings` here and now: the link's host must resolve
+    (tcp:, udpout:) and the observation address must be free to bind. Touches the network
+    (name lookup, a bind released at once); serve calls it before opening anything."""
+    problems = []
+    endpoint = parse_url(settings.link.url)
+    if endpoint.scheme in ("tcp", "udpout"):
+        try:
+            socket.getaddrinfo(endpoint.host, endpoint.port, socket.AF_INET)
+        except (OSError, UnicodeError) as err:
+            problems.append(Problem("link.url", f"host {endpoint.host!r} does not resolve: {getattr(err, 'strerror', None) or err}"))
+    host, port = settings.observation_address
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((host, port))
+    except (OSError, UnicodeError, OverflowError) as err:
+        problems.append(Problem("observations.url", f"cannot listen on {host}:{port}: {getattr(err, 'strerror', None) or err}"))
+    finally:
+        probe.close()
+    return problems
+
+
+def check_startup(settings: Settings, source: str) -> None:
+    """UnusableSettingsError (exit code 2) listing every `startup_problems`; quiet if there is none."""
+    problems = startup_problems(settings)
+    if problems:
+        raise UnusableSettingsError(source, problems)
