@@ -114,6 +114,16 @@ def test_files_over_the_size_limit_are_refused_before_parsing(tmp_path):
             load(big)
 
 
+def test_a_plan_of_100000_identical_poses_is_refused(tmp_path):
+    """Issue 15: `mission` ran past a minute on it; now it is one clear problem (timed by the benchmark)."""
+    doc = plan_dict()
+    doc["path"].update(poses_enu=[[0.0, 0.0, 120.0, 0.0]] * 100_000, geodetic=None)
+    path = tmp_path / "same.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ConfigError, match="fewer than 2 distinct positions"):
+        load_plan(path)
+
+
 # --- what an accepted input must satisfy --------------------------------------------------
 
 def _assert_valid_mission(m: Mission) -> None:

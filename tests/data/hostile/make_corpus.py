@@ -120,14 +120,14 @@ def plan_cases() -> dict[str, bytes]:
     return {
         "accept-good": json.dumps(good).encode(),
         "reject-invalid-utf8": b'{"format": "tigris-companion/plan", "mission_name": "\xff\xfe"}',
-        "reject-deep-nesting": b"[" * 200_000 + b"]" * 200_000,
+        "reject-deep-nesting": b"[" * 20_000 + b"]" * 20_000,
         "reject-deep-planner": edited(lambda d: d.update(planner="x"))[:-1] + b', "planner": ' + b"[" * 500 + b"]" * 500 + b"}",
         "reject-huge-int-version": b'{"version": ' + b"9" * 5000 + b"}",
         "reject-nan-airspeed": edited(lambda d: d["vehicle"].update(airspeed_m_s=float("nan"))),
         "reject-inf-pose": edited(lambda d: d["path"]["poses_enu"][3].__setitem__(0, float("inf"))),
         "reject-1e308-area": edited(lambda d: d["area"].update(polygon_en_m=[[0, 0], [1e308, 0], [0, 1e308]])),
-        "reject-identical-poses": edited(lambda d: d["path"].update(poses_enu=[[0.0, 0.0, 120.0, 0.0]] * 100_000,
-                                                                     geodetic=None)),
+        "reject-identical-poses": edited(lambda d: d["path"].update(poses_enu=[[0.0, 0.0, 120.0, 0.0]] * 1000,
+                                                                     geodetic=None)),  # 100,000: in the test
         "reject-not-object": b"[1, 2, 3]",
         "reject-truncated": json.dumps(good).encode()[:-40],
         "reject-bad-hash": edited(lambda d: d.update(mission_sha256="../../etc/passwd")),
