@@ -237,3 +237,21 @@ def test_a_plan_with_one_nasty_value(path, value):
     p = _parse_or_refuse(lambda: plan_from_dict(parse_plan_json(raw, "fuzz.json")))
     if p is not None:
         _assert_valid_plan(p)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("camera", [
+    {"hfov_deg": 36.9, "vfov_deg": 36.9, "pitch_from_nadir_deg": 0.0},  # a nadir camera: a rectangular footprint
+    {"hfov_deg": 150.0, "vfov_deg": 1.0, "pitch_from_nadir_deg": 0.0},  # the extremes the ranges allow
+    {"hfov_deg": 150.0, "vfov_deg": 1.0, "pitch_from_nadir_deg": 65.0},
+    {"hfov_deg": 1.0, "vfov_deg": 150.0, "pitch_from_nadir_deg": 0.0},
+])
+def test_every_camera_the_ranges_allow_plans(camera):
+    """Issue 15: accepted camera values crashed the planner with ZeroDivisionError (a footprint with
+    parallel sides divided by far_w - near_w = 0 in belief/coverage.py)."""
+    from tigris_companion.planning.plan import run_planner
+    from tigris_companion.planning.problem import Problem
+
+    m = parse_mission(yaml.safe_dump(_swap(MISSION, ("camera",), camera)))
+    plan = run_planner(Problem.from_mission(m), "tigris", seed=0, iterations=10)
+    assert len(plan.poses_enu) >= 2 and np.all(np.isfinite(plan.poses_enu)) and plan.reward >= 0

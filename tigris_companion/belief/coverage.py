@@ -233,7 +233,8 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
         lo_e, hi_e = max(lo_e, r_lo_e - 1.0), min(hi_e, r_hi_e + 1.0)
         lo_n, hi_n = max(lo_n, r_lo_n - 1.0), min(hi_n, r_hi_n + 1.0)
         i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols)
-        slope = (far_m - near_m) / (far_w - near_w)
+        # a rectangle (a nadir camera, or a very short image) has parallel sides: no slanted edge
+        slope = (far_m - near_m) / (far_w - near_w) if far_w - near_w > 1e-9 * far_w else 0.0
         # Necessary conditions on a cell that passes the tests below, as half-planes in (x, c):
         # |c| <= min(W, reach), x >= near(|c|) (three planes), x <= length + min(far, reach); each
         # row then visits only the east interval they leave (widened by a metre for rounding).
