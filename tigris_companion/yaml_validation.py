@@ -180,6 +180,12 @@ def node_lines(node: yaml.Node, path: tuple = (), out: dict | None = None, dupes
     return out
 
 
+def _short(value) -> str:
+    """repr of a bad value, cut to 80 characters (a 4,000-character URL is not shown whole)."""
+    text = repr(value)
+    return text if len(text) <= 80 else f"{text[:60]}... ({len(text)} characters)"
+
+
 def dotted(loc: tuple) -> str:
     """('prior', 'gaussians', 2, 'peak') -> 'prior.gaussians[2].peak'."""
     text = ""
@@ -218,7 +224,7 @@ def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
         loc = tuple(p for p in e["loc"] if p not in tags)
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] not in ("missing", "extra_forbidden") and "input" in e and not isinstance(e["input"], (dict, list)):
-            msg += f" (got {e['input']!r})"
+            msg += f" (got {_short(e['input'])})"
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
         problems.append(Problem(dotted(loc), msg, line_for(loc, lines)))
