@@ -87,6 +87,11 @@ def generated(tmp: Path) -> None:
     run(f"self_intersection: {len(comb)}-vertex comb (worst case)", True, lambda: geometry.self_intersection(comb))
     e, n = np.meshgrid(np.linspace(-2500, 2500, 1000), np.linspace(-2500, 2500, 1000))
     run(f"contains: 1e6 cells x {MAX_POLYGON_VERTICES} vertices", True, lambda: geometry.contains(circle, e.ravel(), n.ravel()))
+    rng = np.random.default_rng(0)
+    for where, half in (("20 km outside", 20_000.0), ("inside", 1400.0)):
+        starts = rng.uniform(-half, half, size=(750, 2))
+        run(f"safety: 750 legs {where} a {MAX_POLYGON_VERTICES}-vertex area", True,
+            lambda s=starts: geometry.segments_beyond_margin_m(circle, s, np.roll(s, -1, axis=0), margin_m=150.0))
     data = yaml.safe_load(base)
     data["grid"]["cell_size_m"] = 4.6  # just under 1e6 cells over the default area
     text = yaml.safe_dump(data)

@@ -129,14 +129,21 @@ def distance_to_boundary_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndar
     return out
 
 
-def segments_outside_m(polygon_en_m: np.ndarray, starts_en_m: np.ndarray, ends_en_m: np.ndarray, *,
-                       resolution_m: float = 1.0, max_samples: int = 512) -> np.ndarray:
-    """For each segment start-end, the greatest distance [m] of any of its points outside the polygon.
+def segments_beyond_margin_m(polygon_en_m: np.ndarray, starts_en_m: np.ndarray, ends_en_m: np.ndarray, *,
+                             margin_m: float, resolution_m: float = 1.0, rel_tol: float = 0.01,
+                             max_evaluations: int = 50_000) -> np.ndarray:
+    """For each segment start-end: 0 if every point of it lies within ``margin_m`` of the polygon,
+    else how far outside its farthest point lies [m] (> margin_m).
 
-    Exact where a segment stays inside (0): each segment is cut where it crosses an edge and
-    only its outside pieces are sampled, at most ``resolution_m`` apart (at most ``max_samples``
-    per piece). The distance to the polygon changes by at most 1 m per metre along a piece, so
-    half the sample spacing is added: the figure never under-states the truth.
+    Each segment is cut where it crosses an edge (inside pieces are exact). Outside pieces are
+    bisected, branch and bound: the distance to the polygon changes by at most 1 m per metre,
+    so a piece of length L whose ends lie d0 and d1 outside gets no farther than (d0 + d1 + L) / 2.
+    A segment passes only when every piece is proven within the margin; a figure reported is
+    reached by a real point and is within ``rel_tol`` (+ ``resolution_m``) of the farthest. A
+    piece shorter than ``resolution_m``, or any left open after ``max_evaluations`` distance
+    evaluations (bounded time whatever the input), counts as beyond the margin by its bound:
+    the check may refuse a leg that lies less than ``resolution_m / 2`` beyond, never pass one
+    that lies beyond.
     """
     poly = np.asarray(polygon_en_m, dtype=float)
     starts = np.atleast_2d(np.asarray(starts_en_m, dtype=float))
@@ -154,25 +161,43 @@ def segments_outside_m(polygon_en_m: np.ndarray, starts_en_m: np.ndarray, ends_e
         ts = np.unique(np.concatenate([[0.0, 1.0], t[cut]]))
         pieces += [(k, t0, t1) for t0, t1 in zip(ts[:-1], ts[1:])]
     seg = np.array([p[0] for p in pieces], dtype=int)
-    t0 = np.array([p[1] for p in pieces])
-    t1 = np.array([p[2] for p in pieces])
-    mid = starts[seg] + ((t0 + t1) / 2)[:, None] * (ends[seg] - starts[seg])
+    ta = np.array([p[1] for p in pieces])
+    tb = np.array([p[2] for p in pieces])
+    direction = ends - starts
+    length = np.linalg.norm(direction, axis=1)
+
+    def distance_at(which: np.ndarray, t: np.ndarray) -> np.ndarray:
+        points = starts[which] + t[:, None] * direction[which]
+        return distance_to_boundary_m(poly, points[:, 0], points[:, 1])
+
+    mid = starts[seg] + ((ta + tb) / 2)[:, None] * direction[seg]
     outside = ~contains(poly, mid[:, 0], mid[:, 1])
-    worst = np.zeros(len(starts))
-    seg, t0, t1 = seg[outside], t0[outside], t1[outside]
+    seg, ta, tb = seg[outside], ta[outside], tb[outside]
+    best = np.zeros(len(starts))  # the farthest distance a real point reaches, per segment
+    unproven = np.zeros(len(starts))  # bounds of pieces that could not be shown within the margin
     if seg.size == 0:
-        return worst
-    length = (t1 - t0) * np.linalg.norm(ends[seg] - starts[seg], axis=1)
-    n = np.clip(np.ceil(length / resolution_m), 1, max_samples).astype(int)
-    owner = np.repeat(np.arange(len(seg)), n + 1)
-    frac = np.arange(int((n + 1).sum())) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
-    t = t0[owner] + (t1 - t0)[owner] * frac / n[owner]
-    points = starts[seg][owner] + t[:, None] * (ends[seg] - starts[seg])[owner]
-    dist = distance_to_boundary_m(poly, points[:, 0], points[:, 1])
-    piece_worst = np.full(len(seg), -np.inf)
-    np.maximum.at(piece_worst, owner, dist)
-    np.maximum.at(worst, seg, piece_worst + length / (2 * n))
-    return worst
+        return best
+    da, db = distance_at(seg, ta), distance_at(seg, tb)
+    np.maximum.at(best, seg, np.maximum(da, db))
+    budget = max_evaluations - 2 * seg.size
+    while seg.size:
+        span = (tb - ta) * length[seg]
+        bound = (da + db + span) / 2
+        limit = np.where(best[seg] > margin_m, best[seg] * (1 + rel_tol) + resolution_m, margin_m)
+        open_ = bound > limit
+        stuck = open_ & ((span <= resolution_m) | (budget < open_.sum()))
+        np.maximum.at(unproven, seg[stuck], bound[stuck])
+        split = open_ & ~stuck
+        seg, ta, tb, da, db = seg[split], ta[split], tb[split], da[split], db[split]
+        if not seg.size:
+            break
+        tm = (ta + tb) / 2
+        dm = distance_at(seg, tm)
+        budget -= seg.size
+        np.maximum.at(best, seg, dm)
+        seg, ta, tb = np.concatenate([seg, seg]), np.concatenate([ta, tm]), np.concatenate([tm, tb])
+        da, db = np.concatenate([da, dm]), np.concatenate([dm, db])
+    return np.where(best > margin_m, best, np.where(unproven > margin_m, unproven, 0.0))
 
 
 def distance_outside_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:

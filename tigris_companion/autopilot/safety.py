@@ -22,7 +22,7 @@ from tigris_companion.autopilot.mavlink_ids import FRAME_MEANING, MavCmd
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.config import Mission
 from tigris_companion.geo import Origin
-from tigris_companion.geometry import segments_outside_m
+from tigris_companion.geometry import segments_beyond_margin_m
 
 _CIRCLE_CHORDS = 48  # a chord of a 48-gon lies within 0.22 % of the radius inside the circle
 _NO_CHANGE = -1.0  # DO_CHANGE_SPEED param2: leave the speed alone
@@ -131,7 +131,7 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
     if shapes:
         starts = np.vstack([s for _, s, _ in shapes])
         ends = np.vstack([e for _, _, e in shapes])
-        outside = segments_outside_m(limits.polygon_en_m, starts, ends)
+        outside = segments_beyond_margin_m(limits.polygon_en_m, starts, ends, margin_m=limits.margin_m)
         owner = np.repeat(np.arange(len(shapes)), [len(s) for _, s, _ in shapes])
         worst = np.full(len(shapes), 0.0)
         np.maximum.at(worst, owner, outside)
