@@ -4,12 +4,14 @@ Validated exactly like the mission file (tigris_companion/yaml_validation.py): u
 types and ranges are checked and every problem is reported at once with its key path, YAML
 line and bad value in one `ConfigError`. Relative paths (`mission_file`, `data_dir`) are
 relative to the settings file's directory. Documented key by key in docs/service.md.
+Numbers must be finite; strings (URLs, paths) are bounded in length and may not hold NUL.
 """
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -18,14 +20,17 @@ from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, ExitCode, Problem
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
 PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower", "survey")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+Text = Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")]  # a URL or a path
 
 
 class MissionTimeouts(_Strict):
@@ -51,7 +56,7 @@ class CommandTimeoutSettings(_Strict):
 
 
 class LinkSettings(_Strict):
-    url: str = Field(min_length=1)
+    url: Text
     autopilot_system_id: int = Field(default=1, ge=1, le=255)
     autopilot_component_id: int = Field(default=1, ge=1, le=255)
     own_component_id: int = Field(default=191, ge=1, le=255)  # MAV_COMP_ID_ONBOARD_COMPUTER
@@ -70,7 +75,7 @@ class LinkSettings(_Strict):
 
 
 class ObservationSettings(_Strict):
-    url: str = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
+    url: Text = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
     pending_timeout_s: float = Field(default=3.0, gt=0, le=60)  # a frame waits this long for telemetry [wall s]
@@ -80,7 +85,7 @@ class ReplanSettings(_Strict):
     period_s: float | None = Field(default=60.0, gt=0, le=3600)  # null: no periodic replans
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
-    entropy_drop_bits: float | None = Field(default=25.0, gt=0)  # null: not a trigger
+    entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
     planner: Literal["tigris", "rig-tree", "lawnmower", "survey"] = "tigris"
     planning_time_s: float = Field(default=3.0, gt=0, le=600)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
@@ -105,8 +110,8 @@ class ShutdownSettings(_Strict):
 
 class Settings(_Strict):
     link: LinkSettings
-    mission_file: str = Field(min_length=1)
-    data_dir: str = Field(min_length=1)
+    mission_file: Text
+    data_dir: Text
     observations: ObservationSettings = Field(default_factory=ObservationSettings)
     replanning: ReplanSettings = Field(default_factory=ReplanSettings)
     control: ControlSettings = Field(default_factory=ControlSettings)
@@ -131,7 +136,7 @@ def parse_udp_url(url: str) -> tuple[str, int]:
     """'udp:HOST:PORT' -> (host, port); ValueError if malformed."""
     scheme, _, rest = url.partition(":")
     host, _, port = rest.rpartition(":")
-    if scheme != "udp" or not host or not port.isdigit() or int(port) > 65535:
+    if scheme != "udp" or not host or not (port.isascii() and port.isdigit()) or len(port) > 5 or int(port) > 65535:
         raise ValueError(f"expected udp:HOST:PORT (port 0..65535), got {url!r}")
     return host, int(port)
 
@@ -142,6 +147,8 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
         parse_url(s.link.url)
     except LinkError as err:
         problems.append(Problem("link.url", f"{err.reason} (got {s.link.url!r})"))
+    except ValueError:  # a non-ASCII digit that int() refuses
+        problems.append(Problem("link.url", f"the port or baud rate is not a decimal number (got {s.link.url!r})"))
     try:
         parse_udp_url(s.observations.url)
     except ValueError as err:
@@ -149,8 +156,14 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(Problem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
-    if base_dir is not None and not (base_dir / s.mission_file).is_file():
-        problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
+    if base_dir is not None:
+        try:
+            found = (base_dir / s.mission_file).is_file()
+        except OSError as err:  # e.g. a name too long
+            problems.append(Problem("mission_file", f"cannot look at {(base_dir / s.mission_file)}: {err.strerror}"))
+        else:
+            if not found:
+                problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
     return problems
 
 
@@ -196,3 +209,38 @@ def area_margin_m(settings: Settings, mission: Mission) -> float:
     """How far outside the search area an uploaded item may lie [m]."""
     m = settings.limits.area_margin_m
     return mission.area.margin_m if m is None else m
+
+
+class UnusableSettingsError(ConfigError):
+    """Valid settings that cannot be honoured on this machine now (a host that does not resolve, a port in use)."""
+
+    exit_code = ExitCode.USAGE
+
+
+def startup_problems(settings: Settings) -> list[Problem]:
+    """What stops serve from honouring `settings` here and now: the link's host must resolve
+    (tcp:, udpout:) and the observation address must be free to bind. Touches the network
+    (name lookup, a bind released at once); serve calls it before opening anything."""
+    problems = []
+    endpoint = parse_url(settings.link.url)
+    if endpoint.scheme in ("tcp", "udpout"):
+        try:
+            socket.getaddrinfo(endpoint.host, endpoint.port, socket.AF_INET)
+        except (OSError, UnicodeError) as err:
+            problems.append(Problem("link.url", f"host {endpoint.host!r} does not resolve: {getattr(err, 'strerror', None) or err}"))
+    host, port = settings.observation_address
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((host, port))
+    except (OSError, UnicodeError, OverflowError) as err:
+        problems.append(Problem("observations.url", f"cannot listen on {host}:{port}: {getattr(err, 'strerror', None) or err}"))
+    finally:
+        probe.close()
+    return problems
+
+
+def check_startup(settings: Settings, source: str) -> None:
+    """UnusableSettingsError (exit code 2) listing every `startup_problems`; quiet if there is none."""
+    problems = startup_problems(settings)
+    if problems:
+        raise UnusableSettingsError(source, problems)

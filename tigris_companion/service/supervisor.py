@@ -45,7 +45,7 @@ from tigris_companion.autopilot.mission_upload import UploadConfig, download_mis
 from tigris_companion.autopilot.modes import auto_mode, end_action_mode
 from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.plan_file import plan_from_dict
-from tigris_companion.autopilot.safety import SafetyLimits, violations
+from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission, violations
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage
@@ -279,6 +279,7 @@ class Supervisor:
         self._watch_link()
         self._fold_observations()
         self._watch_mode()
+        self._announce_store_health()
         self.announcer.flush()
         handler = {
             State.WAITING_FOR_VEHICLE: self._waiting,
@@ -292,6 +293,12 @@ class Supervisor:
         self._snapshot()
         # Healthy means this loop runs: a lost link is the radio's problem, and a restart would not mend it.
         self.notifier.alive(self.clock())
+
+    def _announce_store_health(self) -> None:
+        """Say when persistence degrades (a full disk) or catches up; the run store logs the journal line."""
+        for change in self.store.health_changes():
+            self.announcer.say(change.text, "warning" if change.degraded else "info")
+            self._event("persistence", degraded=change.degraded, detail=change.detail)
 
     def _to(self, state: State, why: str = "") -> None:
         if state is self.state and not why:
@@ -623,11 +630,10 @@ class Supervisor:
     # --- upload -------------------------------------------------------------------------------
 
     def _limits(self) -> SafetyLimits:
-        lo, hi = safety_band_m(self.settings, self.mission)
-        return SafetyLimits(polygon_en_m=self.mission.area_en_m, origin=self.mission.origin.geo(), alt_min_agl_m=lo,
-                            alt_max_agl_m=hi, margin_m=area_margin_m(self.settings, self.mission),
-                            max_items=self.settings.limits.max_items,
-                            home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
+        return limits_for_mission(self.mission, band_agl_m=safety_band_m(self.settings, self.mission),
+                                  margin_m=area_margin_m(self.settings, self.mission),
+                                  max_items=self.settings.limits.max_items,
+                                  home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
 
     def _check_items(self, items: list) -> None:
         """The safety checks (SafetyError) and the autopilot's limits (SafetyError; warnings logged once).
