@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tigris_companion.bench.flight_check import turn_radius_m
 from tigris_companion.geo import Origin
 from tigris_companion.sitl.autopilot import AutopilotParams, Mode, MissionStep, StepKind
 from tigris_companion.sitl.flight import Aircraft, StartPose
@@ -15,7 +16,8 @@ ORIGIN = Origin(39.64, -74.65, 20.0)
 
 @dataclass
 class Track:
-    """Samples at the controller rate: time, position, height, airspeed, ground velocity, seq."""
+    """Samples at the controller rate: time, position, height, airspeed, ground velocity, seq,
+    mode, roll [rad] and the controller's bank demand [rad]."""
 
     t: np.ndarray
     north: np.ndarray
@@ -26,16 +28,12 @@ class Track:
     v_east: np.ndarray
     seq: np.ndarray
     mode: np.ndarray
+    roll: np.ndarray
+    bank_demand: np.ndarray
 
     def turn_radius_m(self, window_s: float = 1.0) -> np.ndarray:
-        """Ground-track radius of curvature over sliding windows: V_g / |d(course)/dt| [m]."""
-        dt = float(np.median(np.diff(self.t)))
-        k = max(1, int(round(window_s / dt)))
-        course = np.unwrap(np.arctan2(self.v_east, self.v_north))
-        rate = (course[k:] - course[:-k]) / (self.t[k:] - self.t[:-k])
-        vg = np.hypot(self.v_north, self.v_east)
-        vg_mid = 0.5 * (vg[k:] + vg[:-k])
-        return vg_mid / np.maximum(np.abs(rate), 1e-9)
+        """Ground-track radius of curvature over sliding windows [m]."""
+        return turn_radius_m(self.t, self.v_north, self.v_east, window_s)
 
 
 def fly(aircraft: Aircraft, seconds: float, until=None) -> Track:
@@ -46,7 +44,8 @@ def fly(aircraft: Aircraft, seconds: float, until=None) -> Track:
         aircraft.control_step()
         n = aircraft.nav
         rows.append((aircraft.time_s, n.north_m, n.east_m, n.up_m, n.airspeed_m_s, n.north_m_s, n.east_m_s,
-                     aircraft.controller.current_seq, int(aircraft.controller.mode)))
+                     aircraft.controller.current_seq, int(aircraft.controller.mode), n.roll_rad,
+                     aircraft.controller.bank_demand_rad))
         if until is not None and until(aircraft):
             break
     return Track(*np.array(rows).T)

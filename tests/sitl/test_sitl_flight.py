@@ -18,7 +18,7 @@ from tigris_companion.sitl.jsbsim_model import AirframeError
 SIDE_M = 800.0
 ALT_M = 100.0
 CORNERS = [(SIDE_M, 0.0), (SIDE_M, SIDE_M), (0.0, SIDE_M), (0.0, 0.0)]
-MIN_RADIUS_M = AutopilotParams().min_turn_radius_m
+ROLL_LIMIT_RAD = AutopilotParams().bank_limit_rad
 
 
 def _square(wind):
@@ -59,11 +59,35 @@ def test_square_holds_altitude_and_airspeed_after_the_transient(square):
     assert np.max(np.abs(track.airspeed[settled] - 20.0)) < 2.0
 
 
-def test_square_turns_never_tighter_than_the_minimum_radius(square):
-    _, track = square
-    radius = track.turn_radius_m(window_s=1.0)
-    assert radius.min() >= MIN_RADIUS_M
-    assert radius.min() < 1.3 * MIN_RADIUS_M, "the corners should be flown near the minimum radius"
+def _hairpin(roll_limit_deg: float | None = None):
+    """A 150 deg turn at a waypoint with a 5 m acceptance radius: L1 asks for far more bank
+    than 45 deg when the next leg starts."""
+    aircraft = airborne()
+    if roll_limit_deg is not None:
+        assert aircraft.parameters.set("ROLL_LIMIT_DEG", roll_limit_deg) == pytest.approx(roll_limit_deg)
+    back = (600.0 - 1000.0 * math.cos(math.radians(30.0)), 1000.0 * math.sin(math.radians(30.0)))
+    start_auto(aircraft, [waypoint(600.0, 0.0, ALT_M, 5.0), waypoint(*back, ALT_M, 5.0)])
+    return fly(aircraft, 75.0)
+
+
+def test_turns_bank_to_roll_limit_deg():
+    """ArduPlane limits the bank to ROLL_LIMIT_DEG only (ArduPilot/ardupilot ArduPlane/Attitude.cpp
+    ``Plane::calc_nav_roll``: ``constrain(nav_controller->nav_roll_cd(), -roll_limit_cd,
+    roll_limit_cd)``, then ``update_load_factor``, which at cruise allows 68 deg here). In the
+    hairpin the demand sits at 45 deg and the airframe follows it; a cap below ROLL_LIMIT_DEG
+    (the old 1.1 x minimum-turn-radius rule gave 22 deg) fails here."""
+    track = _hairpin()
+    assert np.max(np.abs(track.bank_demand)) == pytest.approx(ROLL_LIMIT_RAD, abs=1e-9)
+    assert np.max(np.abs(track.roll)) > ROLL_LIMIT_RAD - math.radians(3.0)
+    assert np.max(np.abs(track.roll)) < ROLL_LIMIT_RAD + math.radians(5.0)
+
+
+def test_a_lower_roll_limit_set_live_caps_the_bank():
+    """ROLL_LIMIT_DEG set through the parameter table applies from the next step: the same
+    hairpin is then flown at 30 deg at most."""
+    track = _hairpin(30.0)
+    assert np.max(np.abs(track.bank_demand)) == pytest.approx(math.radians(30.0), abs=1e-9)
+    assert math.radians(27.0) < np.max(np.abs(track.roll)) < math.radians(34.0)
 
 
 @pytest.mark.parametrize("radius_m,clockwise", [(150.0, True), (250.0, False)])
@@ -83,16 +107,34 @@ def test_loiter_radius_within_10_percent(radius_m, clockwise):
     assert np.max(np.abs(track.up - 120.0)) < 5.0
 
 
-def test_loiter_radius_below_minimum_is_raised_to_it():
+def test_small_loiter_radius_is_flown_as_requested():
+    """No radius floor: param3 = 60 m is circled at 60 m (34 deg of bank at 20 m/s). ArduPilot/
+    ardupilot ArduPlane/navigation.cpp ``Plane::update_loiter`` uses the item's radius when it is
+    over 1 m, and AP_L1_Control ``loiter_radius`` leaves it alone at sea level (NAVL1_LIM_BANK 0)."""
     aircraft = airborne()
-    start_auto(aircraft, [MissionStep(StepKind.LOITER_UNLIM, north_m=500.0, alt_m=100.0, loiter_radius_m=40.0)])
+    start_auto(aircraft, [MissionStep(StepKind.LOITER_UNLIM, north_m=500.0, alt_m=100.0, loiter_radius_m=60.0)])
     fly(aircraft, 90.0)
     track = fly(aircraft, 60.0)
-    assert track.turn_radius_m().min() >= MIN_RADIUS_M
-    expected = aircraft.controller.loiter_radius_m(40.0)
-    assert MIN_RADIUS_M < expected < 1.2 * MIN_RADIUS_M
+    assert aircraft.controller.loiter_radius_m(60.0) == 60.0
     r = np.hypot(track.north - 500.0, track.east)
-    assert abs(r.mean() - expected) < 0.1 * expected
+    assert abs(r.mean() - 60.0) < 6.0
+    assert np.max(np.abs(track.roll)) < ROLL_LIMIT_RAD + math.radians(3.0)
+
+
+def test_a_wide_corner_advances_by_the_finish_line():
+    """ArduPilot/ardupilot ArduPlane/commands_logic.cpp ``Plane::verify_nav_wp``: a waypoint is
+    done inside its acceptance radius OR once ``current_loc.past_interval_finish_line(prev_WP,
+    next_WP)``. After a 90 deg corner onto a 120 m leg the aircraft overshoots and crosses the
+    line through the next waypoint, perpendicular to the leg, well outside its 5 m radius: it
+    must go on to the next item there rather than circle back."""
+    aircraft = airborne()
+    start_auto(aircraft, [waypoint(600.0, 0.0, ALT_M, 5.0), waypoint(600.0, 120.0, ALT_M, 5.0),
+                          waypoint(600.0, 1500.0, ALT_M, 5.0)])
+    reached = []
+    track = fly(aircraft, 120.0, until=lambda a: reached.extend(a.controller.pop_reached()) or 2 in reached)
+    assert 2 in reached
+    assert track.east[-1] >= 120.0 - 1.0, "reached at the finish line"
+    assert math.hypot(track.north[-1] - 600.0, track.east[-1] - 120.0) > 5.0, "outside the acceptance radius"
 
 
 def test_loiter_turns_then_next_item_and_change_speed():
@@ -129,6 +171,7 @@ def test_rtl_circles_home_at_rtl_altitude():
     track = fly(aircraft, 60.0)
     r = np.hypot(track.north, track.east)
     loiter = aircraft.controller.loiter_radius_m()
+    assert loiter == abs(AutopilotParams().loiter_radius_m)
     assert np.all(np.abs(r - loiter) < 0.1 * loiter)
     assert np.max(np.abs(track.up - AutopilotParams().rtl_alt_m)) < 5.0
 
@@ -180,17 +223,25 @@ def test_turbulence_is_seeded_and_flown_through():
 
 
 def test_loiter_time_circles_for_its_time_then_goes_on():
+    """The time counts from reaching the circle (ArduPilot/ardupilot ArduPlane/commands_logic.cpp
+    ``verify_loiter_time``: the timer starts once ``reached_loiter_target()``, which is
+    AP_L1_Control ``update_loiter``'s ``_WPcircle``: the circle law, not the capture, flies it)."""
     aircraft = airborne()
     start_auto(aircraft, [
         MissionStep(StepKind.LOITER_TIME, north_m=400.0, alt_m=100.0, loiter_radius_m=-130.0, loiter_time_s=45.0),
         waypoint(400.0, 1500.0, 100.0),
     ])
     reached = []
+    capture = fly(aircraft, 100.0, until=lambda a: a.controller.reached_loiter_target)
+    assert aircraft.controller.reached_loiter_target
+    r0 = math.hypot(capture.north[-1] - 400.0, capture.east[-1])
+    # heading for the centre, the PD circle demand turns toward the circle once the radial
+    # error is below V * 2 damping / omega = 20 * 1.5 * 17 / (2 pi) = 81 m
+    assert 130.0 + 70.0 < r0 < 130.0 + 85.0, "the circle law takes over 81 m outside the circle"
     track = fly(aircraft, 200.0, until=lambda a: reached.extend(a.controller.pop_reached()) or a.controller.current_seq == 2)
     assert reached == [1]
-    near = np.flatnonzero(np.hypot(track.north - 400.0, track.east) < 1.3 * 130.0)
-    assert abs((track.t[-1] - track.t[near[0]]) - 45.0) < 1.0, "timed from reaching the circle"
-    r = np.hypot(track.north[near[0]:] - 400.0, track.east[near[0]:])
+    assert abs((track.t[-1] - capture.t[-1]) - 45.0) < 0.1, "timed from reaching the circle"
+    r = np.hypot(track.north - 400.0, track.east)
     assert np.mean(np.abs(r - 130.0) < 13.0) > 0.6, "and mostly on it"
 
 

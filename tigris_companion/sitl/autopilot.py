@@ -1,10 +1,11 @@
 """An ArduPlane-like flight controller over the airframe: modes, mission sequencing, loops (pure).
 
 Layers, outermost first: mode / mission logic picks a leg or a circle and a height and
-airspeed target; L1 guidance turns that into a lateral acceleration, hence a bank angle
-limited so the flown radius respects the configured minimum; TECS turns height and speed
-into pitch and throttle; roll and pitch rate loops drive the surfaces. Stepped at a fixed
-rate by the caller; no clocks, no I/O.
+airspeed target (ArduPlane's ``verify_nav_wp``, ``update_loiter``, ``setup_turn_angle``); L1
+guidance (``sitl/guidance.py``, after AP_L1_Control) turns that into a lateral acceleration,
+hence a bank angle limited to ROLL_LIMIT_DEG and by stall prevention (``calc_nav_roll``,
+``update_load_factor``); TECS turns height and speed into pitch and throttle; roll and pitch
+rate loops drive the surfaces. Stepped at a fixed rate by the caller; no clocks, no I/O.
 
 Positions are local (north_m, east_m) about home (the mission origin); heights are metres
 above home. Mission indices are MAVLink mission seq numbers: seq 0 is home, as on ArduPilot.
@@ -17,7 +18,11 @@ import math
 from dataclasses import dataclass, field
 
 from tigris_companion.sitl.energy import G_M_S2, EnergyController, EnergyParams
-from tigris_companion.sitl.guidance import L1Params, max_bank_for_radius, track_circle, track_leg
+from tigris_companion.sitl.guidance import L1Controller, L1Params, LateralDemand, nav_roll_rad, turn_distance_m
+
+ROLL_FLOOR_RAD = math.radians(25.0)  # update_load_factor always allows this much bank
+LOITER_TRACK_FACTOR = 3.0  # update_loiter_update_nav: a loiter farther than 3 radii is flown to as a leg
+NO_TURN_ANGLE_DEG = 90.0  # setup_turn_angle when the next leg is unknown
 
 
 class Mode(enum.IntEnum):
@@ -92,17 +97,18 @@ class Controls:
 
 @dataclass(frozen=True)
 class AutopilotParams:
-    """Limits and defaults; names follow the ArduPlane parameters they stand for."""
+    """Limits and defaults; each field names the ArduPlane parameter it stands for (the
+    parameter table in ``sitl/params.py`` reads and sets them under those names)."""
 
-    airspeed_m_s: float = 20.0  # TRIM_ARSPD_CM
-    min_turn_radius_m: float = 100.0  # the vehicle's configured minimum: bank is limited to respect it
+    airspeed_m_s: float = 20.0  # AIRSPEED_CRUISE
+    airspeed_min_m_s: float = 12.0  # AIRSPEED_MIN: stall prevention limits the bank below airspeed / this
+    airspeed_max_m_s: float = 28.0  # AIRSPEED_MAX: DO_CHANGE_SPEED is accepted within [MIN, MAX]
     bank_limit_rad: float = math.radians(45.0)  # ROLL_LIMIT_DEG
-    turn_radius_margin: float = 1.1  # bank is limited for this multiple of the minimum radius
-    wp_radius_m: float = 90.0  # WP_RADIUS, used when an item's acceptance radius is 0
-    loiter_radius_m: float = 120.0  # WP_LOITER_RAD (see FlightController.loiter_radius_m)
-    rtl_alt_m: float = 100.0  # ALT_HOLD_RTL above home
-    l1: L1Params = field(default_factory=L1Params)
-    energy: EnergyParams = field(default_factory=EnergyParams)
+    wp_radius_m: float = 90.0  # WP_RADIUS: the turn distance when an item's acceptance radius is 0
+    loiter_radius_m: float = 60.0  # WP_LOITER_RAD: radius when an item's is 0; negative: counter-clockwise
+    rtl_alt_m: float = 100.0  # RTL_ALTITUDE above home
+    l1: L1Params = field(default_factory=L1Params)  # NAVL1_PERIOD, NAVL1_DAMPING, NAVL1_XTRACK_I
+    energy: EnergyParams = field(default_factory=EnergyParams)  # TECS_*, PTCH_LIM_*
     # inner loops
     roll_time_const_s: float = 0.4
     roll_rate_max_rad_s: float = math.radians(60.0)
@@ -124,6 +130,7 @@ class _Loiter:
     alt_m: float
     radius_m: float
     clockwise: bool
+    started: bool = False  # update_loiter's loiter.start_time_ms != 0: reached the circle (or passed the point)
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -134,6 +141,16 @@ def _wrap_pi(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _line_proportion(pos, a, b) -> float:
+    """``Location::line_path_proportion``: how far along a -> b pos is (0 at a, 1 at b; 1 when
+    a and b coincide)."""
+    ab = (b[0] - a[0], b[1] - a[1])
+    d2 = ab[0] * ab[0] + ab[1] * ab[1]
+    if d2 < 1e-3:
+        return 1.0
+    return ((pos[0] - a[0]) * ab[0] + (pos[1] - a[1]) * ab[1]) / d2
+
+
 class FlightController:
     """Modes, mission sequencing and the control loops, stepped at ``rate_hz``."""
 
@@ -142,17 +159,20 @@ class FlightController:
         self.p = params
         self.dt_s = 1.0 / rate_hz
         self.energy = EnergyController(params.energy)
+        self.l1 = L1Controller(params.l1)
         self.mode = Mode(initial_mode)  # entered properly at the first update, when the position is known
         self.mission: list[MissionStep] = [MissionStep(StepKind.HOME)]
         self.current_seq = 1
-        self.airspeed_target_m_s = params.airspeed_m_s
         self.crosstrack_m = 0.0
         self.bank_demand_rad = 0.0
+        self._new_airspeed_m_s: float | None = None  # DO_CHANGE_SPEED's target (new_airspeed_cm)
         self._reached: list[int] = []
         self._messages: list[str] = []
         self._active: MissionStep | None = None  # the item being flown (survives a re-upload)
         self._prev_ne: tuple[float, float] | None = None
         self._prev_alt_m = 0.0
+        self._crosstrack = False  # auto_state.crosstrack: the leg runs from prev_WP (else from here)
+        self._next_turn_angle_deg = NO_TURN_ANGLE_DEG
         self._loiter: _Loiter | None = None
         self._turns_angle_rad = 0.0
         self._turns_last_bearing: float | None = None
@@ -163,13 +183,32 @@ class FlightController:
         self._roll_integ = 0.0
         self._pitch_integ = 0.0
 
+    def set_params(self, params: AutopilotParams) -> None:
+        """Apply new parameters from the next step on (the loops keep their state)."""
+        self.p = params
+        self.energy.p = params.energy
+        self.l1.p = params.l1
+
+    @property
+    def airspeed_target_m_s(self) -> float:
+        """AIRSPEED_CRUISE, or DO_CHANGE_SPEED's target, within [AIRSPEED_MIN, AIRSPEED_MAX]
+        (``Plane::calc_airspeed_errors``)."""
+        target = self._new_airspeed_m_s or self.p.airspeed_m_s
+        return _clamp(target, self.p.airspeed_min_m_s, self.p.airspeed_max_m_s)
+
     # --- commands -------------------------------------------------------------------------
 
-    def set_mode(self, mode: Mode) -> None:
-        """Enter a mode (as MAV_CMD_DO_SET_MODE would); the mode's target is set from now."""
-        self.mode = Mode(mode)
+    def _here(self) -> tuple[float, float, float]:
         s = self._state
-        here = (s.north_m, s.east_m, s.up_m) if s is not None else (0.0, 0.0, self.p.rtl_alt_m)
+        return s.north_m, s.east_m, s.up_m
+
+    def set_mode(self, mode: Mode) -> None:
+        """Enter a mode (as MAV_CMD_DO_SET_MODE would); the mode's target is set from here
+        (before the first update, from where the first update finds the aircraft)."""
+        self.mode = Mode(mode)
+        if self._state is None:
+            return
+        here = self._here()
         self._loiter = None
         if mode == Mode.AUTO:
             self._start_item(self.current_seq, here)
@@ -204,13 +243,17 @@ class FlightController:
         seq = max(seq, 1)
         self.current_seq = seq
         self._mission_done = False
-        if self.mode == Mode.AUTO:
-            s = self._state
-            here = (s.north_m, s.east_m, s.up_m) if s is not None else (0.0, 0.0, self.p.rtl_alt_m)
-            self._start_item(seq, here)
+        if self.mode == Mode.AUTO and self._state is not None:
+            self._start_item(seq, self._here())
         else:
             self._active = None
         return True
+
+    @property
+    def reached_loiter_target(self) -> bool:
+        """The circle being flown has been reached (the circle law flies it, or its centre was
+        passed): ``Plane::reached_loiter_target`` / ``loiter.start_time_ms != 0``."""
+        return self._loiter is not None and self._loiter.started
 
     @property
     def mission_complete(self) -> bool:
@@ -230,31 +273,60 @@ class FlightController:
     # --- mission sequencing ---------------------------------------------------------------
 
     def loiter_radius_m(self, requested_m: float = 0.0) -> float:
-        """The radius actually circled for a requested one (0: the default): never below the
-        radius the bank limit allows, min_turn_radius_m * turn_radius_margin."""
-        radius = abs(requested_m) or self.p.loiter_radius_m
-        return max(radius, self.p.min_turn_radius_m * self.p.turn_radius_margin)
+        """The radius circled for a requested one [m]: |requested|, or |WP_LOITER_RAD| when that
+        is at most 1 m (``Plane::update_loiter``). Nothing raises it: the bank limit is
+        ROLL_LIMIT_DEG alone, and a radius the aircraft cannot fly is flown wide."""
+        return abs(requested_m) if abs(requested_m) > 1.0 else abs(self.p.loiter_radius_m)
 
     def _circle(self, north_m: float, east_m: float, alt_m: float, signed_radius_m: float) -> _Loiter:
-        return _Loiter(north_m, east_m, alt_m, self.loiter_radius_m(signed_radius_m), signed_radius_m >= 0)
+        """A circle about a point: counter-clockwise when the item's radius is negative
+        (AP_Mission's ``loiter_ccw``) or, for a radius of at most 1 m, when WP_LOITER_RAD is."""
+        ccw = signed_radius_m < 0 or (abs(signed_radius_m) <= 1.0 and self.p.loiter_radius_m < 0)
+        return _Loiter(north_m, east_m, alt_m, self.loiter_radius_m(signed_radius_m), not ccw)
 
     def _start_item(self, seq: int, here: tuple[float, float, float]) -> None:
-        """Make item seq active, skipping items that need no flying; the leg starts here."""
+        """Make item seq active, skipping items that need no flying; the first leg runs from
+        here straight to the item (``set_next_WP`` without crosstrack)."""
         self._prev_ne, self._prev_alt_m = (here[0], here[1]), here[2]
+        self._crosstrack = False
+        self.l1.reset()
         self._activate(seq)
 
-    def _activate(self, seq: int) -> None:
+    def _next_nav(self, seq: int) -> int:
+        """The first item at or after seq that is flown, doing DO_CHANGE_SPEED on the way."""
         while 0 < seq < len(self.mission):
             step = self.mission[seq]
             if step.kind is StepKind.CHANGE_SPEED:
-                if step.airspeed_m_s and step.airspeed_m_s > 0:
-                    self.airspeed_target_m_s = step.airspeed_m_s
-                seq += 1
-                continue
-            if step.kind in (StepKind.IGNORED, StepKind.HOME):
-                seq += 1
-                continue
-            break
+                self._change_speed(step.airspeed_m_s)
+            elif step.kind not in (StepKind.IGNORED, StepKind.HOME):
+                break
+            seq += 1
+        return seq
+
+    def _change_speed(self, airspeed_m_s: float | None) -> None:
+        """``Plane::do_change_speed``: -2 restores AIRSPEED_CRUISE; a speed within
+        [AIRSPEED_MIN, AIRSPEED_MAX] becomes the target; anything else is ignored."""
+        if airspeed_m_s == -2.0:
+            self._new_airspeed_m_s = None
+        elif airspeed_m_s is not None and self.p.airspeed_min_m_s <= airspeed_m_s <= self.p.airspeed_max_m_s:
+            self._new_airspeed_m_s = airspeed_m_s
+
+    def _turn_angle_deg(self, seq: int, step: MissionStep) -> float:
+        """``Plane::setup_turn_angle``: the turn [deg, + right] from this leg onto the next
+        nav item's course; 90 when there is none."""
+        nxt = seq + 1
+        while nxt < len(self.mission) and self.mission[nxt].kind in (StepKind.CHANGE_SPEED, StepKind.IGNORED):
+            nxt += 1
+        if nxt >= len(self.mission) or self.mission[nxt].kind in (StepKind.HOME, StepKind.RETURN_TO_LAUNCH):
+            return NO_TURN_ANGLE_DEG
+        after = self.mission[nxt]
+        a = self._prev_ne or (step.north_m, step.east_m)
+        leg = math.atan2(step.east_m - a[1], step.north_m - a[0])
+        following = math.atan2(after.east_m - step.east_m, after.north_m - step.north_m)
+        return math.degrees(_wrap_pi(following - leg))
+
+    def _activate(self, seq: int) -> None:
+        seq = self._next_nav(seq)
         self.current_seq = min(seq, max(len(self.mission) - 1, 1))
         self._turns_angle_rad, self._turns_last_bearing, self._loiter_time_s = 0.0, None, 0.0
         if seq >= len(self.mission) or seq <= 0:
@@ -271,9 +343,10 @@ class FlightController:
             self._loiter = self._circle(step.north_m, step.east_m, step.alt_m, step.loiter_radius_m)
         else:
             self._loiter = None
+            self._next_turn_angle_deg = self._turn_angle_deg(seq, step)
 
     def _finish_mission(self) -> None:
-        """Past the last item: circle the last position, still in AUTO (ArduPlane's behaviour)."""
+        """Past the last item: circle the last position, still in AUTO."""
         if not self._mission_done:
             self._messages.append("Mission complete")
         self._mission_done = True
@@ -282,11 +355,18 @@ class FlightController:
         if self._loiter is None:
             self._loiter = self._circle(ne[0], ne[1], self._prev_alt_m, 0.0)
 
-    def _advance(self) -> None:
+    def _advance(self, exit_ne: tuple[float, float] | None = None) -> None:
+        """The active item is done: the next leg starts at its point (``set_next_WP`` with
+        crosstrack), or at exit_ne when leaving a loiter."""
         step = self._active
         self._reached.append(self.current_seq)
-        if step is not None and step.kind is StepKind.WAYPOINT:
-            self._prev_ne, self._prev_alt_m = (step.north_m, step.east_m), step.alt_m
+        if exit_ne is not None:
+            self._prev_ne = exit_ne
+        elif step is not None:
+            self._prev_ne = (step.north_m, step.east_m)
+        if step is not None:
+            self._prev_alt_m = step.alt_m
+        self._crosstrack = True
         self._activate(self.current_seq + 1)
 
     # --- the loop -------------------------------------------------------------------------
@@ -295,39 +375,71 @@ class FlightController:
         """One control step at dt_s."""
         first = self._state is None
         self._state = s
-        if first and self._loiter is None and self._active is None:
+        if first:
             self.set_mode(self.mode)
         pos, vel = (s.north_m, s.east_m), (s.north_m_s, s.east_m_s)
-        alt_target = s.up_m
-        loiter = self._loiter
         step = self._active if self.mode == Mode.AUTO else None
         if step is not None and step.kind is StepKind.WAYPOINT:
-            a, b = self._prev_ne, (step.north_m, step.east_m)
-            lat = track_leg(self.p.l1, pos, vel, a, b)
-            leg = (b[0] - a[0], b[1] - a[1])
-            leg_len = math.hypot(*leg)
-            along = ((pos[0] - a[0]) * leg[0] + (pos[1] - a[1]) * leg[1]) / leg_len if leg_len > 1e-3 else 0.0
-            frac = _clamp(along / leg_len, 0.0, 1.0) if leg_len > 1e-3 else 1.0
-            alt_target = self._prev_alt_m + frac * (step.alt_m - self._prev_alt_m)
-            radius = step.acceptance_radius_m or self.p.wp_radius_m
-            if math.hypot(b[0] - pos[0], b[1] - pos[1]) <= radius or (leg_len > 1e-3 and along >= leg_len):
-                self._advance()
-        elif loiter is not None:
-            lat = track_circle(self.p.l1, pos, vel, (loiter.north_m, loiter.east_m), loiter.radius_m, loiter.clockwise)
+            lat, alt_target = self._fly_waypoint(s, step)
+        else:
+            if self._loiter is None:  # AUTO with nothing to fly: hold a circle here
+                self._loiter = self._circle(s.north_m, s.east_m, s.up_m, 0.0)
+            loiter = self._loiter
+            lat = self._fly_loiter(s, loiter, step)
             alt_target = loiter.alt_m
-            if step is not None and step.kind in (StepKind.LOITER_TURNS, StepKind.LOITER_TIME):
-                self._count_loiter(pos, loiter, step)
-        else:  # AUTO with nothing to fly yet: hold a circle here
-            self._loiter = self._circle(s.north_m, s.east_m, s.up_m, 0.0)
-            lat = track_circle(self.p.l1, pos, vel, pos, self._loiter.radius_m, True)
         self.crosstrack_m = lat.crosstrack_m
+        return self.hold(s, self._bank_rad(s, lat.accel_m_s2), alt_target, self.airspeed_target_m_s)
 
-        groundspeed = math.hypot(*vel)
-        bank_max = max_bank_for_radius(
-            groundspeed, self.p.min_turn_radius_m * self.p.turn_radius_margin, self.p.bank_limit_rad
-        )
-        bank = _clamp(math.atan(lat.accel_m_s2 / G_M_S2), -bank_max, bank_max)
-        return self.hold(s, bank, alt_target, self.airspeed_target_m_s)
+    def _fly_waypoint(self, s: NavState, step: MissionStep) -> tuple[LateralDemand, float]:
+        """``Plane::verify_nav_wp``: L1 along the leg; the waypoint is done inside its
+        acceptance radius (param2; 0: ``turn_distance(WP_RADIUS, next_turn_angle)``) or once
+        past the line through it perpendicular to the leg (``past_interval_finish_line``)."""
+        pos, vel = (s.north_m, s.east_m), (s.north_m_s, s.east_m_s)
+        a, b = self._prev_ne, (step.north_m, step.east_m)
+        lat = self.l1.update_waypoint(pos, vel, s.heading_rad, a if self._crosstrack else pos, b, self.dt_s)
+        proportion = _line_proportion(pos, a, b)
+        alt_target = self._prev_alt_m + _clamp(proportion, 0.0, 1.0) * (step.alt_m - self._prev_alt_m)
+        if step.acceptance_radius_m > 0:
+            acceptance = step.acceptance_radius_m
+        else:
+            acceptance = turn_distance_m(self.p.l1, math.hypot(*vel), self.p.wp_radius_m, self._next_turn_angle_deg)
+        if math.hypot(b[0] - pos[0], b[1] - pos[1]) <= acceptance or proportion >= 1.0:
+            self._advance()
+        return lat, alt_target
+
+    def _fly_loiter(self, s: NavState, loiter: _Loiter, step: MissionStep | None) -> LateralDemand:
+        """``Plane::update_loiter``: in AUTO, a loiter not yet reached and farther than 3 radii is
+        flown to along the leg; otherwise L1's circle capture. The loiter starts (turns and
+        time count from then) when the circle law takes over or the point is passed."""
+        pos, vel = (s.north_m, s.east_m), (s.north_m_s, s.east_m_s)
+        center = (loiter.north_m, loiter.east_m)
+        far = math.hypot(pos[0] - center[0], pos[1] - center[1]) > LOITER_TRACK_FACTOR * loiter.radius_m
+        if step is not None and not loiter.started and self._crosstrack and far:
+            lat = self.l1.update_waypoint(pos, vel, s.heading_rad, self._prev_ne, center, self.dt_s)
+        else:
+            lat = self.l1.update_loiter(pos, vel, s.heading_rad, center, loiter.radius_m, loiter.clockwise)
+        if not loiter.started and (lat.on_circle or (step is not None and self._prev_ne is not None
+                                                     and _line_proportion(pos, self._prev_ne, center) > 1.0)):
+            loiter.started = True
+        if step is not None and step.kind in (StepKind.LOITER_TURNS, StepKind.LOITER_TIME) and loiter.started:
+            self._count_loiter(pos, loiter, step)
+        return lat
+
+    def _bank_rad(self, s: NavState, accel_m_s2: float) -> float:
+        """``Plane::calc_nav_roll``: L1's roll within +-ROLL_LIMIT_DEG, then ``update_load_factor``
+        (stall prevention): at airspeed V the load factor may reach V / AIRSPEED_MIN, so the bank
+        is held within acos((AIRSPEED_MIN / V)^2), never below 25 deg (25 deg when V is under
+        AIRSPEED_MIN)."""
+        limit = self.p.bank_limit_rad
+        bank = _clamp(nav_roll_rad(accel_m_s2, s.pitch_rad), -limit, limit)
+        max_load = s.airspeed_m_s / max(self.p.airspeed_min_m_s, 1.0)
+        if max_load <= 1.0:
+            stall_limit = ROLL_FLOOR_RAD
+        elif max_load < 1.0 / math.sqrt(max(math.cos(min(abs(bank), math.radians(85.0))), 1e-9)):
+            stall_limit = max(math.acos((1.0 / max_load) ** 2), ROLL_FLOOR_RAD)
+        else:
+            return bank
+        return _clamp(bank, -stall_limit, stall_limit)
 
     def hold(self, s: NavState, bank_rad: float, height_m: float, airspeed_m_s: float) -> Controls:
         """Below the guidance: fly this bank [rad] while TECS holds height and airspeed.
@@ -337,10 +449,8 @@ class FlightController:
         return self.attitude(s, bank_rad, pitch_dem, throttle)
 
     def _count_loiter(self, pos, loiter: _Loiter, step: MissionStep) -> None:
-        """LOITER_TURNS / LOITER_TIME: count turns (or time) once on the circle, then advance."""
-        dist = math.hypot(pos[0] - loiter.north_m, pos[1] - loiter.east_m)
-        if dist > 1.3 * loiter.radius_m and self._turns_last_bearing is None:
-            return  # still capturing the circle
+        """LOITER_TURNS / LOITER_TIME once the loiter has started: sum the bearing from the
+        centre in the loiter's direction (``loiter_angle_update``) or the time, then advance."""
         bearing = math.atan2(pos[1] - loiter.east_m, pos[0] - loiter.north_m)
         if self._turns_last_bearing is not None:
             d = _wrap_pi(bearing - self._turns_last_bearing)
@@ -352,8 +462,7 @@ class FlightController:
         else:
             done = self._loiter_time_s >= step.loiter_time_s
         if done:
-            self._prev_ne, self._prev_alt_m = pos, loiter.alt_m
-            self._advance()
+            self._advance(exit_ne=pos)
 
     def attitude(self, s: NavState, bank_dem: float, pitch_dem: float, throttle: float) -> Controls:
         """The roll, pitch and yaw loops: surfaces for a bank and pitch demand [rad] at a throttle."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from tigris_companion.geo import Origin
 from tigris_companion.sitl.autopilot import AutopilotParams, Controls, FlightController, NavState
 from tigris_companion.sitl.jsbsim_model import AirframeError, AirframeState, JSBSimModel
+from tigris_companion.sitl.params import ParameterTable
 
 CRASH_AGL_M = 0.5  # below this height above the ground the flight ends with AirframeError
 
@@ -47,6 +48,7 @@ class Aircraft:
         self.origin = origin
         self.model = JSBSimModel(rate_hz=model_rate_hz)
         self.controller = FlightController(params, rate_hz=model_rate_hz / model_steps_per_control)
+        self.parameters = ParameterTable(self.controller)  # ArduPlane-named, live (sitl/params.py)
         self._steps_per_control = model_steps_per_control
         lat, lon, alt = origin.to_geodetic(start.east_m, start.north_m, start.alt_agl_m)
         self.model.reset(

@@ -71,9 +71,10 @@ def parse_udp_url(url: str) -> tuple[str, int]:
 
 def autopilot_params(mission: Mission) -> AutopilotParams:
     v = mission.vehicle
+    """The SITL's parameters for a mission: AIRSPEED_CRUISE the vehicle's airspeed, RTL_ALTITUDE
+    the start height, WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
     return AutopilotParams(
         airspeed_m_s=v.airspeed_m_s,
-        min_turn_radius_m=v.min_turn_radius_m,
         rtl_alt_m=v.start.alt_agl_m,
         loiter_radius_m=max(120.0, v.min_turn_radius_m * 1.2),
     )

@@ -94,7 +94,7 @@ def _step(item: MissionItem, origin: Origin) -> MissionStep:
     if item.command == MavCmd.NAV_RETURN_TO_LAUNCH:
         return MissionStep(StepKind.RETURN_TO_LAUNCH)
     if item.command == MavCmd.DO_CHANGE_SPEED:
-        return MissionStep(StepKind.CHANGE_SPEED, airspeed_m_s=item.param2 if item.param2 > 0 else None)
+        return MissionStep(StepKind.CHANGE_SPEED, airspeed_m_s=item.param2)  # -1: unchanged, -2: AIRSPEED_CRUISE
     kind = _NAV_KINDS.get(item.command)
     if kind is None or item.frame not in GLOBAL_FRAMES:
         return MissionStep(StepKind.IGNORED)
@@ -102,7 +102,9 @@ def _step(item: MissionItem, origin: Origin) -> MissionStep:
     east, north, up = origin.to_enu(item.lat_deg, item.lon_deg, alt_amsl)
     common = dict(north_m=float(north), east_m=float(east), alt_m=float(up))
     if kind is StepKind.WAYPOINT:
-        return MissionStep(kind, acceptance_radius_m=abs(item.param2), **common)
+        # AP_Mission::mavlink_int_to_mission_cmd keeps param2 as whole metres, at most 255
+        acceptance = float(min(int(item.param2), 255)) if item.param2 > 0 else 0.0
+        return MissionStep(kind, acceptance_radius_m=acceptance, **common)
     if kind is StepKind.LOITER_TURNS:
         return MissionStep(kind, turns=item.param1, loiter_radius_m=item.param3, **common)
     if kind is StepKind.LOITER_TIME:
