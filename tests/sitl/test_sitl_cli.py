@@ -65,6 +65,10 @@ def test_sitl_runs_sends_frames_and_logs_the_truth(tmp_path):
     (["--observations", "tcp:127.0.0.1:1"], 2),
     (["--mavlink", "serial:/dev/null:57600"], 2),
     (["--mission", "/nonexistent/mission.yaml"], 3),
+    (["--param", "ROLL_LIMIT=45"], 2),
+    (["--param", "ROLL_LIMIT_DEG=120"], 2),
+    (["--param", "WP_RADIUS"], 2),
+    (["--param", "NAVL1_PERIOD=abc"], 2),
 ])
 def test_usage_and_config_errors(argv, code, capsys):
     try:
@@ -96,3 +100,33 @@ def test_speedup_max_runs_below_normal_priority_and_restores_it(monkeypatch):
     monkeypatch.setattr(os, "setpriority", lambda which, who, value: calls.append(value))
     assert main(["sitl", "--speedup", "max", "--duration-s", "2", "--mavlink", "udpin:127.0.0.1:0"]) == 0
     assert calls == [10, 0]
+
+
+@pytest.mark.parametrize("value,message", [
+    ("ROLL_LIMIT=45", "unknown parameter 'ROLL_LIMIT'"),
+    ("ROLL_LIMIT_DEG=120", "ROLL_LIMIT_DEG: '120' is outside [0, 90]"),
+    ("WP_RADIUS", "expected NAME=VALUE"),
+    ("NAVL1_PERIOD=nan", "NAVL1_PERIOD: 'nan' is outside [1, 60]"),
+])
+def test_bad_param_names_the_problem(value, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["sitl", "--duration-s", "1", "--mavlink", "udpin:127.0.0.1:0", "--param", value])
+    assert exit_.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_params_from_the_command_line_reach_the_autopilot():
+    import argparse
+
+    from tigris_companion.commands.sitl import configure
+    from tigris_companion.config import load_mission
+    from tigris_companion.sitl.runner import SitlSession, SitlSettings
+
+    parser = argparse.ArgumentParser()
+    configure(parser)
+    args = parser.parse_args(["--param", "ROLL_LIMIT_DEG=30", "--param", "WP_RADIUS=50"])
+    assert args.param == [("ROLL_LIMIT_DEG", 30.0), ("WP_RADIUS", 50.0)]
+    with SitlSession(load_mission(), SitlSettings(mavlink_url="udpin:127.0.0.1:0", params=tuple(args.param))) as s:
+        assert s.aircraft.parameters.get("ROLL_LIMIT_DEG") == pytest.approx(30.0)
+        assert s.aircraft.parameters.get("WP_RADIUS") == 50.0
+        assert s.aircraft.controller.p.bank_limit_rad == pytest.approx(0.5235987755982988)

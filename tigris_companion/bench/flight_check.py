@@ -205,19 +205,10 @@ def _wind(text: str) -> tuple[float, float]:
 
 def param_assignment(text: str) -> tuple[str, float]:
     """argparse type of ``--param NAME=VALUE``: a known ArduPlane name and a value in range."""
-    name, sep, value = text.partition("=")
-    if not sep:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
     try:
-        return name, sitl_params.checked(name, value)
+        return sitl_params.parse_assignment(text)
     except sitl_params.ParameterError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def with_assignments(params: AutopilotParams, assignments: list[tuple[str, float]]) -> AutopilotParams:
-    for name, value in assignments:
-        params = sitl_params.replaced(params, name, value)
-    return params
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,7 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     winds = args.wind_m_s or [(0.0, 0.0), (8.0, 0.0)]
     mission = load_mission()
-    params = with_assignments(autopilot_params(mission), args.param)
+    params = sitl_params.with_assignments(autopilot_params(mission), args.param)
     ok = True
     print(f"SITL flight check (parameters: {', '.join(f'{n}={v:g}' for n, v in args.param) or 'defaults'})\n")
     print("| wind E,N [m/s] | leg | cross-track RMS, middle 60 % [m] | max height error there [m] | corner reached |")

@@ -12,6 +12,7 @@ from tigris_companion.autopilot.link import parse_url
 from tigris_companion.argtypes import non_negative, positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.sitl.flight import StartPose
+from tigris_companion.sitl.params import SPECS, ParameterError, parse_assignment
 from tigris_companion.sitl.runner import SitlSession, SitlSettings, parse_udp_url
 
 MAX_SPEED_NICE = 10  # --speedup max runs at a lower CPU priority than the companion it feeds
@@ -49,6 +50,13 @@ def _start(text: str) -> StartPose:
     if not all(math.isfinite(v) for v in (east, north, alt, heading)) or alt <= 0:
         raise argparse.ArgumentTypeError(f"start values must be finite and the height positive, got {text!r}")
     return StartPose(east_m=east, north_m=north, alt_agl_m=alt, heading_rad=math.radians(heading % 360.0))
+
+
+def _param(text: str) -> tuple[str, float]:
+    try:
+        return parse_assignment(text)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _mavlink_url(text: str) -> str:
@@ -98,6 +106,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="place exactly N targets in proportion to the prior (default: a Bernoulli draw per cell)")
     parser.add_argument("--request-int", action="store_true",
                         help="request mission items with MISSION_REQUEST_INT (ArduPilot uses MISSION_REQUEST)")
+    parser.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                        help=f"set an autopilot parameter by its ArduPlane name (repeatable): {', '.join(SPECS)}")
     parser.add_argument("--duration-s", type=positive(float), metavar="S", help="stop after this much simulated time")
 
 
@@ -115,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         targets=args.targets,
         request_int=args.request_int,
         start=args.start,
+        params=tuple(args.param),
     )
     niceness = _lower_priority() if args.speedup is None else None
     stopping = []

@@ -98,6 +98,21 @@ def replaced(params: AutopilotParams, name: str, value: float) -> AutopilotParam
     return put(params, s.path)
 
 
+def parse_assignment(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` (the command line's ``--param``) -> (name, checked value)."""
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise ParameterError(f"expected NAME=VALUE, got {text!r}")
+    return name.strip(), checked(name.strip(), value)
+
+
+def with_assignments(params: AutopilotParams, assignments) -> AutopilotParams:
+    """params with each (name, value) applied in order."""
+    for name, value in assignments:
+        params = replaced(params, name, value)
+    return params
+
+
 class ParameterTable:
     """The live parameters of one FlightController (``Aircraft.parameters`` in the SITL)."""
 

@@ -31,6 +31,7 @@ from tigris_companion.errors import TigrisError
 from tigris_companion.sitl.autopilot import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
+from tigris_companion.sitl.params import with_assignments
 from tigris_companion.sitl.vehicle import COMPID, SYSID, VehicleEndpoint
 from tigris_companion.sitl.world import CameraPose, CameraSim, Detection, draw_targets
 
@@ -58,6 +59,7 @@ class SitlSettings:
     request_int: bool = False  # ask for mission items with MISSION_REQUEST_INT (ArduPilot: False)
     truth_pose_rate_hz: float = 10.0
     autopilot: AutopilotParams | None = None  # None: from the mission's vehicle section
+    params: tuple[tuple[str, float], ...] = ()  # ArduPlane-named overrides on top (sitl/params.py)
     start: StartPose | None = None  # None: the mission's vehicle.start
 
 
@@ -109,7 +111,7 @@ class SitlSession:
         s = mission.vehicle.start
         start = settings.start or StartPose(east_m=s.east_m, north_m=s.north_m, alt_agl_m=s.alt_agl_m,
                                             heading_rad=math.radians(s.heading_deg))
-        params = settings.autopilot or autopilot_params(mission)
+        params = with_assignments(settings.autopilot or autopilot_params(mission), settings.params)
         east, north = settings.wind_en_m_s
         self.aircraft = Aircraft(origin, start, params=params, wind_ne_m_s=(north, east),
                                  turbulence_m_s=settings.turbulence_m_s, seed=settings.seed)
