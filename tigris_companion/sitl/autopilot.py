@@ -51,9 +51,9 @@ class StepKind(enum.Enum):
 class MissionStep:
     """One mission item in local coordinates.
 
-    acceptance_radius_m 0 means the autopilot default (WP_RADIUS); loiter_radius_m 0 means the
-    default loiter radius, and its sign is the direction (negative counter-clockwise, as in
-    MAVLink's param3).
+    acceptance_radius_m 0 means ArduPlane's turn distance (from WP_RADIUS and the next turn);
+    loiter_radius_m 0 means WP_LOITER_RAD, and its sign is the direction (negative
+    counter-clockwise, as in MAVLink's param3).
     """
 
     kind: StepKind

@@ -96,7 +96,7 @@ class L1Controller:
     def reset(self) -> None:
         self._xtrack_i = 0.0
 
-    def _indecision(self, nu: float, vel, target_dir, heading_rad: float) -> float:
+    def _indecision(self, nu: float, target_dir, heading_rad: float) -> float:
         """``_prevent_indecision``: keep the previous turn direction while pointing away."""
         bearing_err = abs(_wrap_pi(math.atan2(target_dir[1], target_dir[0]) - heading_rad))
         if (abs(nu) > INDECISION_NU_RAD and abs(self._last_nu) > INDECISION_NU_RAD
@@ -136,7 +136,7 @@ class L1Controller:
             elif abs(nu1) < math.radians(5.0):
                 self._xtrack_i = _clamp(self._xtrack_i + nu1 * p.xtrack_i_gain * dt_s, -0.1, 0.1)
             nu = nu1 + self._xtrack_i + nu2
-        nu = self._indecision(nu, vel, (b[0] - pos[0], b[1] - pos[1]), heading_rad)
+        nu = self._indecision(nu, (b[0] - pos[0], b[1] - pos[1]), heading_rad)
         nu = _clamp(nu, -math.pi / 2, math.pi / 2)
         k_l1 = 4.0 * p.damping**2
         return LateralDemand(k_l1 * speed * speed / l1 * math.sin(nu), -crosstrack)
@@ -158,7 +158,7 @@ class L1Controller:
         xtrack_vel_cap = _cross(r_u, vel)  # tangential speed, + clockwise
         ltrack_vel_cap = -_dot(vel, r_u)  # speed toward the centre
         nu = math.atan2(xtrack_vel_cap, ltrack_vel_cap)
-        nu = self._indecision(nu, vel, (-r_u[0], -r_u[1]), heading_rad)
+        nu = self._indecision(nu, (-r_u[0], -r_u[1]), heading_rad)
         nu = _clamp(nu, -math.pi / 2, math.pi / 2)
         acc_capture = k_l1 * speed * speed / l1 * math.sin(nu)
         radial_err = dist - radius_m

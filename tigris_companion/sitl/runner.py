@@ -72,9 +72,9 @@ def parse_udp_url(url: str) -> tuple[str, int]:
 
 
 def autopilot_params(mission: Mission) -> AutopilotParams:
-    v = mission.vehicle
     """The SITL's parameters for a mission: AIRSPEED_CRUISE the vehicle's airspeed, RTL_ALTITUDE
     the start height, WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
+    v = mission.vehicle
     return AutopilotParams(
         airspeed_m_s=v.airspeed_m_s,
         rtl_alt_m=v.start.alt_agl_m,
