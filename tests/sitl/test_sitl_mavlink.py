@@ -289,3 +289,54 @@ def test_upload_of_a_tigris_plan_through_a_lossy_link():
         assert report.verified and report.current_seq == 1
         assert sitl.session.aircraft.controller.mode == Mode.AUTO
         assert len(sitl.session.aircraft.controller.mission) == 30
+
+
+def test_plain_client_square_is_flown_on_the_lines(connect):
+    """Issue 11's new-user check over MAVLink: home placeholder, four NAV_WAYPOINT corners 600 m
+    apart with a 30 m acceptance radius at 100 m, LOITER_UNLIM, AUTO from LOITER at the start.
+    Every corner is reported reached, and the legs between corners are flown within 12 m RMS
+    over their middle 60 % (an ArduPlane 4.7 SITL: 8-12 m; before the ArduPlane rules: 34 m)."""
+    import numpy as np
+
+    from tigris_companion.bench.flight_check import MIDDLE
+    from tigris_companion.config import load_mission
+
+    mission = load_mission()
+    origin, s = mission.origin.geo(), mission.vehicle.start
+    corners = [(s.north_m + 600.0, s.east_m), (s.north_m + 600.0, s.east_m + 600.0),
+               (s.north_m, s.east_m + 600.0), (s.north_m, s.east_m)]
+    with RunningSitl("udpin", speedup=None) as sitl:
+        c = connect(sitl.url)
+        c.wait("HEARTBEAT")
+        geo = [origin.to_geodetic(e, n, 0.0)[:2] for n, e in corners + [(s.north_m + 300.0, s.east_m + 300.0)]]
+        items = [c.item(0, 16, LAT, LON, 0.0, frame=0)]
+        items += [c.item(k, 16, float(lat), float(lon), 100.0, p2=30.0) for k, (lat, lon) in enumerate(geo[:4], 1)]
+        items.append(c.item(5, 17, float(geo[4][0]), float(geo[4][1]), 100.0))
+        assert c.upload(items) == mavlink.MAV_MISSION_ACCEPTED
+        assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 100_000) == mavlink.MAV_RESULT_ACCEPTED
+        assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10) == mavlink.MAV_RESULT_ACCEPTED
+        reached, rows, seq = set(), [], 1
+        deadline = time.monotonic() + 120.0
+        while 5 not in reached | {seq} and time.monotonic() < deadline:
+            m = c.conn.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "MISSION_CURRENT"],
+                                  blocking=True, timeout=0.5)
+            if m is None:
+                continue
+            if m.get_type() == "MISSION_ITEM_REACHED":
+                reached.add(m.seq)
+            elif m.get_type() == "MISSION_CURRENT":
+                seq = m.seq
+            else:
+                east, north, up = origin.to_enu(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
+                rows.append((float(north), float(east), seq))
+    assert {1, 2, 3, 4} <= reached
+    track = np.array(rows)
+    for k in (2, 3, 4):
+        a, b = np.asarray(corners[k - 2]), np.asarray(corners[k - 1])
+        d = (b - a) / np.linalg.norm(b - a)
+        rel = track[:, :2] - a
+        along = rel @ d
+        mask = (track[:, 2] == k) & (along > MIDDLE[0] * 600.0) & (along < MIDDLE[1] * 600.0)
+        assert mask.sum() > 100, f"leg {k}"
+        xt = rel[mask, 0] * d[1] - rel[mask, 1] * d[0]
+        assert np.sqrt(np.mean(xt**2)) < 12.0, f"leg {k}"
