@@ -118,15 +118,12 @@ def test_status_shows_the_limits_and_names_a_parameter_that_did_not_answer(capsy
 
 def test_upload_refuses_a_plan_the_autopilots_roll_limit_cannot_fly(tmp_path, capsys):
     """The plan's 100 m turns at 20 m/s need 1.5 x 20^2 / (g tan 25 deg) = 131 m at a 25 deg roll limit."""
-    import json
-
-    from plan_builders import plan_dict
+    from plan_builders import plan_dict, write_plan_and_mission
 
     from tigris_companion.cli import main
     from tigris_companion.errors import ExitCode
 
-    path = tmp_path / "plan.json"
-    path.write_text(json.dumps(plan_dict()))
+    path = write_plan_and_mission(tmp_path, plan_dict())
     with FakeVehicle(profile="ardupilot", params={**default_params("ardupilot"), "ROLL_LIMIT_DEG": 25.0}) as vehicle:
         assert main(["upload", str(path), "--connect", vehicle.url]) == ExitCode.SAFETY
         assert vehicle.uploads_accepted == 0 and "MISSION_COUNT" not in vehicle.received
