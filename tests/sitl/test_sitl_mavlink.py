@@ -3,6 +3,7 @@ plain pymavlink client doing upload, download, set-current and mode changes by h
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -340,3 +341,58 @@ def test_plain_client_square_is_flown_on_the_lines(connect):
         assert mask.sum() > 100, f"leg {k}"
         xt = rel[mask, 0] * d[1] - rel[mask, 1] * d[0]
         assert np.sqrt(np.mean(xt**2)) < 12.0, f"leg {k}"
+
+
+def test_parameters_read_list_and_set_over_mavlink(connect):
+    """The SITL answers the parameter protocol in ArduPlane's names with the values its autopilot flies by.
+
+    As ArduPilot's ``GCS_MAVLINK::handle_param_request_read`` / ``handle_param_set``
+    (libraries/GCS_MAVLink/GCS_Param.cpp): a read by name or index and a set are answered with
+    PARAM_VALUE; a name it does not have gets no answer. A set the SITL's table refuses (out of
+    range) is answered with the value still in force.
+    """
+    with RunningSitl("udpin") as sitl:
+        c = connect(sitl.url)
+        table = sitl.session.aircraft.parameters
+        c.conn.mav.param_request_read_send(1, 1, b"ROLL_LIMIT_DEG", -1)
+        m = c.wait("PARAM_VALUE", cond=lambda m: m.param_id == "ROLL_LIMIT_DEG")
+        assert m.param_value == pytest.approx(table.get("ROLL_LIMIT_DEG")) and m.param_count == len(table.names())
+        index = table.names().index("WP_RADIUS")
+        c.conn.mav.param_request_read_send(1, 1, b"", index)
+        m = c.wait("PARAM_VALUE", cond=lambda m: m.param_index == index)
+        assert m.param_id == "WP_RADIUS" and m.param_value == pytest.approx(table.get("WP_RADIUS"))
+
+        c.conn.mav.param_set_send(1, 1, b"ROLL_LIMIT_DEG", 30.0, mavlink.MAV_PARAM_TYPE_REAL32)
+        m = c.wait("PARAM_VALUE", cond=lambda m: m.param_id == "ROLL_LIMIT_DEG")
+        assert m.param_value == pytest.approx(30.0)
+        assert sitl.session.aircraft.controller.p.bank_limit_rad == pytest.approx(math.radians(30.0))
+        c.conn.mav.param_set_send(1, 1, b"ROLL_LIMIT_DEG", 120.0, mavlink.MAV_PARAM_TYPE_REAL32)  # beyond 90
+        m = c.wait("PARAM_VALUE", cond=lambda m: m.param_id == "ROLL_LIMIT_DEG")
+        assert m.param_value == pytest.approx(30.0)
+
+        c.conn.mav.param_request_list_send(1, 1)
+        seen = set()
+        deadline = time.monotonic() + 5.0
+        while len(seen) < len(table.names()) and time.monotonic() < deadline:
+            m = c.conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+            if m is not None:
+                seen.add(m.param_id)
+        assert seen == set(table.names())
+
+
+def test_the_companion_reads_the_sitl_autopilots_limits():
+    """The companion reads ROLL_LIMIT_DEG, AIRSPEED_CRUISE, AIRSPEED_MIN, WP_RADIUS, WP_LOITER_RAD and
+    NAVL1_PERIOD from the SITL: every one answers, none falls back to a default."""
+    from tigris_companion.autopilot.limits import read_limits
+
+    with RunningSitl("udpin") as sitl:
+        table = sitl.session.aircraft.parameters
+        session = vehicle_contract.connect(sitl.url)
+        try:
+            limits = read_limits(session, "ardupilot")
+        finally:
+            session.link.close()
+    assert limits.defaulted == {}
+    assert limits.roll_limit_deg == pytest.approx(table.get("ROLL_LIMIT_DEG"))
+    assert limits.min_airspeed_m_s == pytest.approx(table.get("AIRSPEED_MIN"))
+    assert limits.loiter_radius_m == pytest.approx(table.get("WP_LOITER_RAD"))

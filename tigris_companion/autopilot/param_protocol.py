@@ -32,6 +32,7 @@ from tigris_companion.autopilot.messages import Message, msg
 
 PARAM_ID_LEN = 16  # PARAM_VALUE.param_id is char[16], NUL-terminated only when shorter
 MAV_PARAM_TYPE_REAL32 = 9
+PARAM_MESSAGES = frozenset({"PARAM_REQUEST_READ", "PARAM_REQUEST_LIST", "PARAM_SET"})  # what a ParamServer answers
 
 
 def param_name(value) -> str:
@@ -160,6 +161,9 @@ class ParamServer:
             name = param_name(message["param_id"])
             if name not in names:
                 return []
-            self.store.set(name, float(message["param_value"]))
+            try:
+                self.store.set(name, float(message["param_value"]))
+            except ValueError:  # refused (out of range, not finite): the answer carries the value still in force
+                pass
             return [self._value(name)]
         return []

@@ -33,6 +33,7 @@ from tigris_companion.autopilot.mavlink_ids import (
 )
 from tigris_companion.autopilot.messages import Message, MissionItem, msg
 from tigris_companion.autopilot.mission_protocol import MissionReceiver, ReceiverOptions
+from tigris_companion.autopilot.param_protocol import PARAM_MESSAGES, ParamServer
 from tigris_companion.geo import Origin
 from tigris_companion.sitl.autopilot import FlightController, MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import Aircraft
@@ -129,6 +130,7 @@ class VehicleEndpoint:
         self.receiver.set_home(self.origin.lat_deg, self.origin.lon_deg, self.origin.alt_amsl_m)
         self.receiver.mission = [self.receiver.home]
         self.receiver.current_seq = aircraft.controller.current_seq
+        self.params = ParamServer(aircraft.parameters)  # the autopilot's ArduPlane-named parameters, live
         self._mission_key: tuple = tuple(self.receiver.mission)
         self.intervals_s = dict(DEFAULT_INTERVALS_S)
         self._next_due_s = {mid: 0.0 for mid in self.intervals_s}
@@ -259,6 +261,8 @@ class VehicleEndpoint:
                               bool(message["start_stop"]))
         elif name in ("MISSION_ITEM_INT", "MISSION_ITEM") and int(message.get("current", 0)) == 2:
             self._guided_item(message)
+        elif name in PARAM_MESSAGES:
+            self.link.send_all(self.params.handle(message))
         elif name == "MISSION_SET_CURRENT":
             seq = int(message["seq"])
             if seq > 0 and self.controller.set_current(seq):
