@@ -17,11 +17,24 @@ downwards ``send("MISSION_COUNT", target_system=1, ...)`` fills absent fields wi
 Garbage bytes, bad CRCs, unknown message ids and NaN/inf float fields are counted in
 ``counters``; only the first three are dropped (NaN is a legal "unset" in commands; the
 vehicle state ignores NaN values). Time comes from the injected monotonic ``clock``.
+
+Who is heard (docs/deployment.md, "Who the service hears"): ``udpout`` connects its socket to
+the peer, so the kernel drops datagrams from any other address. ``udpin`` hears only the
+``allow_from`` addresses (all, if none are given) and, with ``accept`` set, locks to the first
+address that sends the accepted system's HEARTBEAT (released after 30 s of silence from it);
+until then nothing else is handed up. With a ``signing_key`` every message sent is MAVLink 2
+signed and every message received must carry a valid signature with a timestamp newer than
+the last one of its stream (the MAVLink signing spec; ArduPilot: libraries/GCS_MAVLink/
+GCS_Signing.cpp). Work per ``poll``/``recv`` pass is bounded: at most ``_MAX_DATAGRAMS_PER_PUMP``
+datagrams or ``_MAX_PUMP_S`` of reading, and a datagram whose candidate frames fail their
+checksum ``_MAX_BAD_CANDIDATES`` times is dropped whole, so garbage costs the loop a bounded slice.
 """
 
 from __future__ import annotations
 
 import errno
+import hashlib
+import hmac
 import math
 import os
 import select
@@ -29,12 +42,13 @@ import socket
 import termios
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
+from tigris_companion.access import AddressRule, allowed
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.messages import Message
 
@@ -43,6 +57,12 @@ _READ_SIZE = 65536
 _UDP_PEER_MEMORY_S = 30.0  # udpin answers every peer heard within this time [s]
 _TCP_RECONNECT_S = 0.5  # pause between TCP reconnect attempts [s]
 _STREAM_FLUSH_S = 0.25  # a partial frame on a stream that has not completed for this long is dropped [s]
+_MAX_DATAGRAMS_PER_PUMP = 512  # datagrams (or stream chunks) read per pump; the rest waits for the next
+_MAX_PUMP_S = 0.005  # and at most this long reading per pump [s]
+_MAX_BAD_CANDIDATES = 16  # failed frame candidates in one datagram before the rest of it is dropped
+_RCVBUF_BYTES = 1 << 21  # asked for; the kernel caps it at net.core.rmem_max
+_SIGNING_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00 UTC: MAVLink signing timestamps count 10 us from here
+_SIGNING_NEW_STREAM_S = 60.0  # a new signed stream may lag our timestamp by this much (MAVLink signing spec)
 
 
 @dataclass(frozen=True)
@@ -91,17 +111,38 @@ class LinkCounters:
     filtered: int = 0  # valid messages from a system/component we do not listen to
     send_errors: int = 0  # writes that failed (peer gone; retried by the protocol)
     reconnects: int = 0  # TCP (re)connections made after the first
+    foreign: int = 0  # datagrams from an address not heard (allow_from, or another than the locked peer)
+    unsigned: int = 0  # with a signing key: messages without a signature (dropped)
+    bad_signature: int = 0  # with a signing key: wrong signature or a replayed timestamp (dropped)
+    locks: int = 0  # udpin: times the link locked to the autopilot's address
 
 
 # ---------------------------------------------------------------------------------------
-# transports: bytes in, bytes out; each returns (source key, data) chunks
+# transports: bytes in, bytes out; each yields (source key, data) chunks within a budget
+
+
+class _Budget:
+    """What one pump may read: at most ``_MAX_DATAGRAMS_PER_PUMP`` chunks and ``_MAX_PUMP_S`` of time,
+    decoding included (the transports yield lazily, so the clock is read after each chunk is handled)."""
+
+    def __init__(self, clock: Callable[[], float]):
+        self._clock = clock
+        self._left = _MAX_DATAGRAMS_PER_PUMP
+        self._deadline_s = clock() + _MAX_PUMP_S
+
+    def spend(self) -> bool:
+        """True (and one chunk spent) while budget is left."""
+        if self._left <= 0 or self._clock() > self._deadline_s:
+            return False
+        self._left -= 1
+        return True
 
 
 class _Transport:
     def fileno_list(self) -> list[int]:
         raise NotImplementedError
 
-    def read(self) -> list[tuple[Any, bytes]]:
+    def read(self, budget: _Budget) -> Iterator[tuple[Any, bytes]]:
         raise NotImplementedError
 
     def write(self, data: bytes) -> bool:
@@ -119,54 +160,77 @@ class _Transport:
 
 
 class _Udp(_Transport):
-    def __init__(self, endpoint: Endpoint, clock: Callable[[], float]):
+    """udpout: connected to its peer (the kernel drops every other sender). udpin: hears the
+    ``allow_from`` addresses, or only the locked peer once ``lock`` was called."""
+
+    def __init__(self, endpoint: Endpoint, clock: Callable[[], float], counters: LinkCounters,
+                 allow_from: tuple[AddressRule, ...] | None):
         self._clock = clock
+        self._counters = counters
+        self._allow = allow_from
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.setblocking(False)
         self._peers: dict[tuple[str, int], float] = {}
-        self._fixed: tuple[str, int] | None = None
+        self._connected = endpoint.scheme == "udpout"
+        self.locked: tuple[str, int] | None = None
         try:
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF_BYTES)
             if endpoint.scheme == "udpin":
                 self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 self._sock.bind((endpoint.host, endpoint.port))
             else:
-                self._fixed = (socket.gethostbyname(endpoint.host), endpoint.port)
+                peer = (socket.gethostbyname(endpoint.host), endpoint.port)
                 self._sock.bind(("0.0.0.0" if endpoint.host not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+                self._sock.connect(peer)
         except OSError as err:
             self._sock.close()
             raise LinkError(str(endpoint), f"cannot open UDP socket: {err.strerror or err}") from err
 
+    def lock(self, address: tuple[str, int]) -> None:
+        """Hear (and answer) only ``address`` from now on, until it is silent for _UDP_PEER_MEMORY_S."""
+        self.locked = address
+        self._peers = {address: self._clock()}
+        self._counters.locks += 1
+
+    def maintain(self, now_s: float) -> None:
+        if self.locked is not None and now_s - self._peers.get(self.locked, -math.inf) > _UDP_PEER_MEMORY_S:
+            self.locked = None  # the autopilot moved (e.g. a router restarted): lock again on its next HEARTBEAT
+
     def fileno_list(self) -> list[int]:
         return [self._sock.fileno()]
 
-    def read(self) -> list[tuple[Any, bytes]]:
-        chunks = []
-        while True:
+    def read(self, budget: _Budget) -> Iterator[tuple[Any, bytes]]:
+        while budget.spend():
             try:
                 data, addr = self._sock.recvfrom(_READ_SIZE)
             except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # ICMP port unreachable surfaced on some stacks
-                break
-            if self._fixed is None:
+                return
+            except OSError:  # ICMP port unreachable on a connected socket
+                return
+            if self._connected:
+                yield addr, data
+            elif (self.locked is not None and addr != self.locked) or not allowed(addr, self._allow):
+                self._counters.foreign += 1
+            else:
                 self._peers[addr] = self._clock()
-            chunks.append((addr, data))
-        return chunks
+                yield addr, data
 
     def write(self, data: bytes) -> bool:
-        if self._fixed is not None:
-            targets = [self._fixed]
-        else:
-            now = self._clock()
-            self._peers = {a: t for a, t in self._peers.items() if now - t < _UDP_PEER_MEMORY_S}
-            targets = list(self._peers)
+        if self._connected:
+            try:
+                self._sock.send(data)
+                return True
+            except OSError:
+                return False
+        now = self._clock()
+        self._peers = {a: t for a, t in self._peers.items() if now - t < _UDP_PEER_MEMORY_S}
         ok = True
-        for addr in targets:
+        for addr in self._peers:
             try:
                 self._sock.sendto(data, addr)
             except OSError:
                 ok = False
-        return ok and bool(targets)
+        return ok and bool(self._peers)
 
     def close(self) -> None:
         self._sock.close()
@@ -230,23 +294,18 @@ class _TcpClient(_Transport):
     def fileno_list(self) -> list[int]:
         return [self._sock.fileno()] if self._sock is not None and self._connected else []
 
-    def read(self) -> list[tuple[Any, bytes]]:
-        if self._sock is None or not self._connected:
-            return []
-        chunks = []
-        while True:
+    def read(self, budget: _Budget) -> Iterator[tuple[Any, bytes]]:
+        while self._sock is not None and self._connected and budget.spend():
             try:
                 data = self._sock.recv(_READ_SIZE)
             except (BlockingIOError, InterruptedError):
-                break
+                return
             except OSError:
-                self._drop()
-                break
+                data = b""
             if not data:
                 self._drop()
-                break
-            chunks.append((("tcp", self._generation), data))
-        return chunks
+                return
+            yield ("tcp", self._generation), data
 
     def write(self, data: bytes) -> bool:
         if self._sock is None or not self._connected:
@@ -292,11 +351,10 @@ class _TcpServer(_Transport):
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self._clients[sock.fileno()] = sock
 
-    def read(self) -> list[tuple[Any, bytes]]:
+    def read(self, budget: _Budget) -> Iterator[tuple[Any, bytes]]:
         self.maintain(0.0)
-        chunks = []
         for fd, sock in list(self._clients.items()):
-            while True:
+            while budget.spend():
                 try:
                     data = sock.recv(_READ_SIZE)
                 except (BlockingIOError, InterruptedError):
@@ -307,8 +365,7 @@ class _TcpServer(_Transport):
                     sock.close()
                     del self._clients[fd]
                     break
-                chunks.append((("tcp", id(sock)), data))
-        return chunks
+                yield ("tcp", id(sock)), data
 
     def write(self, data: bytes) -> bool:
         ok = bool(self._clients)
@@ -384,20 +441,18 @@ class _Serial(_Transport):
     def fileno_list(self) -> list[int]:
         return [] if self._fd is None else [self._fd]
 
-    def read(self) -> list[tuple[Any, bytes]]:
-        chunks = []
-        while self._fd is not None:
+    def read(self, budget: _Budget) -> Iterator[tuple[Any, bytes]]:
+        while self._fd is not None and budget.spend():
             try:
                 data = os.read(self._fd, _READ_SIZE)
             except (BlockingIOError, InterruptedError):
-                break
+                return
             except OSError:  # EIO / ENXIO: the device went away
                 self._drop()
-                break
+                return
             if not data:
-                break
-            chunks.append(("serial", data))
-        return chunks
+                return
+            yield "serial", data
 
     def write(self, data: bytes) -> bool:
         if self._fd is None:
@@ -480,7 +535,12 @@ class _Framer:
         out = []
         i = 0
         n = len(buf)
+        failures = 0  # candidates skipped one byte on; a datagram stops being searched after _MAX_BAD_CANDIDATES
         while i < n:
+            if datagram and failures >= _MAX_BAD_CANDIDATES:
+                counters.garbage_bytes += n - i
+                i = n
+                break
             starts = [j for j in (buf.find(_V2, i), buf.find(_V1, i)) if j >= 0]
             if not starts:
                 counters.garbage_bytes += n - i
@@ -500,6 +560,7 @@ class _Framer:
                 if flags & ~0x01:
                     counters.garbage_bytes += 1  # not a MAVLink 2 header
                     i += 1
+                    failures += 1
                     continue
                 size = 12 + buf[i + 1] + (13 if flags & 0x01 else 0)
             else:
@@ -509,23 +570,73 @@ class _Framer:
                     break
                 counters.garbage_bytes += 1
                 i += 1
+                failures += 1
                 continue
             try:
                 m = decoder.decode(bytearray(buf[i : i + size]))
             except Exception:  # bad checksum or mangled header: resync one byte on
                 counters.bad_crc += 1
                 i += 1
+                failures += 1
                 continue
             if isinstance(m, _dialect.MAVLink_unknown):
                 # An unknown id has no CRC_EXTRA, so its checksum proves nothing: it may be a bogus
                 # header in garbage spanning a real frame. Resync one byte on, as for a bad CRC.
                 counters.unknown += 1
                 i += 1
+                failures += 1
                 continue
             i += size
             out.append(m)
         self.buf = buf[i:]
         return out
+
+
+class _Signing:
+    """MAVLink 2 message signing (the spec's "Message Signing"; ArduPilot: libraries/GCS_MAVLink/GCS_Signing.cpp).
+
+    Outgoing: pymavlink signs with our ``link_id`` and a timestamp [10 us since 2015-01-01] kept at
+    least at the wall clock. Incoming: the signature (first 6 bytes of SHA-256 over key + frame
+    without them) is checked in constant time before anything else, and only then the timestamp:
+    newer than the last one of its stream (link id, system, component), or for a new stream at
+    most a minute behind ours. pymavlink's own check records a stream's timestamp before it checks
+    the signature, so one forged frame could lock a stream out; this one does not.
+    """
+
+    def __init__(self, key: bytes, link_id: int, encoder, unix_clock: Callable[[], float]):
+        self.key = key
+        self._unix_clock = unix_clock
+        self._encoder = encoder
+        self._streams: dict[tuple[int, int, int], int] = {}
+        encoder.signing.secret_key = key
+        encoder.signing.link_id = link_id
+        encoder.signing.sign_outgoing = True
+        encoder.signing.timestamp = self._now()
+
+    def _now(self) -> int:
+        return max(0, int((self._unix_clock() - _SIGNING_EPOCH_UNIX_S) * 100_000))
+
+    def before_send(self) -> None:
+        self._encoder.signing.timestamp = max(self._encoder.signing.timestamp, self._now())
+
+    def check(self, m) -> str | None:
+        """None if ``m`` is validly signed; else "unsigned" or "bad_signature"."""
+        buf = bytes(m.get_msgbuf())
+        if buf[0] != _V2 or not buf[2] & 0x01:
+            return "unsigned"
+        expected = hashlib.sha256(self.key + buf[:-6]).digest()[:6]
+        if not hmac.compare_digest(expected, buf[-6:]):
+            return "bad_signature"
+        stream = (buf[-13], m.get_srcSystem(), m.get_srcComponent())
+        timestamp = int.from_bytes(buf[-12:-6], "little")
+        last = self._streams.get(stream)
+        ours = self._encoder.signing.timestamp
+        if (last is not None and timestamp <= last) or (
+                last is None and timestamp + int(_SIGNING_NEW_STREAM_S * 100_000) < ours):
+            return "bad_signature"  # a replay (or a stream that starts far in the past)
+        self._streams[stream] = timestamp
+        self._encoder.signing.timestamp = max(ours, timestamp)
+        return None
 
 
 class Link:
@@ -538,8 +649,13 @@ class Link:
         source_system: int,
         source_component: int,
         accept: tuple[int, int] | None = None,
+        allow_from: tuple[AddressRule, ...] | None = None,
+        signing_key: bytes | None = None,
+        signing_link_id: int = 0,
         clock: Callable[[], float] = time.monotonic,
+        unix_clock: Callable[[], float] = time.time,
     ):
+        """``allow_from`` applies to udpin only; ``signing_key`` (32 bytes) turns MAVLink 2 signing on."""
         self.url = url
         self.endpoint = parse_url(url)
         self.source_system = source_system
@@ -554,9 +670,11 @@ class Link:
         self._decoder.robust_parsing = True
         self._datagrams = self.endpoint.scheme in ("udpin", "udpout")
         self._encoder = _dialect.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+        self._signing = None if signing_key is None else _Signing(signing_key, signing_link_id, self._encoder, unix_clock)
         scheme = self.endpoint.scheme
+        self._udp_lock = scheme == "udpin" and accept is not None  # lock to the autopilot's address
         if scheme in ("udpin", "udpout"):
-            self._transport: _Transport = _Udp(self.endpoint, clock)
+            self._transport: _Transport = _Udp(self.endpoint, clock, self.counters, allow_from)
         elif scheme == "tcp":
             self._transport = _TcpClient(self.endpoint, clock, self.counters)
         elif scheme == "tcpin":
@@ -592,7 +710,10 @@ class Link:
     # -- sending -------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> bool:
         """Encode and send one message; False if no peer could be reached (not an error)."""
-        data = encode_fields(name, fields).pack(self._encoder)
+        message = encode_fields(name, fields)
+        if self._signing is not None:
+            self._signing.before_send()
+        data = message.pack(self._encoder)
         ok = self._transport.write(data)
         self.counters.tx_messages += 1
         if not ok:
@@ -608,16 +729,27 @@ class Link:
 
     # -- receiving -----------------------------------------------------------------------
     def _decode(self, key: Any, data: bytes, *, flush: bool = False) -> None:
-        framer = self._framers.get(key)
+        framer_key = "udp" if self._datagrams else key  # a datagram leaves no partial frame behind
+        framer = self._framers.get(framer_key)
         if framer is None:
-            framer = self._framers[key] = _Framer()
+            framer = self._framers[framer_key] = _Framer()
         frames = framer.feed(data, self._decoder, self.counters, now_s=self.clock(),
                              datagram=self._datagrams or flush)
         for m in frames:
+            if self._signing is not None:
+                refused = self._signing.check(m)
+                if refused is not None:
+                    setattr(self.counters, refused, getattr(self.counters, refused) + 1)
+                    continue
             src = (m.get_srcSystem(), m.get_srcComponent())
             if self.accept is not None and src != self.accept:
                 self.counters.filtered += 1
                 continue
+            if self._udp_lock and self._transport.locked != key:
+                if m.get_type() != "HEARTBEAT":
+                    self.counters.filtered += 1  # nothing is heard before the autopilot's HEARTBEAT locks the link
+                    continue
+                self._transport.lock(key)
             fields = {}
             for fname in m.fieldnames:
                 value = getattr(m, fname)
@@ -636,7 +768,7 @@ class Link:
                 select.select(fds, [], [], wait_s)
             else:
                 time.sleep(min(wait_s, 0.02))  # nothing to wait on (TCP reconnecting)
-        for key, data in self._transport.read():
+        for key, data in self._transport.read(_Budget(self.clock)):
             self._decode(key, data)
         if not self._datagrams:
             # a bogus header in stream garbage waits for bytes that belong to real frames;

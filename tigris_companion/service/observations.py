@@ -1,16 +1,21 @@
 """The observation feed: camera frames as JSON datagrams (docs/observation-feed.md, version 1).
 
 `parse_frame(datagram)` is a strict, pure parser: it returns a `Frame` or a `Rejected` with a
-`DropReason`, and never raises on bad input. `ObservationFeed` owns the non-blocking UDP socket:
-`poll(history)` drains it, parses, drops repeats, poses each frame from the `PoseHistory` and
+`DropReason`, and never raises on any bytes (sizes, integer digits and nesting are bounded).
+`ObservationFeed` owns the non-blocking UDP socket: `poll(history)` drains it within a budget
+(datagrams and time per call), checks the `FeedPolicy` (source allowlist, HMAC tag, camera
+allowlist, replay window), parses, drops repeats, poses each frame from the `PoseHistory` and
 returns the frames ready for the belief, oldest capture first. A frame later than the newest
 telemetry (but by less than the pose gap) waits, at most `pending_timeout_s`, for the telemetry
-that brackets it. Every drop is counted by reason (`counters`) and logged, at most one line
-per reason every `log_interval_s`, so a flood cannot flood the journal.
+that brackets it, in its source's own queue: each source address has a quota, so one flooding
+source cannot push the others' frames out. Every drop is counted by reason (`counters`) and
+logged, at most one line per reason every `log_interval_s`, so a flood cannot flood the journal.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import logging
 import math
@@ -22,11 +27,15 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from tigris_companion.access import AddressRule, allowed
 from tigris_companion.service.pose_history import Pose, PoseHistory, Refusal
 
 FORMAT_VERSION = 1
-MAX_DATAGRAM_BYTES = 65_000
+MAX_DATAGRAM_BYTES = 65_000  # the JSON message, without the tag
 MAX_TEXT_CHARS = 256  # camera_id and label
+MAX_INT_DIGITS = 20  # an integer literal longer than this is rejected before it is converted
+MAX_DETECTIONS = 256  # per frame
+TAG_BYTES = 32  # HMAC-SHA256 tag after the JSON message, with a feed key
 _FRAME_KEYS = {"capture_time_unix_s", "frame_id", "camera_id", "detections"}
 _DETECTION_KEYS = {"u", "v", "score", "label"}
 
@@ -34,12 +43,17 @@ log = logging.getLogger(__name__)
 
 
 class DropReason(str, Enum):
-    MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, or larger than 65,000 bytes
+    NOT_ALLOWED = "not_allowed"  # a source address or camera_id outside the configured allowlist
+    UNAUTHENTICATED = "unauthenticated"  # with a feed key: no tag, or a tag that does not match
+    MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, nested too deep, or larger than 65,000 bytes
     WRONG_VERSION = "wrong_version"  # an integer version other than 1
     SCHEMA = "schema"  # missing, unknown, duplicate or wrong-typed keys
-    OUT_OF_RANGE = "out_of_range"  # u, v outside [-1, 1], score outside [0, 1], negative ids or times
+    OUT_OF_RANGE = "out_of_range"  # u, v outside [-1, 1], score outside [0, 1], negative ids or times,
+    # integers of more than 20 digits, more than 256 detections, strings over 256 characters
     NOT_FINITE = "not_finite"  # NaN or infinite numbers
     DUPLICATE = "duplicate"  # a frame_id (with the same capture time) already received from this camera
+    REPLAY = "replay"  # older than the camera's newest posed frame by more than the replay window
+    FLOOD = "flood"  # its source already had its quota of frames waiting for telemetry (the oldest goes)
     STALE = "stale"  # older than the pose history
     FUTURE = "future"  # later than the newest telemetry by more than the pose gap
     NO_POSE = "no_pose"  # no telemetry close enough on both sides (or none at all, or no vehicle clock)
@@ -109,6 +123,12 @@ def _no_constants(name: str):
     raise _Reject(DropReason.NOT_FINITE, f"{name} is not a finite number")
 
 
+def _bounded_int(literal: str) -> int:
+    if len(literal) > MAX_INT_DIGITS + 1:  # +1 for a sign
+        raise _Reject(DropReason.OUT_OF_RANGE, f"an integer of {len(literal)} characters (at most {MAX_INT_DIGITS} digits)")
+    return int(literal)
+
+
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
     doc = dict(pairs)
     if len(doc) != len(pairs):
@@ -150,14 +170,17 @@ def _parse(data: bytes) -> Frame:
     if len(data) > MAX_DATAGRAM_BYTES:
         raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {MAX_DATAGRAM_BYTES}")
     try:
-        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, object_pairs_hook=_unique_keys)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
-        raise _Reject(DropReason.MALFORMED_JSON, str(err).splitlines()[0][:120]) from None
+        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
+                         object_pairs_hook=_unique_keys)
+    except RecursionError:
+        raise _Reject(DropReason.MALFORMED_JSON, "nested too deep") from None
+    except ValueError as err:  # UnicodeDecodeError, JSONDecodeError
+        raise _Reject(DropReason.MALFORMED_JSON, (str(err).splitlines() or [type(err).__name__])[0][:120]) from None
     if not isinstance(doc, dict) or "version" not in doc:
         raise _Reject(DropReason.SCHEMA, "not an object with a version")
     version = doc["version"]
     if isinstance(version, bool) or not isinstance(version, int):
-        raise _Reject(DropReason.SCHEMA, f"version must be an integer, got {version!r}"[:120])
+        raise _Reject(DropReason.SCHEMA, f"version must be an integer, got {type(version).__name__}")
     if version != FORMAT_VERSION:
         raise _Reject(DropReason.WRONG_VERSION, f"version {version}, expected {FORMAT_VERSION}")
     _keys(doc, "message", {"version", "frame"})
@@ -172,6 +195,8 @@ def _parse(data: bytes) -> Frame:
     raw = f["detections"]
     if not isinstance(raw, list):
         raise _Reject(DropReason.SCHEMA, f"frame.detections must be a list, got {type(raw).__name__}")
+    if len(raw) > MAX_DETECTIONS:
+        raise _Reject(DropReason.OUT_OF_RANGE, f"{len(raw)} detections (at most {MAX_DETECTIONS})")
     detections = []
     for k, d in enumerate(raw):
         where = f"detections[{k}]"
@@ -182,11 +207,43 @@ def _parse(data: bytes) -> Frame:
 
 
 def parse_frame(data: bytes) -> Frame | Rejected:
-    """One datagram -> a Frame, or why it is rejected. Never raises."""
+    """One datagram (the JSON message, without a tag) -> a Frame, or why it is rejected. Never raises."""
     try:
         return _parse(data)
     except _Reject as rej:
         return rej.rejected
+
+
+def feed_tag(key: bytes, message: bytes) -> bytes:
+    """The datagram's tag: HMAC-SHA256(key, message), 32 bytes (docs/observation-feed.md, "Authentication")."""
+    return hmac.digest(key, message, hashlib.sha256)
+
+
+def sign_datagram(key: bytes, message: bytes) -> bytes:
+    """What a camera sends with a feed key: the JSON message followed by its tag."""
+    return message + feed_tag(key, message)
+
+
+def open_datagram(key: bytes | None, datagram: bytes) -> bytes | Rejected:
+    """The JSON message of a datagram, its tag checked (constant time) when there is a key."""
+    if key is None:
+        return datagram
+    if len(datagram) <= TAG_BYTES:
+        return Rejected(DropReason.UNAUTHENTICATED, f"{len(datagram)} bytes: no room for a {TAG_BYTES}-byte tag")
+    message, tag = datagram[:-TAG_BYTES], datagram[-TAG_BYTES:]
+    if not hmac.compare_digest(tag, feed_tag(key, message)):
+        return Rejected(DropReason.UNAUTHENTICATED, "the tag does not match the feed key")
+    return message
+
+
+@dataclass(frozen=True)
+class FeedPolicy:
+    """Who the feed hears (each None: no check). Documented in docs/observation-feed.md."""
+
+    key: bytes | None = None  # HMAC-SHA256 key: every datagram must carry its tag
+    allow_from: tuple[AddressRule, ...] | None = None  # source addresses heard
+    camera_ids: frozenset[str] | None = None  # cameras heard
+    replay_window_s: float = 10.0  # a camera's frame this much older than its newest posed one is a replay [s]
 
 
 class DropCounters:
@@ -244,25 +301,68 @@ class _Dedup:
         return False
 
 
-class ObservationFeed:
-    """Non-blocking UDP receiver of the observation feed, with counters and pose matching."""
+class _SourceQueues:
+    """Frames waiting for telemetry, one queue per source address: a quota each, a bounded number of sources.
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, pending_timeout_s: float = 3.0,
-                 max_pending: int = 256, max_datagrams_per_poll: int = 2000, log_interval_s: float = 10.0,
+    A source over its quota loses its own oldest frame; a new source when `max_sources` are waiting
+    evicts the longest queue. So a flood from one address costs the other sources nothing.
+    """
+
+    def __init__(self, quota: int, max_sources: int):
+        self.quota = quota
+        self.max_sources = max_sources
+        self._queues: dict[tuple[str, int], deque[tuple[float, Frame]]] = {}
+
+    def __len__(self) -> int:
+        return sum(len(q) for q in self._queues.values())
+
+    def push(self, source: tuple[str, int], arrived_s: float, frame: Frame) -> list[Frame]:
+        """Queue a frame; returns the frames pushed out to make room."""
+        evicted: list[Frame] = []
+        queue = self._queues.get(source)
+        if queue is None:
+            if len(self._queues) >= self.max_sources:
+                longest = max(self._queues, key=lambda k: len(self._queues[k]))
+                evicted += [f for _, f in self._queues.pop(longest)]
+            queue = self._queues[source] = deque()
+        queue.append((arrived_s, frame))
+        if len(queue) > self.quota:
+            evicted.append(queue.popleft()[1])
+        return evicted
+
+    def take_all(self) -> list[tuple[tuple[str, int], float, Frame]]:
+        out = [(source, t, f) for source, queue in self._queues.items() for t, f in queue]
+        self._queues.clear()
+        return out
+
+
+class ObservationFeed:
+    """Non-blocking UDP receiver of the observation feed, with counters, access checks and pose matching.
+
+    Work per `receive()` is bounded by `max_datagrams_per_poll` and `max_receive_s` (whichever
+    comes first; the rest waits in the socket for the next pass), and the waiting frames by
+    `max_pending_per_source` x `max_sources`.
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, policy: FeedPolicy = FeedPolicy(),
+                 pending_timeout_s: float = 3.0, max_pending_per_source: int = 64, max_sources: int = 8,
+                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, log_interval_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic):
+        self.policy = policy
         self.pending_timeout_s = pending_timeout_s
-        self.max_pending = max_pending
         self.max_datagrams_per_poll = max_datagrams_per_poll
+        self.max_receive_s = max_receive_s
         self.log_interval_s = log_interval_s
         self.clock = clock
         self.counters = DropCounters()
         self._dedup = _Dedup()
-        self._pending: deque[tuple[float, Frame]] = deque()  # (arrival time, frame)
+        self._newest_posed_s: OrderedDict[str, float] = OrderedDict()  # camera_id -> capture time [s]
+        self._pending = _SourceQueues(max_pending_per_source, max_sources)
         self._last_log_s: dict[DropReason, float] = {}
         self._unlogged: dict[DropReason, int] = {}
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)  # the kernel caps it at rmem_max
             self._sock.bind((host, port))
         except OSError:
             self._sock.close()
@@ -304,12 +404,32 @@ class ObservationFeed:
         suffix = f" (+{more} more since the last line)" if more else ""
         log.warning("observation dropped (%s): %s: %s%s", reason.value, which, detail, suffix)
 
+    def _admit(self, datagram: bytes, source: tuple[str, int]) -> Frame | Rejected:
+        """The checks in order of cost: source address, tag, JSON, camera, replay window."""
+        p = self.policy
+        if not allowed(source, p.allow_from):
+            return Rejected(DropReason.NOT_ALLOWED, f"source {source[0]}:{source[1]} is not in allow_from")
+        message = open_datagram(p.key, datagram)
+        if isinstance(message, Rejected):
+            return Rejected(message.reason, f"from {source[0]}:{source[1]}: {message.detail}")
+        frame = parse_frame(message)
+        if isinstance(frame, Rejected):
+            return frame
+        if p.camera_ids is not None and frame.camera_id not in p.camera_ids:
+            return Rejected(DropReason.NOT_ALLOWED, f"camera_id {frame.camera_id!r} is not in camera_ids")
+        newest = self._newest_posed_s.get(frame.camera_id)
+        if newest is not None and frame.capture_time_unix_s < newest - p.replay_window_s:
+            return Rejected(DropReason.REPLAY, f"{newest - frame.capture_time_unix_s:.1f} s older than the "
+                                               f"camera's newest frame (window {p.replay_window_s:g} s)")
+        return frame
+
     def receive(self) -> int:
-        """Drain the socket (at most `max_datagrams_per_poll`): parse, drop repeats, queue. Returns datagrams read."""
+        """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read."""
         n = 0
-        while n < self.max_datagrams_per_poll:
+        deadline_s = self.clock() + self.max_receive_s
+        while n < self.max_datagrams_per_poll and (n % 64 or n == 0 or self.clock() < deadline_s):
             try:
-                data = self._sock.recv(MAX_DATAGRAM_BYTES + 1)
+                data, source = self._sock.recvfrom(MAX_DATAGRAM_BYTES + TAG_BYTES + 1)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as err:  # e.g. ECONNREFUSED from an earlier ICMP error: not fatal
@@ -317,35 +437,41 @@ class ObservationFeed:
                 break
             n += 1
             self.counters.received += 1
-            parsed = parse_frame(data)
+            parsed = self._admit(data, source)
             if isinstance(parsed, Rejected):
                 self.drop(parsed.reason, parsed.detail)
             elif self._dedup.is_repeat(parsed):
                 self.drop(DropReason.DUPLICATE, "repeated frame_id", parsed)
             else:
-                self._pending.append((self.clock(), parsed))
-                while len(self._pending) > self.max_pending:
-                    _, old = self._pending.popleft()
-                    self.drop(DropReason.NO_POSE, "too many frames waiting for telemetry", old)
+                for old in self._pending.push(source, self.clock(), parsed):
+                    self.drop(DropReason.FLOOD, f"too many frames from {source[0]}:{source[1]} waiting for telemetry", old)
         return n
+
+    def _posed(self, frame: Frame) -> None:
+        """Remember the camera's newest posed capture time (the replay window's reference)."""
+        cam = frame.camera_id
+        if frame.capture_time_unix_s > self._newest_posed_s.get(cam, -math.inf):
+            self._newest_posed_s[cam] = frame.capture_time_unix_s
+            self._newest_posed_s.move_to_end(cam)
+            if len(self._newest_posed_s) > self._dedup.cameras:
+                self._newest_posed_s.popitem(last=False)
 
     def ready(self, history: PoseHistory) -> list[PosedFrame]:
         """Pose every queued frame that can be posed now; drop those that never will be."""
         now = self.clock()
         out: list[PosedFrame] = []
-        waiting: deque[tuple[float, Frame]] = deque()
-        for arrived_s, frame in self._pending:
+        for source, arrived_s, frame in self._pending.take_all():
             look = history.at(frame.capture_time_unix_s)
             if look.pose is not None:
                 out.append(PosedFrame(frame, look.pose))
                 self.counters.accepted += 1
+                self._posed(frame)
             elif look.refusal == Refusal.PENDING and now - arrived_s <= self.pending_timeout_s:
-                waiting.append((arrived_s, frame))
+                self._pending.push(source, arrived_s, frame)  # back into its queue: within the quota it had
             elif look.refusal == Refusal.PENDING:
                 self.drop(DropReason.NO_POSE, f"waited {now - arrived_s:.1f} s: {look.detail}", frame)
             else:
                 self.drop(_REFUSAL_DROP[look.refusal], look.detail, frame)
-        self._pending = waiting
         out.sort(key=lambda p: p.frame.capture_time_unix_s)
         return out
 

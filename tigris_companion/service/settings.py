@@ -13,12 +13,14 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
 PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower")
@@ -61,6 +63,13 @@ class LinkSettings(_Strict):
     mission_timeouts: MissionTimeouts = Field(default_factory=MissionTimeouts)
     command_timeouts: CommandTimeoutSettings = Field(default_factory=CommandTimeoutSettings)
     upload_timeout_s: float = Field(default=120.0, gt=0, le=3600)  # a whole upload + verify
+    allow_from: list[str] | None = Field(default=None, min_length=1, max_length=16)  # udpin: HOST or HOST:PORT heard
+    signing_key_file: str | None = Field(default=None, min_length=1)  # MAVLink 2 signing key (docs/deployment.md)
+
+    def security(self) -> dict:
+        """The Link's keyword arguments for who it hears: ``allow_from`` and ``signing_key``."""
+        return {"allow_from": _rules(self.allow_from),
+                "signing_key": None if self.signing_key_file is None else read_key_file(self.signing_key_file)}
 
     @model_validator(mode="after")
     def _distinct_components(self):
@@ -74,6 +83,21 @@ class ObservationSettings(_Strict):
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
     pending_timeout_s: float = Field(default=3.0, gt=0, le=60)  # a frame waits this long for telemetry [wall s]
+    key_file: str | None = Field(default=None, min_length=1)  # HMAC-SHA256 feed key: every datagram is tagged
+    camera_ids: list[str] | None = Field(default=None, min_length=1, max_length=16)  # only these cameras are heard
+    allow_from: list[str] | None = Field(default=None, min_length=1, max_length=16)  # only these HOST or HOST:PORT
+    replay_window_s: float = Field(default=10.0, gt=0, le=600)  # older than the camera's newest frame by more: replay
+
+    def policy(self) -> FeedPolicy:
+        """The feed's access policy (reads the key file)."""
+        return FeedPolicy(key=None if self.key_file is None else read_key_file(self.key_file),
+                          allow_from=_rules(self.allow_from),
+                          camera_ids=None if self.camera_ids is None else frozenset(self.camera_ids),
+                          replay_window_s=self.replay_window_s)
+
+
+def _rules(texts: list[str] | None) -> tuple[AddressRule, ...] | None:
+    return None if texts is None else tuple(parse_address_rule(t) for t in texts)
 
 
 class ReplanSettings(_Strict):
@@ -146,12 +170,40 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
         parse_udp_url(s.observations.url)
     except ValueError as err:
         problems.append(Problem("observations.url", str(err)))
+    problems += _access_problems(s, base_dir)
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(Problem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
     if base_dir is not None and not (base_dir / s.mission_file).is_file():
         problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
     return problems
+
+
+def _access_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
+    """The key files must be readable keys and the allow_from entries addresses."""
+    problems = []
+    for where, rules in (("link.allow_from", s.link.allow_from), ("observations.allow_from", s.observations.allow_from)):
+        for k, text in enumerate(rules or ()):
+            try:
+                parse_address_rule(text)
+            except AccessError as err:
+                problems.append(Problem(f"{where}[{k}]", str(err)))
+    for where, name in (("link.signing_key_file", s.link.signing_key_file),
+                        ("observations.key_file", s.observations.key_file)):
+        if name is not None and base_dir is not None:
+            try:
+                read_key_file(base_dir / name)
+            except AccessError as err:
+                problems.append(Problem(where, str(err)))
+    return problems
+
+
+def _resolved_key_files(s: Settings, base_dir: Path) -> dict:
+    """The settings' link and observations sections with their key files relative to ``base_dir``."""
+    def resolve(name: str | None) -> str | None:
+        return None if name is None else str((base_dir / name).resolve())
+    return {"link": s.link.model_copy(update={"signing_key_file": resolve(s.link.signing_key_file)}),
+            "observations": s.observations.model_copy(update={"key_file": resolve(s.observations.key_file)})}
 
 
 def parse_settings(text: str, source: str = "<settings>", base_dir: Path | None = None) -> Settings:
@@ -167,6 +219,7 @@ def parse_settings(text: str, source: str = "<settings>", base_dir: Path | None 
     return settings.model_copy(update={
         "mission_file": str((base_dir / settings.mission_file).resolve()),
         "data_dir": str((base_dir / settings.data_dir).resolve()),
+        **_resolved_key_files(settings, base_dir),
     })
 
 

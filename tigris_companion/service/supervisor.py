@@ -194,14 +194,15 @@ class Supervisor:
         """Open the MAVLink link and the observation socket; restore an interrupted run."""
         ls = self.settings.link
         self.link = Link.open(ls.url, source_system=ls.autopilot_system_id, source_component=ls.own_component_id,
-                              accept=(ls.autopilot_system_id, ls.autopilot_component_id), clock=self.clock)
+                              accept=(ls.autopilot_system_id, ls.autopilot_component_id), clock=self.clock,
+                              **ls.security())
         self.telemetry = Telemetry(self.history, self.odometer, self.clock)
         self.session = VehicleSession(self.link, target_system=ls.autopilot_system_id,
                                       target_component=ls.autopilot_component_id, link_timeout_s=ls.link_timeout_s,
                                       on_message=self.telemetry.on_message)
         host, port = self.settings.observation_address
         self.feed = ObservationFeed(host, port, pending_timeout_s=self.settings.observations.pending_timeout_s,
-                                    clock=self.clock)
+                                    policy=self.settings.observations.policy(), clock=self.clock)
         self.announcer = Announcer(self.link.send, self.clock)
         self._restore()
 
