@@ -31,13 +31,16 @@ def read_key_file(path: str | Path) -> bytes:
     """The 32-byte key in ``path``; AccessError if missing, unreadable, malformed or readable by every user."""
     path = Path(path)
     try:
-        with path.open("rb") as f:
-            mode = os.fstat(f.fileno()).st_mode
-            data = f.read(_MAX_KEY_FILE_BYTES + 1)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO must not block the start
+        try:
+            mode = os.fstat(fd).st_mode
+            if not stat.S_ISREG(mode):
+                raise AccessError(f"key file {path} is not a regular file")
+            data = os.read(fd, _MAX_KEY_FILE_BYTES + 1)
+        finally:
+            os.close(fd)
     except OSError as err:
         raise AccessError(f"cannot read key file {path}: {err.strerror or err}") from None
-    if not stat.S_ISREG(mode):
-        raise AccessError(f"key file {path} is not a regular file")
     if mode & (stat.S_IROTH | stat.S_IWOTH):
         raise AccessError(f"key file {path} is readable or writable by every user (mode {stat.S_IMODE(mode):04o}); "
                           f"chmod 600 (or 640 with the service's group)")

@@ -111,6 +111,7 @@ class LinkCounters:
     filtered: int = 0  # valid messages from a system/component we do not listen to
     send_errors: int = 0  # writes that failed (peer gone; retried by the protocol)
     reconnects: int = 0  # TCP (re)connections made after the first
+    datagrams: int = 0  # UDP datagrams read, heard or not
     foreign: int = 0  # datagrams from an address not heard (allow_from, or another than the locked peer)
     unsigned: int = 0  # with a signing key: messages without a signature (dropped)
     bad_signature: int = 0  # with a signing key: wrong signature or a replayed timestamp (dropped)
@@ -207,6 +208,7 @@ class _Udp(_Transport):
                 return
             except OSError:  # ICMP port unreachable on a connected socket
                 return
+            self._counters.datagrams += 1
             if self._connected:
                 yield addr, data
             elif (self.locked is not None and addr != self.locked) or not allowed(addr, self._allow):

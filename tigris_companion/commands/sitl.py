@@ -8,6 +8,7 @@ import os
 import signal
 from pathlib import Path
 
+from tigris_companion.access import read_key_file
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.argtypes import non_negative, positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
@@ -92,6 +93,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="Dryden turbulence scaled by a wind of W m/s at 20 ft above ground (default 0: none)")
     parser.add_argument("--observations", type=_url_type(_udp_url), metavar="udp:HOST:PORT",
                         help="send camera frames as JSON datagrams here (docs/observation-feed.md)")
+    parser.add_argument("--observations-key", type=Path, metavar="FILE",
+                        help="tag every frame with this feed key (the service's observations.key_file)")
     parser.add_argument("--truth-log", type=Path, metavar="FILE", help="write the ground truth (JSON lines) here")
     parser.add_argument("--frame-rate-hz", type=positive(float), default=2.0, help="camera frames per simulated second (default 2)")
     parser.add_argument("--targets", type=non_negative(int), metavar="N",
@@ -110,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         wind_en_m_s=args.wind_m_s,
         turbulence_m_s=args.turbulence_m_s,
         observations_url=args.observations,
+        observations_key=None if args.observations_key is None else read_key_file(args.observations_key),
         truth_log=args.truth_log,
         frame_rate_hz=args.frame_rate_hz,
         targets=args.targets,

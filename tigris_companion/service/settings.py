@@ -68,8 +68,7 @@ class LinkSettings(_Strict):
 
     def security(self) -> dict:
         """The Link's keyword arguments for who it hears: ``allow_from`` and ``signing_key``."""
-        return {"allow_from": _rules(self.allow_from),
-                "signing_key": None if self.signing_key_file is None else read_key_file(self.signing_key_file)}
+        return {"allow_from": _rules(self.allow_from), "signing_key": _key("link.signing_key_file", self.signing_key_file)}
 
     @model_validator(mode="after")
     def _distinct_components(self):
@@ -90,7 +89,7 @@ class ObservationSettings(_Strict):
 
     def policy(self) -> FeedPolicy:
         """The feed's access policy (reads the key file)."""
-        return FeedPolicy(key=None if self.key_file is None else read_key_file(self.key_file),
+        return FeedPolicy(key=_key("observations.key_file", self.key_file),
                           allow_from=_rules(self.allow_from),
                           camera_ids=None if self.camera_ids is None else frozenset(self.camera_ids),
                           replay_window_s=self.replay_window_s)
@@ -170,7 +169,7 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
         parse_udp_url(s.observations.url)
     except ValueError as err:
         problems.append(Problem("observations.url", str(err)))
-    problems += _access_problems(s, base_dir)
+    problems += _access_problems(s)
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(Problem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
@@ -179,8 +178,8 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
     return problems
 
 
-def _access_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
-    """The key files must be readable keys and the allow_from entries addresses."""
+def _access_problems(s: Settings) -> list[Problem]:
+    """The allow_from entries must be addresses (the key files are read when the service opens its sockets)."""
     problems = []
     for where, rules in (("link.allow_from", s.link.allow_from), ("observations.allow_from", s.observations.allow_from)):
         for k, text in enumerate(rules or ()):
@@ -188,14 +187,17 @@ def _access_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
                 parse_address_rule(text)
             except AccessError as err:
                 problems.append(Problem(f"{where}[{k}]", str(err)))
-    for where, name in (("link.signing_key_file", s.link.signing_key_file),
-                        ("observations.key_file", s.observations.key_file)):
-        if name is not None and base_dir is not None:
-            try:
-                read_key_file(base_dir / name)
-            except AccessError as err:
-                problems.append(Problem(where, str(err)))
     return problems
+
+
+def _key(setting: str, path: str | None) -> bytes | None:
+    """The key in ``path`` (None: no key); AccessError naming the ``setting`` if it cannot be used."""
+    if path is None:
+        return None
+    try:
+        return read_key_file(path)
+    except AccessError as err:
+        raise AccessError(f"{setting}: {err}") from None
 
 
 def _resolved_key_files(s: Settings, base_dir: Path) -> dict:

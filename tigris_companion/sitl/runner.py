@@ -28,6 +28,7 @@ from tigris_companion.autopilot.mission_protocol import ReceiverOptions
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError
+from tigris_companion.service.observations import sign_datagram
 from tigris_companion.sitl.autopilot import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
@@ -52,6 +53,7 @@ class SitlSettings:
     wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # air-mass velocity east, north [m/s]
     turbulence_m_s: float = 0.0  # Dryden turbulence scaled by this wind speed at 20 ft AGL (0: off)
     observations_url: str | None = None  # udp:HOST:PORT
+    observations_key: bytes | None = None  # feed key: each frame carries its HMAC tag (docs/observation-feed.md)
     truth_log: Path | None = None
     frame_rate_hz: float = 2.0  # camera frames per simulated second
     targets: int | None = None  # None: Bernoulli per cell; N: a fixed count (see world.py)
@@ -203,7 +205,9 @@ class SitlSession:
         frame = frame_json(frame_id, self.endpoint.vehicle_unix_s(), detections)
         if self._obs_sock is not None:
             try:
-                self._obs_sock.sendto(json.dumps(frame, separators=(",", ":")).encode(), self._obs_addr)
+                data = json.dumps(frame, separators=(",", ":")).encode()
+                key = self.settings.observations_key
+                self._obs_sock.sendto(data if key is None else sign_datagram(key, data), self._obs_addr)
             except OSError:
                 pass  # nobody listening yet: UDP drops it, as a real camera feed would
         if self._log is not None:
