@@ -167,11 +167,11 @@ def test_a_flooding_source_cannot_push_the_cameras_frames_out(clock, history):  
         for k in range(1000):
             flood.sendto(forged(1000 + k, T0 + 10.2), feed.address)
         assert poll_until(feed, history, 1001) == []
-        assert feed.pending == 1 + 64
+        assert feed.pending == 1 + 256
         telemetry(history, 10_100, 10_500)
         got = feed.poll(history)
     assert 1 in [p.frame.frame_id for p in got if p.frame.camera_id == "forward" and p.frame.frame_id < 1000]
-    assert feed.counters.dropped[DropReason.FLOOD] == 1000 - 64
+    assert feed.counters.dropped[DropReason.FLOOD] == 1000 - 256
 
 
 def test_many_flooding_sources_evict_the_longest_queue_not_the_camera(clock, history):  # noqa: F811
@@ -189,6 +189,21 @@ def test_many_flooding_sources_evict_the_longest_queue_not_the_camera(clock, his
         telemetry(history, 10_100, 10_500)
         ids = [p.frame.frame_id for p in feed.poll(history)]
     assert 1 in ids and feed.counters.dropped[DropReason.FLOOD] >= 20
+
+
+def test_one_ready_poses_a_bounded_share_per_source(clock, history):  # noqa: F811
+    """The caller folds every frame `ready()` returns into the belief: at most max_ready_per_poll
+    per pass, taken from the sources in turn, so the camera's frame is in the first batch."""
+    with ObservationFeed("127.0.0.1", 0, clock=clock, max_ready_per_poll=10) as feed, \
+            socket_from() as flood, socket_from() as camera:
+        for k in range(200):
+            flood.sendto(forged(1000 + k, T0 + 5.0 + k * 0.01), feed.address)
+        camera.sendto(frame_bytes(1, T0 + 6.0), feed.address)
+        while feed.counters.received < 201:
+            feed.receive()
+        batches = [feed.ready(history) for _ in range(21)]
+    assert [len(b) for b in batches] == [10] * 20 + [1]
+    assert 1 in [p.frame.frame_id for p in batches[0]]
 
 
 def test_one_receive_reads_at_most_its_budget(clock, history):  # noqa: F811

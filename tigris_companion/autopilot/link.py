@@ -667,6 +667,7 @@ class Link:
         self.counters = LinkCounters()
         self.last_rx_s: float | None = None
         self._queue: deque[Message] = deque()
+        self._watched: dict[int, Callable[[], Any]] = {}
         self._framers: dict[Any, _Framer] = {}
         self._decoder = _dialect.MAVLink(None)
         self._decoder.robust_parsing = True
@@ -708,6 +709,11 @@ class Link:
 
     def close(self) -> None:
         self._transport.close()
+
+    def watch(self, fileno: int, on_readable: Callable[[], Any]) -> None:
+        """While waiting for messages, also wake when ``fileno`` is readable and call ``on_readable()``
+        (which must not block): the service drains its observation feed during the loop's wait."""
+        self._watched[fileno] = on_readable
 
     # -- sending -------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> bool:
@@ -764,10 +770,13 @@ class Link:
 
     def _pump(self, wait_s: float) -> None:
         self._transport.maintain(self.clock())
-        fds = self._transport.fileno_list()
+        fds = self._transport.fileno_list() + list(self._watched)
         if wait_s > 0:
             if fds:
-                select.select(fds, [], [], wait_s)
+                readable, _, _ = select.select(fds, [], [], wait_s)
+                for fd in readable:
+                    if fd in self._watched:
+                        self._watched[fd]()
             else:
                 time.sleep(min(wait_s, 0.02))  # nothing to wait on (TCP reconnecting)
         for key, data in self._transport.read(_Budget(self.clock)):

@@ -14,7 +14,6 @@ logged, at most one line per reason every `log_interval_s`, so a flood cannot fl
 
 from __future__ import annotations
 
-import hashlib
 import hmac
 import json
 import logging
@@ -27,7 +26,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
-from tigris_companion.access import AddressRule, allowed
+from tigris_companion.access import AddressRule
 from tigris_companion.service.pose_history import Pose, PoseHistory, Refusal
 
 FORMAT_VERSION = 1
@@ -216,7 +215,18 @@ def parse_frame(data: bytes) -> Frame | Rejected:
 
 def feed_tag(key: bytes, message: bytes) -> bytes:
     """The datagram's tag: HMAC-SHA256(key, message), 32 bytes (docs/observation-feed.md, "Authentication")."""
-    return hmac.digest(key, message, hashlib.sha256)
+    return hmac.digest(key, message, "sha256")
+
+
+def _untag(keyed: hmac.HMAC, datagram: bytes) -> bytes | None:
+    """The message before a valid tag (compared in constant time), or None. ``keyed`` is
+    ``hmac.new(key, digestmod="sha256")``: copying it saves the key schedule per datagram."""
+    if len(datagram) <= TAG_BYTES:
+        return None
+    message = datagram[:-TAG_BYTES]
+    mac = keyed.copy()
+    mac.update(message)
+    return message if hmac.compare_digest(datagram[-TAG_BYTES:], mac.digest()) else None
 
 
 def sign_datagram(key: bytes, message: bytes) -> bytes:
@@ -228,12 +238,8 @@ def open_datagram(key: bytes | None, datagram: bytes) -> bytes | Rejected:
     """The JSON message of a datagram, its tag checked (constant time) when there is a key."""
     if key is None:
         return datagram
-    if len(datagram) <= TAG_BYTES:
-        return Rejected(DropReason.UNAUTHENTICATED, f"{len(datagram)} bytes: no room for a {TAG_BYTES}-byte tag")
-    message, tag = datagram[:-TAG_BYTES], datagram[-TAG_BYTES:]
-    if not hmac.compare_digest(tag, feed_tag(key, message)):
-        return Rejected(DropReason.UNAUTHENTICATED, "the tag does not match the feed key")
-    return message
+    message = _untag(hmac.new(key, digestmod="sha256"), datagram)
+    return Rejected(DropReason.UNAUTHENTICATED, "no tag that matches the feed key") if message is None else message
 
 
 @dataclass(frozen=True)
@@ -301,17 +307,26 @@ class _Dedup:
         return False
 
 
+class _Verdict(Enum):
+    TAKE = "take"  # posed: out of the queue, to the belief
+    WAIT = "wait"  # not yet posable: stays at the front, the source waits for the next pass
+    DROP = "drop"  # never posable: out of the queue
+
+
 class _SourceQueues:
     """Frames waiting for telemetry, one queue per source address: a quota each, a bounded number of sources.
 
     A source over its quota loses its own oldest frame; a new source when `max_sources` are waiting
-    evicts the longest queue. So a flood from one address costs the other sources nothing.
+    evicts the longest queue. `serve` looks at the queues' fronts in turn, so each pass costs a
+    bounded number of pose lookups and every source gets its share. A flood from one address
+    therefore costs the other sources nothing.
     """
 
     def __init__(self, quota: int, max_sources: int):
         self.quota = quota
         self.max_sources = max_sources
         self._queues: dict[tuple[str, int], deque[tuple[float, Frame]]] = {}
+        self._turn = 0
 
     def __len__(self) -> int:
         return sum(len(q) for q in self._queues.values())
@@ -330,28 +345,55 @@ class _SourceQueues:
             evicted.append(queue.popleft()[1])
         return evicted
 
-    def take_all(self) -> list[tuple[tuple[str, int], float, Frame]]:
-        out = [(source, t, f) for source, queue in self._queues.items() for t, f in queue]
-        self._queues.clear()
-        return out
+    def serve(self, verdict: Callable[[float, Frame], _Verdict], budget: int) -> None:
+        """Offer queue fronts to `verdict`, one source after the other, at most `budget` frames in all."""
+        sources = list(self._queues)
+        k = self._turn % len(sources) if sources else 0
+        active = sources[k:] + sources[:k]  # a different source goes first each pass
+        self._turn += 1
+        while active and budget > 0:
+            still = []
+            for source in active:
+                if budget == 0:
+                    break
+                budget -= 1
+                queue = self._queues[source]
+                arrived_s, frame = queue[0]
+                if verdict(arrived_s, frame) is _Verdict.WAIT:
+                    continue
+                queue.popleft()
+                if queue:
+                    still.append(source)
+                else:
+                    del self._queues[source]
+            active = still
 
 
 class ObservationFeed:
     """Non-blocking UDP receiver of the observation feed, with counters, access checks and pose matching.
 
     Work per `receive()` is bounded by `max_datagrams_per_poll` and `max_receive_s` (whichever
-    comes first; the rest waits in the socket for the next pass), and the waiting frames by
-    `max_pending_per_source` x `max_sources`.
+    comes first; the rest waits in the socket for the next pass), per `ready()` by
+    `max_ready_per_poll` pose lookups (so the caller folds at most that many frames per pass),
+    and the waiting frames by `max_pending_per_source` x `max_sources`. `receive()` may also be
+    called while the loop waits for MAVLink (``Link.watch(feed.fileno(), feed.receive)``), so a
+    flood is drained as it arrives rather than once per pass.
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, policy: FeedPolicy = FeedPolicy(),
-                 pending_timeout_s: float = 3.0, max_pending_per_source: int = 64, max_sources: int = 8,
-                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, log_interval_s: float = 10.0,
+                 pending_timeout_s: float = 3.0, max_pending_per_source: int = 256, max_sources: int = 8,
+                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, max_ready_per_poll: int = 64,
+                 log_interval_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic):
         self.policy = policy
+        rules = policy.allow_from
+        self._hosts = None if rules is None else {r.host for r in rules if r.port is None}  # any port
+        self._exact = None if rules is None else {(r.host, r.port) for r in rules if r.port is not None}
+        self._keyed = None if policy.key is None else hmac.new(policy.key, digestmod="sha256")
         self.pending_timeout_s = pending_timeout_s
         self.max_datagrams_per_poll = max_datagrams_per_poll
         self.max_receive_s = max_receive_s
+        self.max_ready_per_poll = max_ready_per_poll
         self.log_interval_s = log_interval_s
         self.clock = clock
         self.counters = DropCounters()
@@ -390,31 +432,26 @@ class ObservationFeed:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def drop(self, reason: DropReason, detail: str, frame: Frame | None = None) -> None:
-        """Count and log one dropped frame (the caller uses it for OUTSIDE_AREA)."""
-        self.counters.dropped[reason] += 1
+    def drop(self, reason: DropReason, detail: str, frame: Frame | None = None, count: int = 1) -> None:
+        """Count and log `count` dropped frames (the caller uses it for OUTSIDE_AREA)."""
+        self.counters.dropped[reason] += count
         now = self.clock()
         last = self._last_log_s.get(reason)
         if last is not None and now - last < self.log_interval_s:
-            self._unlogged[reason] = self._unlogged.get(reason, 0) + 1
+            self._unlogged[reason] = self._unlogged.get(reason, 0) + count
             return
-        more = self._unlogged.pop(reason, 0)
+        more = self._unlogged.pop(reason, 0) + count - 1
         self._last_log_s[reason] = now
         which = f"frame {frame.camera_id}/{frame.frame_id}" if frame is not None else "datagram"
         suffix = f" (+{more} more since the last line)" if more else ""
         log.warning("observation dropped (%s): %s: %s%s", reason.value, which, detail, suffix)
 
-    def _admit(self, datagram: bytes, source: tuple[str, int]) -> Frame | Rejected:
-        """The checks in order of cost: source address, tag, JSON, camera, replay window."""
-        p = self.policy
-        if not allowed(source, p.allow_from):
-            return Rejected(DropReason.NOT_ALLOWED, f"source {source[0]}:{source[1]} is not in allow_from")
-        message = open_datagram(p.key, datagram)
-        if isinstance(message, Rejected):
-            return Rejected(message.reason, f"from {source[0]}:{source[1]}: {message.detail}")
+    def _admit(self, message: bytes) -> Frame | Rejected:
+        """The checks after the source and the tag: JSON, camera, replay window."""
         frame = parse_frame(message)
         if isinstance(frame, Rejected):
             return frame
+        p = self.policy
         if p.camera_ids is not None and frame.camera_id not in p.camera_ids:
             return Rejected(DropReason.NOT_ALLOWED, f"camera_id {frame.camera_id!r} is not in camera_ids")
         newest = self._newest_posed_s.get(frame.camera_id)
@@ -424,20 +461,37 @@ class ObservationFeed:
         return frame
 
     def receive(self) -> int:
-        """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read."""
+        """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read.
+
+        The source and tag checks come first and cost no more than a set lookup and one HMAC: a
+        flood of unauthorised datagrams is counted in bulk, one log line per reason.
+        """
+        keyed, hosts, exact = self._keyed, self._hosts, self._exact
+        not_allowed = unauthenticated = 0
+        stranger = None
+        recvfrom, size = self._sock.recvfrom, MAX_DATAGRAM_BYTES + TAG_BYTES + 1
         n = 0
         deadline_s = self.clock() + self.max_receive_s
         while n < self.max_datagrams_per_poll and (n % 64 or n == 0 or self.clock() < deadline_s):
             try:
-                data, source = self._sock.recvfrom(MAX_DATAGRAM_BYTES + TAG_BYTES + 1)
+                data, source = recvfrom(size)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as err:  # e.g. ECONNREFUSED from an earlier ICMP error: not fatal
                 log.warning("observation socket: %s", err)
                 break
             n += 1
-            self.counters.received += 1
-            parsed = self._admit(data, source)
+            if hosts is not None and source[0] not in hosts and source not in exact:
+                not_allowed += 1
+                stranger = source
+                continue
+            if keyed is not None:
+                data = _untag(keyed, data)
+                if data is None:
+                    unauthenticated += 1
+                    stranger = source
+                    continue
+            parsed = self._admit(data)
             if isinstance(parsed, Rejected):
                 self.drop(parsed.reason, parsed.detail)
             elif self._dedup.is_repeat(parsed):
@@ -445,6 +499,13 @@ class ObservationFeed:
             else:
                 for old in self._pending.push(source, self.clock(), parsed):
                     self.drop(DropReason.FLOOD, f"too many frames from {source[0]}:{source[1]} waiting for telemetry", old)
+        self.counters.received += n
+        if not_allowed:
+            self.drop(DropReason.NOT_ALLOWED, f"source {stranger[0]}:{stranger[1]} (or another) is not in allow_from",
+                      count=not_allowed)
+        if unauthenticated:
+            self.drop(DropReason.UNAUTHENTICATED, f"from {stranger[0]}:{stranger[1]} (or another): "
+                                                  f"no tag that matches the feed key", count=unauthenticated)
         return n
 
     def _posed(self, frame: Frame) -> None:
@@ -457,21 +518,27 @@ class ObservationFeed:
                 self._newest_posed_s.popitem(last=False)
 
     def ready(self, history: PoseHistory) -> list[PosedFrame]:
-        """Pose every queued frame that can be posed now; drop those that never will be."""
+        """Pose the queued frames that can be posed now (at most `max_ready_per_poll`, shared fairly
+        between the sources); drop those that never will be."""
         now = self.clock()
         out: list[PosedFrame] = []
-        for source, arrived_s, frame in self._pending.take_all():
+
+        def verdict(arrived_s: float, frame: Frame) -> _Verdict:
             look = history.at(frame.capture_time_unix_s)
             if look.pose is not None:
                 out.append(PosedFrame(frame, look.pose))
                 self.counters.accepted += 1
                 self._posed(frame)
-            elif look.refusal == Refusal.PENDING and now - arrived_s <= self.pending_timeout_s:
-                self._pending.push(source, arrived_s, frame)  # back into its queue: within the quota it had
-            elif look.refusal == Refusal.PENDING:
+                return _Verdict.TAKE
+            if look.refusal == Refusal.PENDING and now - arrived_s <= self.pending_timeout_s:
+                return _Verdict.WAIT
+            if look.refusal == Refusal.PENDING:
                 self.drop(DropReason.NO_POSE, f"waited {now - arrived_s:.1f} s: {look.detail}", frame)
             else:
                 self.drop(_REFUSAL_DROP[look.refusal], look.detail, frame)
+            return _Verdict.DROP
+
+        self._pending.serve(verdict, self.max_ready_per_poll)
         out.sort(key=lambda p: p.frame.capture_time_unix_s)
         return out
 

@@ -203,6 +203,7 @@ class Supervisor:
         host, port = self.settings.observation_address
         self.feed = ObservationFeed(host, port, pending_timeout_s=self.settings.observations.pending_timeout_s,
                                     policy=self.settings.observations.policy(), clock=self.clock)
+        self.link.watch(self.feed.fileno(), self.feed.receive)  # a flood is drained while the loop waits
         self.announcer = Announcer(self.link.send, self.clock)
         self._restore()
 

@@ -1,0 +1,284 @@
+"""Floods against the service's inputs, on loopback (a benchmark, not a test; issue 15).
+
+    nice -n 10 python -m tigris_companion.bench.flood_bench --scenario allowlist [--seconds 20] [--rate 50000]
+
+Starts the JSBSim SITL (``tigris-companion sitl``, real time, camera at 2 frames/s, truth log),
+and runs the service's per-pass work as the supervisor's loop does it (``VehicleSession.pump``
+for up to 20 ms, ``ObservationFeed.poll``, ``apply_frame`` per posed frame into the default
+mission's belief) while a second process floods:
+
+- ``allowlist``: forged frames (score 0.99, camera ``sitl-forward``, capture time now) from
+  127.0.0.2 to the feed, which allows 127.0.0.1 only;
+- ``key``: the same forged frames from 127.0.0.1 without a valid tag, the feed key on and the
+  SITL camera tagging its frames;
+- ``open``: the same frames with no protection (the baseline the protections are for);
+- ``mavlink-garbage``: garbage datagrams (plausible MAVLink 2 headers) to the companion's
+  MAVLink port, while a 100-item mission is uploaded and verified; then the same upload clean.
+
+Every flood goes to 127.0.0.1 only, sends at most ``rate x seconds`` datagrams and stops by
+itself after ``seconds`` (+5 s grace). Prints the figures: the real camera's frames sent during
+the flood (truth log) and applied, forged frames applied, the loop's pass time (p50/p99/max:
+the watchdog is fed once per pass) and the datagrams the flood actually sent per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from tigris_companion.access import AddressRule
+from tigris_companion.autopilot.link import Link
+from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
+from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
+from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.belief.camera import Camera
+from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.bench.upload_bench import synthetic_mission
+from tigris_companion.config import load_mission
+from tigris_companion.service.belief_update import apply_frame
+from tigris_companion.service.observations import FeedPolicy, ObservationFeed, sign_datagram
+from tigris_companion.service.pose_history import PoseHistory
+from tigris_companion.service.telemetry import Odometer, Telemetry
+
+LOOP_WAIT_S = 0.02  # the supervisor's wait for MAVLink per pass (supervisor.LOOP_WAIT_S)
+FORGED_ID_BASE = 1_000_000_000  # forged frames' ids start here
+CAMERA_ID = "sitl-forward"
+SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage")
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _forged(frame_id: int) -> bytes:
+    return json.dumps({"version": 1, "frame": {
+        "capture_time_unix_s": round(time.time(), 3), "frame_id": frame_id, "camera_id": CAMERA_ID,
+        "detections": [{"u": 0.0, "v": 0.0, "score": 0.99, "label": "person"}]}}).encode()
+
+
+def _garbage(k: int) -> bytes:
+    return (bytes([0xFD, 9, 0, k & 0xFF]) + bytes(17)) * 8
+
+
+def flood(dest: tuple[str, int], source_host: str, kind: str, rate_hz: float, seconds: float, out) -> None:
+    """Send ``rate_hz`` datagrams per second to ``dest`` (127.0.0.1 only) for ``seconds``; put (sent, elapsed_s)."""
+    assert dest[0] == "127.0.0.1"
+    payloads = [_garbage(k) if kind == "garbage" else _forged(FORGED_ID_BASE + k) for k in range(2000)]
+    if kind == "bad-tag":
+        payloads = [p + os.urandom(32) for p in payloads]
+    total = int(rate_hz * seconds)
+    sent, t0 = 0, time.monotonic()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((source_host, 0))
+        while sent < total:
+            elapsed = time.monotonic() - t0
+            if elapsed > seconds + 5.0:
+                break
+            due = min(int(elapsed * rate_hz), total) - sent
+            if due <= 0:
+                time.sleep(0.0005)
+                continue
+            for k in range(min(due, 500)):
+                try:
+                    s.sendto(payloads[(sent + k) % len(payloads)], dest)
+                except OSError:
+                    pass
+            sent += min(due, 500)
+    out.put((sent, time.monotonic() - t0))
+
+
+class ServiceLoop:
+    """The supervisor's per-pass intake: pump MAVLink, poll the feed, fold posed frames in."""
+
+    def __init__(self, mavlink_url: str, feed_port: int, policy: FeedPolicy):
+        mission = load_mission()
+        self.link = Link.open(mavlink_url, source_system=1, source_component=COMP_ID_ONBOARD_COMPUTER, accept=(1, 1))
+        self.history = PoseHistory(mission.origin.geo(), max_pose_gap_s=0.5)
+        self.session = VehicleSession(self.link, on_message=Telemetry(self.history, Odometer(), time.monotonic).on_message)
+        self.feed = ObservationFeed("127.0.0.1", feed_port, policy=policy)
+        self.link.watch(self.feed.fileno(), self.feed.receive)  # as Supervisor.open does
+        self.belief = BeliefGrid.from_mission(mission)
+        camera, self.sensor = Camera.from_config(mission.camera), SensorModel.from_config(mission.sensor)
+        self.coverage = Coverage(camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, 10.0)
+        self.applied: list[tuple[int, float]] = []  # (frame_id, capture time) of frames folded in
+        self.pass_s: list[float] = []
+
+    def step(self) -> None:
+        t0 = time.perf_counter()
+        self.session.pump(LOOP_WAIT_S)
+        for pf in self.feed.poll(self.history):
+            apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections)
+            self.applied.append((pf.frame.frame_id, pf.frame.capture_time_unix_s))
+        self.pass_s.append(time.perf_counter() - t0)
+
+    def run_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.step()
+
+    def close(self) -> None:
+        self.feed.close()
+        self.link.close()
+
+
+def _truth_frames(path: Path) -> list[tuple[int, float]]:
+    out = []
+    with path.open() as f:
+        for line in f:
+            r = json.loads(line)
+            if r.get("type") == "frame":
+                out.append((r["frame_id"], r["capture_time_unix_s"]))
+    return out
+
+
+def _percentile(xs: list[float], q: float) -> float:
+    return statistics.quantiles(xs, n=100)[q - 1] if len(xs) > 100 else max(xs)
+
+
+def _start_sitl(tmp: Path, mav_port: int, feed_port: int, key_file: Path | None, seconds: float):
+    cmd = [sys.executable, "-m", "tigris_companion.cli", "sitl", "--mavlink", f"udpin:127.0.0.1:{mav_port}",
+           "--observations", f"udp:127.0.0.1:{feed_port}", "--truth-log", str(tmp / "truth.jsonl"),
+           "--duration-s", str(seconds)]
+    if key_file is not None:
+        cmd += ["--observations-key", str(key_file)]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _flooder(dest, source_host, kind, rate, seconds):
+    ctx = multiprocessing.get_context("spawn")
+    out = ctx.Queue()
+    proc = ctx.Process(target=flood, args=(dest, source_host, kind, rate, seconds, out), daemon=True)
+    proc.start()
+    return proc, out
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def run_feed(scenario: str, rate: float, seconds: float) -> None:
+    mav_port, feed_port = _free_port(), _free_port()
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        key = os.urandom(32)
+        key_file = None
+        if scenario == "key":
+            key_file = tmp / "feed.key"
+            key_file.write_text(key.hex())
+            key_file.chmod(0o600)
+        policy = {"allowlist": FeedPolicy(allow_from=(AddressRule("127.0.0.1"),), camera_ids=frozenset({CAMERA_ID})),
+                  "key": FeedPolicy(key=key, camera_ids=frozenset({CAMERA_ID})),
+                  "open": FeedPolicy()}[scenario]
+        warm_s, tail_s = 8.0, 5.0
+        sitl = _start_sitl(tmp, mav_port, feed_port, key_file, warm_s + seconds + tail_s + 30.0)
+        loop = ServiceLoop(f"udpout:127.0.0.1:{mav_port}", feed_port, policy)
+        try:
+            loop.session.wait_heartbeat(60.0)
+            loop.session.request_streams()
+            loop.run_for(warm_s)
+            before = len(loop.pass_s)
+            start_unix = loop.history.newest_unix_s
+            cpu0, received0 = time.process_time(), loop.feed.counters.received
+            source = "127.0.0.2" if scenario == "allowlist" else "127.0.0.1"
+            proc, out = _flooder(("127.0.0.1", feed_port), source, "bad-tag" if scenario == "key" else "frame",
+                                 rate, seconds)
+            loop.run_for(seconds)
+            cpu_s, received = time.process_time() - cpu0, loop.feed.counters.received - received0
+            end_unix = loop.history.newest_unix_s
+            flood_passes = loop.pass_s[before:]
+            loop.run_for(tail_s)
+            sent, elapsed_s = out.get(timeout=30.0)
+            proc.join(10.0)
+        finally:
+            loop.close()
+            sitl.terminate()
+            sitl.wait(10.0)
+        real = [(i, t) for i, t in _truth_frames(tmp / "truth.jsonl") if start_unix <= t <= end_unix]
+        applied_real = {i for i, t in loop.applied if i < FORGED_ID_BASE and start_unix <= t <= end_unix}
+        forged = sum(1 for i, _ in loop.applied if i >= FORGED_ID_BASE)
+        got = sum(1 for i, _ in real if i in applied_real)
+        c = loop.feed.counters
+        print(f"scenario {scenario}: flood {sent} datagrams in {elapsed_s:.1f} s ({sent / elapsed_s:,.0f}/s) "
+              f"from {source}; load average {_load()}")
+        print(f"  real camera frames during the flood: {got}/{len(real)} applied ({100 * got / max(1, len(real)):.1f} %)")
+        print(f"  forged frames applied: {forged}")
+        print(f"  the service loop used {cpu_s:.1f} s CPU in the {seconds:g} s flood ({100 * cpu_s / seconds:.0f} % of a core) "
+              f"and read {received} datagrams ({100 * min(1.0, received / max(1, sent)):.1f} % of those sent; "
+              f"the kernel dropped the rest when the socket buffer was full)")
+        print(f"  loop pass during the flood: p50 {1e3 * statistics.median(flood_passes):.1f} ms, "
+              f"p99 {1e3 * _percentile(flood_passes, 99):.1f} ms, max {1e3 * max(flood_passes):.1f} ms, "
+              f"{len(flood_passes)} passes")
+        print(f"  feed counters: received {c.received}, dropped "
+              + ", ".join(f"{r.value} {n}" for r, n in c.dropped.items() if n))
+
+
+def run_mavlink_garbage(rate: float, seconds: float) -> None:
+    mav_port, feed_port = _free_port(), _free_port()
+    items = synthetic_mission(100, "ardupilot")
+    with tempfile.TemporaryDirectory() as tmp_name:
+        sitl = _start_sitl(Path(tmp_name), mav_port, feed_port, None, seconds + 60.0)
+        loop = ServiceLoop(f"udpout:127.0.0.1:{mav_port}", feed_port, FeedPolicy())
+        try:
+            loop.session.wait_heartbeat(60.0)
+            loop.session.request_streams()
+            loop.run_for(3.0)
+            clean = _timed_upload(loop.session, items)
+            before = len(loop.pass_s)
+            cpu0 = time.process_time()
+            proc, out = _flooder(("127.0.0.1", loop.link.local_address[1]), "127.0.0.1", "garbage", rate, seconds)
+            time.sleep(1.0)  # let the flood run before the upload starts
+            flooded = _timed_upload(loop.session, items)
+            loop.run_for(max(0.0, seconds - 2.0 - flooded[0]))
+            flood_passes = loop.pass_s[before:]
+            cpu_s = time.process_time() - cpu0
+            sent, elapsed_s = out.get(timeout=30.0)
+            proc.join(10.0)
+        finally:
+            loop.close()
+            sitl.terminate()
+            sitl.wait(10.0)
+    print(f"  the service loop used {cpu_s:.1f} s CPU during the flood")
+    print(f"scenario mavlink-garbage: flood {sent} datagrams in {elapsed_s:.1f} s ({sent / elapsed_s:,.0f}/s) to the "
+          f"companion's MAVLink port from another local port; load average {_load()}")
+    print(f"  100-item upload + verify: clean {clean[0]:.2f} s ({clean[1]} resends), "
+          f"under the flood {flooded[0]:.2f} s ({flooded[1]} resends)")
+    print(f"  loop pass during the flood: p50 {1e3 * statistics.median(flood_passes):.1f} ms, "
+          f"p99 {1e3 * _percentile(flood_passes, 99):.1f} ms, max {1e3 * max(flood_passes):.1f} ms; "
+          f"link counters: {loop.link.counters}")
+
+
+def _timed_upload(session: VehicleSession, items) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    report = upload_mission(session, items, kind="ardupilot", config=UploadConfig(timeout_s=120.0))
+    return time.perf_counter() - t0, report.upload_resends + report.download_resends
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", choices=SCENARIOS, required=True)
+    parser.add_argument("--seconds", type=float, default=20.0, help="flood duration (at most 60)")
+    parser.add_argument("--rate", type=float, default=None, help="datagrams per second (default 50000; 30000 for garbage)")
+    args = parser.parse_args(argv)
+    seconds = min(args.seconds, 60.0)
+    if args.scenario == "mavlink-garbage":
+        run_mavlink_garbage(args.rate or 30_000.0, seconds)
+    else:
+        run_feed(args.scenario, args.rate or 50_000.0, seconds)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
