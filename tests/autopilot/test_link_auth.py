@@ -231,3 +231,17 @@ def test_garbage_costs_a_bounded_slice_per_pump(attacker):
             heard += link.poll()
         c = link.counters
         assert c.bad_crc == _MAX_BAD_CANDIDATES * (c.datagrams - 2)  # all but the HEARTBEAT and the marker
+
+
+def test_a_watched_socket_is_served_while_the_link_waits():
+    """The supervisor drains its observation feed this way: the feed's datagram wakes the wait,
+    and here the callback's answer is what ends it."""
+    with Link.open("udpin:127.0.0.1:0", source_system=1, source_component=1) as link, \
+            Link.open(link.local_url(), source_system=1, source_component=191) as peer, \
+            autopilot_socket() as feed, autopilot_socket() as camera:
+        feed.setblocking(False)
+        calls = []
+        link.watch(feed.fileno(), lambda: (calls.append(feed.recv(64)), peer.send("HEARTBEAT", type=18)))
+        camera.sendto(b"frame", feed.getsockname())
+        m = link.recv(5.0)
+    assert calls == [b"frame"] and m is not None and m.name == "HEARTBEAT"

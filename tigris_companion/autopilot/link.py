@@ -132,8 +132,8 @@ class _Budget:
         self._deadline_s = clock() + _MAX_PUMP_S
 
     def spend(self) -> bool:
-        """True (and one chunk spent) while budget is left."""
-        if self._left <= 0 or self._clock() > self._deadline_s:
+        """True (and one chunk spent) while budget is left; the first chunk always is."""
+        if self._left <= 0 or (self._left < _MAX_DATAGRAMS_PER_PUMP and self._clock() > self._deadline_s):
             return False
         self._left -= 1
         return True
