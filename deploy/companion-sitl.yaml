@@ -1,8 +1,10 @@
 # Settings for flying the JSBSim SITL on this machine:
-#   tigris-companion sitl --mavlink udpin:0.0.0.0:14550 --observations udp:127.0.0.1:14600 --speedup 5
+#   mkdir -p runs && openssl rand -hex 32 > runs/feed.key && chmod 600 runs/feed.key   # once
+#   tigris-companion sitl --mavlink udpin:127.0.0.1:14550 --observations udp:127.0.0.1:14600 \
+#     --observations-key runs/feed.key --speedup 5
 #   tigris-companion serve --config deploy/companion-sitl.yaml
 link:
-  url: udpout:127.0.0.1:14550     # the SITL listens (udpin) there and answers whoever talks to it
+  url: udpout:127.0.0.1:14550     # the SITL listens (udpin) there; udpout hears only that address
   autopilot: ardupilot            # the SITL is ArduPlane-like
   link_timeout_s: 3.0
 
@@ -11,6 +13,9 @@ data_dir: ../runs                 # relative to this file: <repo>/runs/<run id>/
 
 observations:
   url: udp:127.0.0.1:14600
+  key_file: ../runs/feed.key      # the SITL camera tags its frames with the same key (--observations-key)
+  camera_ids: [sitl-forward]
+  allow_from: [127.0.0.1]
 
 replanning:
   period_s: 30.0

@@ -12,6 +12,8 @@ link:
   mission_timeouts: {default_s: 3.0, item_s: 0.5, retries: 8}   # a telemetry radio is slower than the spec assumes
   command_timeouts: {ack_s: 1.5, retries: 5, confirm_s: 5.0}
   upload_timeout_s: 120.0
+  allow_from: [127.0.0.1]         # mavlink-router on this computer (docs/deployment.md, "Who the service hears")
+  signing_key_file: /etc/tigris-companion/mavlink-signing.key   # the autopilot's MAVLink 2 signing key
 
 mission_file: ../mission/default.yaml   # on the aircraft: /etc/tigris-companion/mission.yaml
 data_dir: /var/lib/tigris-companion     # one run directory per flight
@@ -21,6 +23,10 @@ observations:
   max_pose_gap_s: 0.5
   min_score: 0.0
   pending_timeout_s: 3.0
+  key_file: /etc/tigris-companion/feed.key   # the detector tags every frame (docs/observation-feed.md)
+  camera_ids: [forward]           # the detector's camera_id
+  allow_from: [127.0.0.1]         # the detector runs on this computer
+  replay_window_s: 10.0
 
 replanning:
   period_s: 60.0

@@ -97,3 +97,18 @@ def test_the_sitl_camera_tags_its_frames_with_the_feed_key(default_mission):
     message = open_datagram(key, datagram)
     assert message == datagram[:-32] and parse_frame(message).camera_id == "sitl-forward"
     assert open_datagram(bytes(32), datagram).reason == DropReason.UNAUTHENTICATED
+
+
+@pytest.mark.parametrize("name, camera", [("companion.yaml", "forward"), ("companion-sitl.yaml", "sitl-forward")])
+def test_the_deploy_examples_turn_the_protections_on(name, camera):
+    """The feed's key and allowlists in both; the aircraft's link also pins its sender and signs."""
+    from tigris_companion.service.settings import load_settings
+    from tigris_companion.sitl.runner import CAMERA_ID
+
+    s = load_settings(Path(__file__).resolve().parents[2] / "deploy" / name)
+    o = s.observations
+    assert o.key_file is not None and o.camera_ids == [camera] and o.allow_from == ["127.0.0.1"]
+    if name == "companion.yaml":
+        assert s.link.allow_from == ["127.0.0.1"] and s.link.signing_key_file is not None
+    else:
+        assert camera == CAMERA_ID and s.link.url.startswith("udpout:")  # udpout hears only its peer

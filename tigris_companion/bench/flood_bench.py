@@ -13,7 +13,10 @@ mission's belief) while a second process floods:
   SITL camera tagging its frames;
 - ``open``: the same frames with no protection (the baseline the protections are for);
 - ``mavlink-garbage``: garbage datagrams (plausible MAVLink 2 headers) to the companion's
-  MAVLink port, while a 100-item mission is uploaded and verified; then the same upload clean.
+  MAVLink port from another local port, while a 100-item mission is uploaded and verified
+  (after the same upload clean); the companion is ``udpout`` to the SITL (deploy/companion-sitl.yaml);
+- ``mavlink-garbage-udpin``: the same with the companion on ``udpin`` behind a relay process
+  that forwards like mavlink-router's UdpEndpoint (deploy/companion.yaml).
 
 Every flood goes to 127.0.0.1 only, sends at most ``rate x seconds`` datagrams and stops by
 itself after ``seconds`` (+5 s grace). Prints the figures: the real camera's frames sent during
@@ -54,7 +57,7 @@ from tigris_companion.service.telemetry import Odometer, Telemetry
 LOOP_WAIT_S = 0.02  # the supervisor's wait for MAVLink per pass (supervisor.LOOP_WAIT_S)
 FORGED_ID_BASE = 1_000_000_000  # forged frames' ids start here
 CAMERA_ID = "sitl-forward"
-SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage")
+SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udpin")
 
 
 def _free_port() -> int:
@@ -157,6 +160,45 @@ def _start_sitl(tmp: Path, mav_port: int, feed_port: int, key_file: Path | None,
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
+def _gcs_heartbeat() -> bytes:
+    """The bytes of one ground-station HEARTBEAT (sent through a Link to a local socket and read back)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:
+        sink.bind(("127.0.0.1", 0))
+        sink.settimeout(5.0)
+        with Link.open(f"udpout:127.0.0.1:{sink.getsockname()[1]}", source_system=255, source_component=190) as gcs:
+            gcs.send("HEARTBEAT", type=6, autopilot=8)
+        return sink.recv(512)
+
+
+def relay(sitl_port: int, companion_port: int, seconds: float) -> None:
+    """Forward datagrams between the SITL (udpin) and the companion (udpin), as mavlink-router does."""
+    import select
+    deadline = time.monotonic() + seconds
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as vehicle, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as companion:
+        vehicle.connect(("127.0.0.1", sitl_port))
+        companion.bind(("127.0.0.1", 0))
+        hello, next_hello_s = _gcs_heartbeat(), 0.0  # a serial autopilot streams unasked; the SITL answers who spoke
+        heard = False
+        while time.monotonic() < deadline:
+            if not heard and time.monotonic() >= next_hello_s:
+                next_hello_s = time.monotonic() + 1.0
+                try:
+                    vehicle.send(hello)
+                except OSError:  # the SITL is not up yet
+                    pass
+            readable, _, _ = select.select([vehicle, companion], [], [], 0.1)
+            for sock in readable:
+                try:
+                    data, addr = sock.recvfrom(65536)
+                    if sock is vehicle:
+                        heard = True
+                        companion.sendto(data, ("127.0.0.1", companion_port))
+                    elif addr == ("127.0.0.1", companion_port):
+                        vehicle.send(data)
+                except OSError:
+                    pass
+
+
 def _flooder(dest, source_host, kind, rate, seconds):
     ctx = multiprocessing.get_context("spawn")
     out = ctx.Queue()
@@ -225,12 +267,18 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
               + ", ".join(f"{r.value} {n}" for r, n in c.dropped.items() if n))
 
 
-def run_mavlink_garbage(rate: float, seconds: float) -> None:
-    mav_port, feed_port = _free_port(), _free_port()
+def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
+    mav_port, feed_port, companion_port = _free_port(), _free_port(), _free_port()
     items = synthetic_mission(100, "ardupilot")
     with tempfile.TemporaryDirectory() as tmp_name:
         sitl = _start_sitl(Path(tmp_name), mav_port, feed_port, None, seconds + 60.0)
-        loop = ServiceLoop(f"udpout:127.0.0.1:{mav_port}", feed_port, FeedPolicy())
+        relay_proc = None
+        if udpin:
+            relay_proc = multiprocessing.get_context("spawn").Process(
+                target=relay, args=(mav_port, companion_port, seconds + 60.0), daemon=True)
+            relay_proc.start()
+        url = f"udpin:127.0.0.1:{companion_port}" if udpin else f"udpout:127.0.0.1:{mav_port}"
+        loop = ServiceLoop(url, feed_port, FeedPolicy())
         try:
             loop.session.wait_heartbeat(60.0)
             loop.session.request_streams()
@@ -250,9 +298,11 @@ def run_mavlink_garbage(rate: float, seconds: float) -> None:
             loop.close()
             sitl.terminate()
             sitl.wait(10.0)
-    print(f"  the service loop used {cpu_s:.1f} s CPU during the flood")
-    print(f"scenario mavlink-garbage: flood {sent} datagrams in {elapsed_s:.1f} s ({sent / elapsed_s:,.0f}/s) to the "
-          f"companion's MAVLink port from another local port; load average {_load()}")
+            if relay_proc is not None:
+                relay_proc.terminate()
+    print(f"scenario mavlink-garbage ({url.split(':')[0]}): flood {sent} datagrams in {elapsed_s:.1f} s "
+          f"({sent / elapsed_s:,.0f}/s) to the companion's MAVLink port from another local port; load average {_load()}")
+    print(f"  the service loop used {cpu_s:.1f} s CPU during the flood ({100 * cpu_s / seconds:.0f} % of a core)")
     print(f"  100-item upload + verify: clean {clean[0]:.2f} s ({clean[1]} resends), "
           f"under the flood {flooded[0]:.2f} s ({flooded[1]} resends)")
     print(f"  loop pass during the flood: p50 {1e3 * statistics.median(flood_passes):.1f} ms, "
@@ -273,8 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=None, help="datagrams per second (default 50000; 30000 for garbage)")
     args = parser.parse_args(argv)
     seconds = min(args.seconds, 60.0)
-    if args.scenario == "mavlink-garbage":
-        run_mavlink_garbage(args.rate or 30_000.0, seconds)
+    if args.scenario.startswith("mavlink-garbage"):
+        run_mavlink_garbage(args.rate or 30_000.0, seconds, udpin=args.scenario.endswith("udpin"))
     else:
         run_feed(args.scenario, args.rate or 50_000.0, seconds)
     return 0
