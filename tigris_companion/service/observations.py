@@ -218,9 +218,14 @@ def feed_tag(key: bytes, message: bytes) -> bytes:
     return hmac.digest(key, message, "sha256")
 
 
+def _keyed(key: bytes) -> hmac.HMAC:
+    """An HMAC-SHA256 object holding the key schedule, to be copied per message."""
+    return hmac.new(key, digestmod="sha256")
+
+
 def _untag(keyed: hmac.HMAC, datagram: bytes) -> bytes | None:
     """The message before a valid tag (compared in constant time), or None. ``keyed`` is
-    ``hmac.new(key, digestmod="sha256")``: copying it saves the key schedule per datagram."""
+    ``_keyed(key)``: copying it saves the key schedule per datagram."""
     if len(datagram) <= TAG_BYTES:
         return None
     message = datagram[:-TAG_BYTES]
@@ -238,7 +243,7 @@ def open_datagram(key: bytes | None, datagram: bytes) -> bytes | Rejected:
     """The JSON message of a datagram, its tag checked (constant time) when there is a key."""
     if key is None:
         return datagram
-    message = _untag(hmac.new(key, digestmod="sha256"), datagram)
+    message = _untag(_keyed(key), datagram)
     return Rejected(DropReason.UNAUTHENTICATED, "no tag that matches the feed key") if message is None else message
 
 
@@ -382,14 +387,14 @@ class ObservationFeed:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, policy: FeedPolicy = FeedPolicy(),
                  pending_timeout_s: float = 3.0, max_pending_per_source: int = 256, max_sources: int = 8,
-                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, max_ready_per_poll: int = 64,
+                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, max_ready_per_poll: int = 16,
                  log_interval_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic):
         self.policy = policy
         rules = policy.allow_from
         self._hosts = None if rules is None else {r.host for r in rules if r.port is None}  # any port
         self._exact = None if rules is None else {(r.host, r.port) for r in rules if r.port is not None}
-        self._keyed = None if policy.key is None else hmac.new(policy.key, digestmod="sha256")
+        self._keyed = None if policy.key is None else _keyed(policy.key)
         self.pending_timeout_s = pending_timeout_s
         self.max_datagrams_per_poll = max_datagrams_per_poll
         self.max_receive_s = max_receive_s
