@@ -52,9 +52,9 @@ from tigris_companion.config import load_mission
 from tigris_companion.service.belief_update import apply_frame
 from tigris_companion.service.observations import FeedPolicy, ObservationFeed, sign_datagram
 from tigris_companion.service.pose_history import PoseHistory
+from tigris_companion.service.supervisor import LOOP_WAIT_S
 from tigris_companion.service.telemetry import Odometer, Telemetry
 
-LOOP_WAIT_S = 0.02  # the supervisor's wait for MAVLink per pass (supervisor.LOOP_WAIT_S)
 FORGED_ID_BASE = 1_000_000_000  # forged frames' ids start here
 CAMERA_ID = "sitl-forward"
 SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udpin")
