@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 
 from tigris_companion.access import AddressRule
 from tigris_companion.service.observations import (
+    BAD_TAGS_TO_BLOCK,
+    BLOCK_S,
     MAX_DETECTIONS,
     DropReason,
     FeedPolicy,
@@ -131,6 +133,21 @@ def test_with_a_feed_key_only_tagged_frames_are_heard(clock, history):  # noqa: 
         got = poll_until(feed, history, 34)
     assert [p.frame.frame_id for p in got] == [1]
     assert feed.counters.dropped[DropReason.UNAUTHENTICATED] == 33
+
+
+def test_an_address_sending_only_bad_tags_is_ignored_for_a_while(clock, history):  # noqa: F811
+    """After BAD_TAGS_TO_BLOCK bad tags in a row an address costs a dict lookup, not an HMAC, for
+    BLOCK_S; the camera on its own address is not affected, and the block ends."""
+    with open_feed(clock, key=KEY) as feed, socket_from() as forger, socket_from() as camera:
+        for k in range(BAD_TAGS_TO_BLOCK):
+            forger.sendto(forged(100 + k, T0 + 1.0), feed.address)
+        forger.sendto(sign_datagram(KEY, frame_bytes(2, T0 + 2.0)), feed.address)  # valid, but blocked
+        camera.sendto(sign_datagram(KEY, frame_bytes(3, T0 + 3.0)), feed.address)
+        assert [p.frame.frame_id for p in poll_until(feed, history, BAD_TAGS_TO_BLOCK + 2)] == [3]
+        clock.now_s += BLOCK_S + 0.1
+        forger.sendto(sign_datagram(KEY, frame_bytes(4, T0 + 4.0)), feed.address)
+        assert [p.frame.frame_id for p in poll_until(feed, history, BAD_TAGS_TO_BLOCK + 3)] == [4]
+    assert feed.counters.dropped[DropReason.UNAUTHENTICATED] == BAD_TAGS_TO_BLOCK + 1
 
 
 def test_a_replayed_tagged_frame_is_a_duplicate_and_an_old_one_a_replay(clock, history):  # noqa: F811

@@ -35,6 +35,9 @@ MAX_TEXT_CHARS = 256  # camera_id and label
 MAX_INT_DIGITS = 20  # an integer literal longer than this is rejected before it is converted
 MAX_DETECTIONS = 256  # per frame
 TAG_BYTES = 32  # HMAC-SHA256 tag after the JSON message, with a feed key
+BAD_TAGS_TO_BLOCK = 64  # datagrams in a row without a valid tag from one address: it is ignored for BLOCK_S
+BLOCK_S = 10.0  # [s]
+_MAX_TRACKED_SOURCES = 256  # addresses with bad-tag counts or blocks remembered
 _FRAME_KEYS = {"capture_time_unix_s", "frame_id", "camera_id", "detections"}
 _DETECTION_KEYS = {"u", "v", "score", "label"}
 
@@ -395,6 +398,8 @@ class ObservationFeed:
         self._hosts = None if rules is None else {r.host for r in rules if r.port is None}  # any port
         self._exact = None if rules is None else {(r.host, r.port) for r in rules if r.port is not None}
         self._keyed = None if policy.key is None else _keyed(policy.key)
+        self._strikes: dict[tuple[str, int], int] = {}  # bad tags in a row per address
+        self._blocked: dict[tuple[str, int], float] = {}  # address -> ignored until [s, clock]
         self.pending_timeout_s = pending_timeout_s
         self.max_datagrams_per_poll = max_datagrams_per_poll
         self.max_receive_s = max_receive_s
@@ -468,16 +473,22 @@ class ObservationFeed:
     def receive(self) -> int:
         """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read.
 
-        The source and tag checks come first and cost no more than a set lookup and one HMAC: a
-        flood of unauthorised datagrams is counted in bulk, one log line per reason.
+        The source and tag checks come first and cost no more than a set lookup and one HMAC (none
+        for an address that sent BAD_TAGS_TO_BLOCK datagrams in a row without a valid tag: it is
+        ignored for BLOCK_S). A flood of unauthorised datagrams is counted in bulk, one log line per reason.
         """
-        keyed, hosts, exact = self._keyed, self._hosts, self._exact
+        keyed, hosts, exact, blocked = self._keyed, self._hosts, self._exact, self._blocked
         not_allowed = unauthenticated = 0
         stranger = None
         recvfrom, size = self._sock.recvfrom, MAX_DATAGRAM_BYTES + TAG_BYTES + 1
         n = 0
-        deadline_s = self.clock() + self.max_receive_s
-        while n < self.max_datagrams_per_poll and (n % 64 or n == 0 or self.clock() < deadline_s):
+        now_s = self.clock()
+        deadline_s = now_s + self.max_receive_s
+        while n < self.max_datagrams_per_poll:
+            if n and n % 64 == 0:
+                now_s = self.clock()
+                if now_s > deadline_s:
+                    break
             try:
                 data, source = recvfrom(size)
             except (BlockingIOError, InterruptedError):
@@ -491,11 +502,17 @@ class ObservationFeed:
                 stranger = source
                 continue
             if keyed is not None:
+                if source in blocked and now_s < blocked[source]:
+                    unauthenticated += 1
+                    stranger = source
+                    continue
                 data = _untag(keyed, data)
                 if data is None:
                     unauthenticated += 1
                     stranger = source
+                    self._strike(source, now_s)
                     continue
+                self._strikes.pop(source, None)
             parsed = self._admit(data)
             if isinstance(parsed, Rejected):
                 self.drop(parsed.reason, parsed.detail)
@@ -512,6 +529,21 @@ class ObservationFeed:
             self.drop(DropReason.UNAUTHENTICATED, f"from {stranger[0]}:{stranger[1]} (or another): "
                                                   f"no tag that matches the feed key", count=unauthenticated)
         return n
+
+    def _strike(self, source: tuple[str, int], now_s: float) -> None:
+        """One more datagram without a valid tag from ``source``; block it at BAD_TAGS_TO_BLOCK."""
+        strikes = self._strikes[source] = self._strikes.get(source, 0) + 1
+        if strikes < BAD_TAGS_TO_BLOCK:
+            if len(self._strikes) > _MAX_TRACKED_SOURCES:
+                self._strikes.clear()  # many addresses, few datagrams each: nothing to block
+            return
+        del self._strikes[source]
+        if len(self._blocked) >= _MAX_TRACKED_SOURCES:
+            for address in [a for a, until_s in self._blocked.items() if until_s <= now_s]:
+                del self._blocked[address]
+            if len(self._blocked) >= _MAX_TRACKED_SOURCES:
+                return
+        self._blocked[source] = now_s + BLOCK_S
 
     def _posed(self, frame: Frame) -> None:
         """Remember the camera's newest posed capture time (the replay window's reference)."""
