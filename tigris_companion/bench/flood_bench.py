@@ -50,7 +50,7 @@ from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
 from tigris_companion.service.belief_update import apply_frame
-from tigris_companion.service.observations import FeedPolicy, ObservationFeed, sign_datagram
+from tigris_companion.service.observations import FeedPolicy, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
 from tigris_companion.service.telemetry import Odometer, Telemetry
