@@ -1,16 +1,20 @@
 """The observation feed: camera frames as JSON datagrams (docs/observation-feed.md, version 1).
 
 `parse_frame(datagram)` is a strict, pure parser: it returns a `Frame` or a `Rejected` with a
-`DropReason`, and never raises on bad input. `ObservationFeed` owns the non-blocking UDP socket:
-`poll(history)` drains it, parses, drops repeats, poses each frame from the `PoseHistory` and
+`DropReason`, and never raises on any bytes (sizes, integer digits and nesting are bounded).
+`ObservationFeed` owns the non-blocking UDP socket: `poll(history)` drains it within a budget
+(datagrams and time per call), checks the `FeedPolicy` (source allowlist, HMAC tag, camera
+allowlist, replay window), parses, drops repeats, poses each frame from the `PoseHistory` and
 returns the frames ready for the belief, oldest capture first. A frame later than the newest
 telemetry (but by less than the pose gap) waits, at most `pending_timeout_s`, for the telemetry
-that brackets it. Every drop is counted by reason (`counters`) and logged, at most one line
-per reason every `log_interval_s`, so a flood cannot flood the journal.
+that brackets it, in its source's own queue: each source address has a quota, so one flooding
+source cannot push the others' frames out. Every drop is counted by reason (`counters`) and
+logged, at most one line per reason every `log_interval_s`, so a flood cannot flood the journal.
 """
 
 from __future__ import annotations
 
+import hmac
 import json
 import logging
 import math
@@ -22,11 +26,18 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from tigris_companion.access import AddressRule
 from tigris_companion.service.pose_history import Pose, PoseHistory, Refusal
 
 FORMAT_VERSION = 1
-MAX_DATAGRAM_BYTES = 65_000
+MAX_DATAGRAM_BYTES = 65_000  # the JSON message, without the tag
 MAX_TEXT_CHARS = 256  # camera_id and label
+MAX_INT_DIGITS = 20  # an integer literal longer than this is rejected before it is converted
+MAX_DETECTIONS = 256  # per frame
+TAG_BYTES = 32  # HMAC-SHA256 tag after the JSON message, with a feed key
+BAD_TAGS_TO_BLOCK = 64  # datagrams in a row without a valid tag from one address: it is ignored for BLOCK_S
+BLOCK_S = 10.0  # [s]
+_MAX_TRACKED_SOURCES = 256  # addresses with bad-tag counts or blocks remembered
 _FRAME_KEYS = {"capture_time_unix_s", "frame_id", "camera_id", "detections"}
 _DETECTION_KEYS = {"u", "v", "score", "label"}
 
@@ -34,12 +45,17 @@ log = logging.getLogger(__name__)
 
 
 class DropReason(str, Enum):
-    MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, or larger than 65,000 bytes
+    NOT_ALLOWED = "not_allowed"  # a source address or camera_id outside the configured allowlist
+    UNAUTHENTICATED = "unauthenticated"  # with a feed key: no tag, or a tag that does not match
+    MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, nested too deep, or larger than 65,000 bytes
     WRONG_VERSION = "wrong_version"  # an integer version other than 1
     SCHEMA = "schema"  # missing, unknown, duplicate or wrong-typed keys
-    OUT_OF_RANGE = "out_of_range"  # u, v outside [-1, 1], score outside [0, 1], negative ids or times
+    OUT_OF_RANGE = "out_of_range"  # u, v outside [-1, 1], score outside [0, 1], negative ids or times,
+    # integers of more than 20 digits, more than 256 detections, strings over 256 characters
     NOT_FINITE = "not_finite"  # NaN or infinite numbers
     DUPLICATE = "duplicate"  # a frame_id (with the same capture time) already received from this camera
+    REPLAY = "replay"  # older than the camera's newest posed frame by more than the replay window
+    FLOOD = "flood"  # its source already had its quota of frames waiting for telemetry (the oldest goes)
     STALE = "stale"  # older than the pose history
     FUTURE = "future"  # later than the newest telemetry by more than the pose gap
     NO_POSE = "no_pose"  # no telemetry close enough on both sides (or none at all, or no vehicle clock)
@@ -109,6 +125,12 @@ def _no_constants(name: str):
     raise _Reject(DropReason.NOT_FINITE, f"{name} is not a finite number")
 
 
+def _bounded_int(literal: str) -> int:
+    if len(literal) > MAX_INT_DIGITS + 1:  # +1 for a sign
+        raise _Reject(DropReason.OUT_OF_RANGE, f"an integer of {len(literal)} characters (at most {MAX_INT_DIGITS} digits)")
+    return int(literal)
+
+
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
     doc = dict(pairs)
     if len(doc) != len(pairs):
@@ -150,14 +172,17 @@ def _parse(data: bytes) -> Frame:
     if len(data) > MAX_DATAGRAM_BYTES:
         raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {MAX_DATAGRAM_BYTES}")
     try:
-        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, object_pairs_hook=_unique_keys)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
-        raise _Reject(DropReason.MALFORMED_JSON, str(err).splitlines()[0][:120]) from None
+        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
+                         object_pairs_hook=_unique_keys)
+    except RecursionError:
+        raise _Reject(DropReason.MALFORMED_JSON, "nested too deep") from None
+    except ValueError as err:  # UnicodeDecodeError, JSONDecodeError
+        raise _Reject(DropReason.MALFORMED_JSON, (str(err).splitlines() or [type(err).__name__])[0][:120]) from None
     if not isinstance(doc, dict) or "version" not in doc:
         raise _Reject(DropReason.SCHEMA, "not an object with a version")
     version = doc["version"]
     if isinstance(version, bool) or not isinstance(version, int):
-        raise _Reject(DropReason.SCHEMA, f"version must be an integer, got {version!r}"[:120])
+        raise _Reject(DropReason.SCHEMA, f"version must be an integer, got {type(version).__name__}")
     if version != FORMAT_VERSION:
         raise _Reject(DropReason.WRONG_VERSION, f"version {version}, expected {FORMAT_VERSION}")
     _keys(doc, "message", {"version", "frame"})
@@ -172,6 +197,8 @@ def _parse(data: bytes) -> Frame:
     raw = f["detections"]
     if not isinstance(raw, list):
         raise _Reject(DropReason.SCHEMA, f"frame.detections must be a list, got {type(raw).__name__}")
+    if len(raw) > MAX_DETECTIONS:
+        raise _Reject(DropReason.OUT_OF_RANGE, f"{len(raw)} detections (at most {MAX_DETECTIONS})")
     detections = []
     for k, d in enumerate(raw):
         where = f"detections[{k}]"
@@ -182,11 +209,55 @@ def _parse(data: bytes) -> Frame:
 
 
 def parse_frame(data: bytes) -> Frame | Rejected:
-    """One datagram -> a Frame, or why it is rejected. Never raises."""
+    """One datagram (the JSON message, without a tag) -> a Frame, or why it is rejected. Never raises."""
     try:
         return _parse(data)
     except _Reject as rej:
         return rej.rejected
+
+
+def feed_tag(key: bytes, message: bytes) -> bytes:
+    """The datagram's tag: HMAC-SHA256(key, message), 32 bytes (docs/observation-feed.md, "Authentication")."""
+    return hmac.digest(key, message, "sha256")
+
+
+def _keyed(key: bytes) -> hmac.HMAC:
+    """An HMAC-SHA256 object holding the key schedule, to be copied per message."""
+    return hmac.new(key, digestmod="sha256")
+
+
+def _untag(keyed: hmac.HMAC, datagram: bytes) -> bytes | None:
+    """The message before a valid tag (compared in constant time), or None. ``keyed`` is
+    ``_keyed(key)``: copying it saves the key schedule per datagram."""
+    if len(datagram) <= TAG_BYTES:
+        return None
+    message = datagram[:-TAG_BYTES]
+    mac = keyed.copy()
+    mac.update(message)
+    return message if hmac.compare_digest(datagram[-TAG_BYTES:], mac.digest()) else None
+
+
+def sign_datagram(key: bytes, message: bytes) -> bytes:
+    """What a camera sends with a feed key: the JSON message followed by its tag."""
+    return message + feed_tag(key, message)
+
+
+def open_datagram(key: bytes | None, datagram: bytes) -> bytes | Rejected:
+    """The JSON message of a datagram, its tag checked (constant time) when there is a key."""
+    if key is None:
+        return datagram
+    message = _untag(_keyed(key), datagram)
+    return Rejected(DropReason.UNAUTHENTICATED, "no tag that matches the feed key") if message is None else message
+
+
+@dataclass(frozen=True)
+class FeedPolicy:
+    """Who the feed hears (each None: no check). Documented in docs/observation-feed.md."""
+
+    key: bytes | None = None  # HMAC-SHA256 key: every datagram must carry its tag
+    allow_from: tuple[AddressRule, ...] | None = None  # source addresses heard
+    camera_ids: frozenset[str] | None = None  # cameras heard
+    replay_window_s: float = 10.0  # a camera's frame this much older than its newest posed one is a replay [s]
 
 
 class DropCounters:
@@ -244,25 +315,106 @@ class _Dedup:
         return False
 
 
-class ObservationFeed:
-    """Non-blocking UDP receiver of the observation feed, with counters and pose matching."""
+class _Verdict(Enum):
+    TAKE = "take"  # posed: out of the queue, to the belief
+    WAIT = "wait"  # not yet posable: stays at the front, the source waits for the next pass
+    DROP = "drop"  # never posable: out of the queue
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, pending_timeout_s: float = 3.0,
-                 max_pending: int = 256, max_datagrams_per_poll: int = 2000, log_interval_s: float = 10.0,
+
+class _SourceQueues:
+    """Frames waiting for telemetry, one queue per source address: a quota each, a bounded number of sources.
+
+    A source over its quota loses its own oldest frame; a new source when `max_sources` are waiting
+    evicts the longest queue. `serve` looks at the queues' fronts in turn, so each pass costs a
+    bounded number of pose lookups and every source gets its share. A flood from one address
+    therefore costs the other sources nothing.
+    """
+
+    def __init__(self, quota: int, max_sources: int):
+        self.quota = quota
+        self.max_sources = max_sources
+        self._queues: dict[tuple[str, int], deque[tuple[float, Frame]]] = {}
+        self._turn = 0
+
+    def __len__(self) -> int:
+        return sum(len(q) for q in self._queues.values())
+
+    def push(self, source: tuple[str, int], arrived_s: float, frame: Frame) -> list[Frame]:
+        """Queue a frame; returns the frames pushed out to make room."""
+        evicted: list[Frame] = []
+        queue = self._queues.get(source)
+        if queue is None:
+            if len(self._queues) >= self.max_sources:
+                longest = max(self._queues, key=lambda k: len(self._queues[k]))
+                evicted += [f for _, f in self._queues.pop(longest)]
+            queue = self._queues[source] = deque()
+        queue.append((arrived_s, frame))
+        if len(queue) > self.quota:
+            evicted.append(queue.popleft()[1])
+        return evicted
+
+    def serve(self, verdict: Callable[[float, Frame], _Verdict], budget: int) -> None:
+        """Offer queue fronts to `verdict`, one source after the other, at most `budget` frames in all."""
+        sources = list(self._queues)
+        k = self._turn % len(sources) if sources else 0
+        active = sources[k:] + sources[:k]  # a different source goes first each pass
+        self._turn += 1
+        while active and budget > 0:
+            still = []
+            for source in active:
+                if budget == 0:
+                    break
+                budget -= 1
+                queue = self._queues[source]
+                arrived_s, frame = queue[0]
+                if verdict(arrived_s, frame) is _Verdict.WAIT:
+                    continue
+                queue.popleft()
+                if queue:
+                    still.append(source)
+                else:
+                    del self._queues[source]
+            active = still
+
+
+class ObservationFeed:
+    """Non-blocking UDP receiver of the observation feed, with counters, access checks and pose matching.
+
+    Work per `receive()` is bounded by `max_datagrams_per_poll` and `max_receive_s` (whichever
+    comes first; the rest waits in the socket for the next pass), per `ready()` by
+    `max_ready_per_poll` pose lookups (so the caller folds at most that many frames per pass),
+    and the waiting frames by `max_pending_per_source` x `max_sources`. `receive()` may also be
+    called while the loop waits for MAVLink (``Link.watch(feed.fileno(), feed.receive)``), so a
+    flood is drained as it arrives rather than once per pass.
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 14600, *, policy: FeedPolicy = FeedPolicy(),
+                 pending_timeout_s: float = 3.0, max_pending_per_source: int = 256, max_sources: int = 8,
+                 max_datagrams_per_poll: int = 4000, max_receive_s: float = 0.01, max_ready_per_poll: int = 16,
+                 log_interval_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic):
+        self.policy = policy
+        rules = policy.allow_from
+        self._hosts = None if rules is None else {r.host for r in rules if r.port is None}  # any port
+        self._exact = None if rules is None else {(r.host, r.port) for r in rules if r.port is not None}
+        self._keyed = None if policy.key is None else _keyed(policy.key)
+        self._strikes: dict[tuple[str, int], int] = {}  # bad tags in a row per address
+        self._blocked: dict[tuple[str, int], float] = {}  # address -> ignored until [s, clock]
         self.pending_timeout_s = pending_timeout_s
-        self.max_pending = max_pending
         self.max_datagrams_per_poll = max_datagrams_per_poll
+        self.max_receive_s = max_receive_s
+        self.max_ready_per_poll = max_ready_per_poll
         self.log_interval_s = log_interval_s
         self.clock = clock
         self.counters = DropCounters()
         self._dedup = _Dedup()
-        self._pending: deque[tuple[float, Frame]] = deque()  # (arrival time, frame)
+        self._newest_posed_s: OrderedDict[str, float] = OrderedDict()  # camera_id -> capture time [s]
+        self._pending = _SourceQueues(max_pending_per_source, max_sources)
         self._last_log_s: dict[DropReason, float] = {}
         self._unlogged: dict[DropReason, int] = {}
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)  # the kernel caps it at rmem_max
             self._sock.bind((host, port))
         except OSError:
             self._sock.close()
@@ -290,62 +442,140 @@ class ObservationFeed:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def drop(self, reason: DropReason, detail: str, frame: Frame | None = None) -> None:
-        """Count and log one dropped frame (the caller uses it for OUTSIDE_AREA)."""
-        self.counters.dropped[reason] += 1
+    def drop(self, reason: DropReason, detail: str, frame: Frame | None = None, count: int = 1) -> None:
+        """Count and log `count` dropped frames (the caller uses it for OUTSIDE_AREA)."""
+        self.counters.dropped[reason] += count
         now = self.clock()
         last = self._last_log_s.get(reason)
         if last is not None and now - last < self.log_interval_s:
-            self._unlogged[reason] = self._unlogged.get(reason, 0) + 1
+            self._unlogged[reason] = self._unlogged.get(reason, 0) + count
             return
-        more = self._unlogged.pop(reason, 0)
+        more = self._unlogged.pop(reason, 0) + count - 1
         self._last_log_s[reason] = now
         which = f"frame {frame.camera_id}/{frame.frame_id}" if frame is not None else "datagram"
         suffix = f" (+{more} more since the last line)" if more else ""
         log.warning("observation dropped (%s): %s: %s%s", reason.value, which, detail, suffix)
 
+    def _admit(self, message: bytes) -> Frame | Rejected:
+        """The checks after the source and the tag: JSON, camera, replay window."""
+        frame = parse_frame(message)
+        if isinstance(frame, Rejected):
+            return frame
+        p = self.policy
+        if p.camera_ids is not None and frame.camera_id not in p.camera_ids:
+            return Rejected(DropReason.NOT_ALLOWED, f"camera_id {frame.camera_id!r} is not in camera_ids")
+        newest = self._newest_posed_s.get(frame.camera_id)
+        if newest is not None and frame.capture_time_unix_s < newest - p.replay_window_s:
+            return Rejected(DropReason.REPLAY, f"{newest - frame.capture_time_unix_s:.1f} s older than the "
+                                               f"camera's newest frame (window {p.replay_window_s:g} s)")
+        return frame
+
     def receive(self) -> int:
-        """Drain the socket (at most `max_datagrams_per_poll`): parse, drop repeats, queue. Returns datagrams read."""
+        """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read.
+
+        The source and tag checks come first and cost no more than a set lookup and one HMAC (none
+        for an address that sent BAD_TAGS_TO_BLOCK datagrams in a row without a valid tag: it is
+        ignored for BLOCK_S). A flood of unauthorised datagrams is counted in bulk, one log line per reason.
+        """
+        keyed, hosts, exact, blocked = self._keyed, self._hosts, self._exact, self._blocked
+        not_allowed = unauthenticated = 0
+        stranger = None
+        recvfrom, size = self._sock.recvfrom, MAX_DATAGRAM_BYTES + TAG_BYTES + 1
         n = 0
+        now_s = self.clock()
+        deadline_s = now_s + self.max_receive_s
         while n < self.max_datagrams_per_poll:
+            if n and n % 64 == 0:
+                now_s = self.clock()
+                if now_s > deadline_s:
+                    break
             try:
-                data = self._sock.recv(MAX_DATAGRAM_BYTES + 1)
+                data, source = recvfrom(size)
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as err:  # e.g. ECONNREFUSED from an earlier ICMP error: not fatal
                 log.warning("observation socket: %s", err)
                 break
             n += 1
-            self.counters.received += 1
-            parsed = parse_frame(data)
+            if hosts is not None and source[0] not in hosts and source not in exact:
+                not_allowed += 1
+                stranger = source
+                continue
+            if keyed is not None:
+                if source in blocked and now_s < blocked[source]:
+                    unauthenticated += 1
+                    stranger = source
+                    continue
+                data = _untag(keyed, data)
+                if data is None:
+                    unauthenticated += 1
+                    stranger = source
+                    self._strike(source, now_s)
+                    continue
+                self._strikes.pop(source, None)
+            parsed = self._admit(data)
             if isinstance(parsed, Rejected):
                 self.drop(parsed.reason, parsed.detail)
             elif self._dedup.is_repeat(parsed):
                 self.drop(DropReason.DUPLICATE, "repeated frame_id", parsed)
             else:
-                self._pending.append((self.clock(), parsed))
-                while len(self._pending) > self.max_pending:
-                    _, old = self._pending.popleft()
-                    self.drop(DropReason.NO_POSE, "too many frames waiting for telemetry", old)
+                for old in self._pending.push(source, self.clock(), parsed):
+                    self.drop(DropReason.FLOOD, f"too many frames from {source[0]}:{source[1]} waiting for telemetry", old)
+        self.counters.received += n
+        if not_allowed:
+            self.drop(DropReason.NOT_ALLOWED, f"source {stranger[0]}:{stranger[1]} (or another) is not in allow_from",
+                      count=not_allowed)
+        if unauthenticated:
+            self.drop(DropReason.UNAUTHENTICATED, f"from {stranger[0]}:{stranger[1]} (or another): "
+                                                  f"no tag that matches the feed key", count=unauthenticated)
         return n
 
+    def _strike(self, source: tuple[str, int], now_s: float) -> None:
+        """One more datagram without a valid tag from ``source``; block it at BAD_TAGS_TO_BLOCK."""
+        strikes = self._strikes[source] = self._strikes.get(source, 0) + 1
+        if strikes < BAD_TAGS_TO_BLOCK:
+            if len(self._strikes) > _MAX_TRACKED_SOURCES:
+                self._strikes.clear()  # many addresses, few datagrams each: nothing to block
+            return
+        del self._strikes[source]
+        if len(self._blocked) >= _MAX_TRACKED_SOURCES:
+            for address in [a for a, until_s in self._blocked.items() if until_s <= now_s]:
+                del self._blocked[address]
+            if len(self._blocked) >= _MAX_TRACKED_SOURCES:
+                return
+        self._blocked[source] = now_s + BLOCK_S
+
+    def _posed(self, frame: Frame) -> None:
+        """Remember the camera's newest posed capture time (the replay window's reference)."""
+        cam = frame.camera_id
+        if frame.capture_time_unix_s > self._newest_posed_s.get(cam, -math.inf):
+            self._newest_posed_s[cam] = frame.capture_time_unix_s
+            self._newest_posed_s.move_to_end(cam)
+            if len(self._newest_posed_s) > self._dedup.cameras:
+                self._newest_posed_s.popitem(last=False)
+
     def ready(self, history: PoseHistory) -> list[PosedFrame]:
-        """Pose every queued frame that can be posed now; drop those that never will be."""
+        """Pose the queued frames that can be posed now (at most `max_ready_per_poll`, shared fairly
+        between the sources); drop those that never will be."""
         now = self.clock()
         out: list[PosedFrame] = []
-        waiting: deque[tuple[float, Frame]] = deque()
-        for arrived_s, frame in self._pending:
+
+        def verdict(arrived_s: float, frame: Frame) -> _Verdict:
             look = history.at(frame.capture_time_unix_s)
             if look.pose is not None:
                 out.append(PosedFrame(frame, look.pose))
                 self.counters.accepted += 1
-            elif look.refusal == Refusal.PENDING and now - arrived_s <= self.pending_timeout_s:
-                waiting.append((arrived_s, frame))
-            elif look.refusal == Refusal.PENDING:
+                self._posed(frame)
+                return _Verdict.TAKE
+            if look.refusal == Refusal.PENDING and now - arrived_s <= self.pending_timeout_s:
+                return _Verdict.WAIT
+            if look.refusal == Refusal.PENDING:
                 self.drop(DropReason.NO_POSE, f"waited {now - arrived_s:.1f} s: {look.detail}", frame)
             else:
                 self.drop(_REFUSAL_DROP[look.refusal], look.detail, frame)
-        self._pending = waiting
+            return _Verdict.DROP
+
+        self._pending.serve(verdict, self.max_ready_per_poll)
         out.sort(key=lambda p: p.frame.capture_time_unix_s)
         return out
 
