@@ -112,3 +112,21 @@ def test_the_deploy_examples_turn_the_protections_on(name, camera):
         assert s.link.allow_from == ["127.0.0.1"] and s.link.signing_key_file is not None
     else:
         assert camera == CAMERA_ID and s.link.url.startswith("udpout:")  # udpout hears only its peer
+
+
+def test_serve_refuses_a_bad_key_file_before_it_creates_a_run_directory(tmp_path, capsys):
+    """A key file every user can read is a settings error (exit 3) that leaves nothing behind."""
+    from tigris_companion.cli import main
+    from tigris_companion.config import DEFAULT_MISSION
+
+    (tmp_path / "m.yaml").write_text(Path(DEFAULT_MISSION).read_text())
+    key_file(tmp_path, mode=0o644)
+    port = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    port.bind(("127.0.0.1", 0))
+    free = port.getsockname()[1]
+    port.close()
+    text = BASE.replace("14551", str(free)) + f"observations:\n  url: udp:127.0.0.1:{free}\n  key_file: feed.key\n"
+    (tmp_path / "s.yaml").write_text(text)
+    assert main(["serve", "--config", str(tmp_path / "s.yaml")]) == ExitCode.CONFIG
+    assert "observations.key_file" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()

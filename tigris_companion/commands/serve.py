@@ -28,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     mission = load_mission(settings.mission_path)
     check_against_mission(settings, mission, str(args.config))
     check_startup(settings, str(args.config))  # a host that does not resolve, a port in use: exit 2
+    settings.link.security()  # read the key files now: a bad one ends start-up before a run directory exists
+    settings.observations.policy()
     store, restored = RunStore.resume_or_create(settings.data_path, {"mission": mission.name,
                                                                      "mission_file": str(settings.mission_path)})
     with Notifier.from_environment() as notifier, StopSignals() as stop:
