@@ -85,6 +85,17 @@ def test_vehicle_role_answers_every_peer():
             gcs_b.close()
 
 
+def test_tcp_client_keeps_trying_a_host_name_that_does_not_resolve():
+    """A name that stops resolving in flight (DNS gone, /etc/hosts edited) is a failed connection
+    attempt, tried again later; it never raises out of the link (``.invalid`` never resolves, RFC 2606)."""
+    client = Link.open("tcp:tigris-companion-test.invalid:5760", source_system=1, source_component=191)
+    try:
+        assert client.send("HEARTBEAT", type=18, autopilot=8) is False
+        assert client.recv(0.05) is None and client.recv(0.05) is None
+    finally:
+        client.close()
+
+
 def test_tcp_client_reconnects_after_the_server_restarts():
     server = Link.open("tcpin:127.0.0.1:0", source_system=1, source_component=1)
     port = server.local_address[1]

@@ -280,7 +280,10 @@ class _TcpClient(_Transport):
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._sock = sock
-        rc = sock.connect_ex((self._endpoint.host, self._endpoint.port))
+        try:
+            rc = sock.connect_ex((self._endpoint.host, self._endpoint.port))
+        except OSError:  # the host name stopped resolving (socket.gaierror): a failed attempt, tried again
+            rc = errno.EHOSTUNREACH
         if rc == 0:
             self._on_connected()
         elif rc not in (errno.EINPROGRESS, errno.EWOULDBLOCK, errno.EALREADY):
