@@ -1,15 +1,21 @@
 """An independent test vehicle written directly on pymavlink's mavutil (the oracle).
 
-It does NOT use the project's link or mission-protocol code. Profiles:
+It does NOT use the project's link or mission-protocol code; it shares only the storage model
+of each autopilot (``Dialect.read_back``, the table in docs/mavlink.md), so the items it stores
+and sends back are the ones the real autopilot's conversion functions produce. Profiles:
 
 - ``ardupilot``: HEARTBEAT.autopilot 3; asks for items with MISSION_REQUEST; home at seq 0 (a
   download returns the current home there, frame 0, AMSL); items stored as they arrive (a
-  failed upload leaves a mix); stored values truncated as AP_Mission packs them (altitude in
-  cm, acceptance radius and loiter radius as integers); downloads carry the non-INT frame numbers;
+  failed upload leaves a mix) and returned as AP_Mission returns them (DO_CHANGE_SPEED with
+  frame 0 and x = y = z = 0, altitude truncated to cm, radii to whole metres, non-INT frames);
   a wrong-seq item gets ACK INVALID_SEQUENCE with the transfer left open; a duplicate item after
   the transfer is ignored; re-request every 1 s, cancel after 8 s of silence.
 - ``px4``: HEARTBEAT.autopilot 12; MISSION_REQUEST_INT; no home item; the new mission replaces
-  the old only when complete; values stored exactly; re-request after 0.25 s.
+  the old only when complete; a wrong-seq item is ignored; re-request after 0.25 s, gives up
+  silently after 5 s; items returned as PX4's format_mavlink_mission_item returns them.
+- ``mavsdk``: a vehicle on MAVSDK's MissionRawServer (reports itself as PX4): MISSION_REQUEST_INT;
+  every item is appended whatever its seq and the next request is seq + 1; re-request after
+  0.5 s, gives up silently after 5 requests for one item; fields kept as received.
 
 Faults (``Faults``): refuse the upload (DENIED), an error ACK when item k arrives, stall
 before requesting item k, a download that differs at seq k, lost final ACK, garbage bytes on
@@ -28,6 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, ItemRefused, WrongSeq
+from tigris_companion.autopilot.messages import MissionItem
 
 # mavutil starts in MAVLink 1 unless told otherwise; ArduPilot and PX4 speak MAVLink 2.
 os.environ.setdefault("MAVLINK20", "1")
@@ -49,43 +58,15 @@ class Faults:
     deny_mode: bool = False  # DO_SET_MODE answered MAV_RESULT_DENIED
 
 
-@dataclass
-class Stored:
-    frame: int
-    command: int
-    p1: float
-    p2: float
-    p3: float
-    p4: float
-    x: int
-    y: int
-    z: float
-
-
-def _ardupilot_pack(it: Stored) -> Stored:
-    """Store as ArduPlane's AP_Mission packs it (mavlink_int_to_mission_cmd): altitude as int cm
-    (truncated); NAV_WAYPOINT keeps only acceptance and pass-by radius as truncated uint8 (no
-    param1 delay on Plane); LOITER_UNLIM keeps |radius| as uint16 plus a ccw flag;
-    DO_CHANGE_SPEED keeps speed type, speed (float) and throttle percent."""
-    z = int(it.z * 100.0) / 100.0
-    if it.command == mavlink.MAV_CMD_NAV_WAYPOINT:
-        return Stored(it.frame, it.command, 0.0, float(min(255, int(it.p2))), float(min(255, int(it.p3))), 0.0,
-                      it.x, it.y, z)
-    if it.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
-        return Stored(it.frame, it.command, 0.0, 0.0, math.copysign(float(int(abs(it.p3))), it.p3), 0.0, it.x, it.y, z)
-    if it.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-        return Stored(it.frame, it.command, float(int(it.p1)), it.p2, float(int(it.p3)), 0.0, 0, 0, 0.0)
-    return Stored(it.frame, it.command, it.p1, it.p2, it.p3, it.p4, it.x, it.y, z)
-
-
-_NON_INT = {6: 3, 5: 0, 11: 10}
+def _home_item() -> MissionItem:
+    return MissionItem(seq=0, command=16, frame=0, x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=HOME[2])
 
 
 class FakeVehicle:
     def __init__(self, url: str = "udpin:127.0.0.1:0", *, profile: str = "ardupilot", faults: Faults | None = None,
                  heartbeat_hz: float = 2.0, stream_hz: float = 4.0, sysid: int = 1, compid: int = 1,
                  max_items: int = 700, seed: int = 0):
-        assert profile in ("ardupilot", "px4")
+        self.flavour = VEHICLE_FLAVOURS[profile]
         self.profile = profile
         self.faults = faults or Faults()
         self.heartbeat_hz = heartbeat_hz
@@ -95,10 +76,8 @@ class FakeVehicle:
         self._rng = np.random.default_rng(seed)
         self._scheme = url.split(":")[0]
         self._url = url
-        self.mission: list[Stored] = []
-        if profile == "ardupilot":
-            self.mission = [Stored(0, 16, 0, 0, 0, 0, int(HOME[0] * 1e7), int(HOME[1] * 1e7), HOME[2])]
-        self.custom_mode = 0 if profile == "px4" else 11  # ArduPlane starts in RTL here
+        self.mission: list[MissionItem] = [_home_item()] if self.flavour.home_at_seq0 else []
+        self.custom_mode = 11 if self._ardupilot else 0  # ArduPlane starts in RTL here
         self.current_seq = 0
         self.received: list[str] = []
         self.peer_heartbeats: list[tuple[int, int, int, int]] = []
@@ -125,9 +104,14 @@ class FakeVehicle:
         self._count = 0
         self._expected = 0
         self._peer = (0, 0)
-        self._buffer: list[Stored] = []
+        self._buffer: list[MissionItem] = []
+        self._requests_for_expected = 0
         self._last_request_s = 0.0
         self._last_rx_s = 0.0
+
+    @property
+    def _ardupilot(self) -> bool:
+        return self.flavour.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
     @property
     def url(self) -> str:
@@ -171,14 +155,14 @@ class FakeVehicle:
 
     def _request(self, now: float) -> None:
         self._last_request_s = now
-        if self.profile == "ardupilot":
+        self._requests_for_expected += 1
+        if not self.flavour.request_int:
             self.mav.mission_request_send(self._peer[0], self._peer[1], self._expected, 0)
         else:
             self.mav.mission_request_int_send(self._peer[0], self._peer[1], self._expected, 0)
 
     def _heartbeat(self) -> None:
-        autopilot = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA if self.profile == "ardupilot" else mavlink.MAV_AUTOPILOT_PX4
-        self.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, autopilot,
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_FIXED_WING, self.flavour.autopilot,
                                 mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
                                 self.custom_mode, mavlink.MAV_STATE_ACTIVE)
 
@@ -218,8 +202,9 @@ class FakeVehicle:
             self.receiving, self._peer, self._count, self._expected = True, peer, m.count, 0
             self._buffer = []
             self._last_rx_s = now
-            if self.profile == "ardupilot":
+            if self.flavour.store_incrementally:
                 self.mission = self.mission[: m.count]
+            self._requests_for_expected = 0
             self._request(now)
         elif name in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._on_item(m, peer, now)
@@ -230,9 +215,9 @@ class FakeVehicle:
         elif name in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             self._serve(m, peer)
         elif name == "MISSION_CLEAR_ALL":
-            if self.profile == "ardupilot" and m.mission_type == 255:
+            if self.flavour.clear_all_type_all_unsupported and m.mission_type == 255:
                 return self._ack(mavlink.MAV_MISSION_UNSUPPORTED, peer)
-            self.mission = self.mission[:1] if self.profile == "ardupilot" else []
+            self.mission = self.mission[:1] if self.flavour.home_at_seq0 else []
             self._ack(mavlink.MAV_MISSION_ACCEPTED, peer)
         elif name == "MISSION_SET_CURRENT":
             if 0 <= m.seq < len(self.mission):
@@ -248,58 +233,71 @@ class FakeVehicle:
             return  # ArduPilot stays silent on a late duplicate
         if self.faults.stall_at_seq is not None and self._expected >= self.faults.stall_at_seq:
             return  # stalled: deaf to the mission protocol
-        if m.seq != self._expected:
-            if self.profile == "ardupilot":
-                return self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, peer)
-            return self._request(now)  # PX4 asks again for the item it wants
+        rule = self.flavour.wrong_seq
+        if m.seq != self._expected and rule is not WrongSeq.APPEND:
+            if rule is WrongSeq.ACK_INVALID_SEQUENCE:
+                self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, peer)
+            return  # PX4 ignores it; its re-request timer asks again
         if self.faults.error_ack_at_seq is not None and m.seq == self.faults.error_ack_at_seq:
             self.receiving = False
             return self._ack(self.faults.error_ack_result, peer)
         x, y = m.x, m.y
         if m.get_type() == "MISSION_ITEM" and m.frame in (0, 3, 5, 6, 10, 11):
             x, y = int(round(x * 1e7)), int(round(y * 1e7))
-        item = Stored(m.frame, m.command, m.param1, m.param2, m.param3, m.param4, int(x), int(y), m.z)
-        if self.profile == "ardupilot":
-            item = _ardupilot_pack(item)
-            if m.seq < len(self.mission):
-                self.mission[m.seq] = item
-            else:
-                self.mission.append(item)
-        else:
-            self._buffer.append(item)
-        self._last_rx_s = now
-        self._expected += 1
-        if self._expected == self._count:
+        sent = MissionItem(seq=m.seq, command=m.command, frame=m.frame, param1=m.param1, param2=m.param2,
+                           param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z, autocontinue=m.autocontinue)
+        try:
+            item = self.flavour.read_back(sent)
+        except ItemRefused as refused:
             self.receiving = False
-            if self.profile == "px4":
-                self.mission = self._buffer
-            self.uploads_accepted += 1
-            if self.current_seq >= len(self.mission):
-                self.current_seq = 0
-            if not self.faults.drop_final_ack:
-                self._ack(mavlink.MAV_MISSION_ACCEPTED, peer)
-            return
+            return self._ack(int(refused.result), peer)
+        self._last_rx_s = now
+        if rule is WrongSeq.APPEND:
+            # MAVSDK process_mission_item_int: append, finish when the count says so, next = seq + 1
+            self._buffer.append(item.with_seq(len(self._buffer)))
+            if self._expected + 1 == self._count:
+                return self._finish(peer)
+            self._expected = m.seq + 1
+        else:
+            if self.flavour.store_incrementally:
+                if m.seq < len(self.mission):
+                    self.mission[m.seq] = item
+                else:
+                    self.mission.append(item)
+            else:
+                self._buffer.append(item)
+            self._expected += 1
+            if self._expected == self._count:
+                return self._finish(peer)
         if self.faults.stall_at_seq is not None and self._expected >= self.faults.stall_at_seq:
             return
+        self._requests_for_expected = 0
         self._request(now)
+
+    def _finish(self, peer) -> None:
+        self.receiving = False
+        if not self.flavour.store_incrementally:
+            self.mission = self._buffer
+        self.uploads_accepted += 1
+        if self.current_seq >= len(self.mission):
+            self.current_seq = 0
+        if not self.faults.drop_final_ack:
+            self._ack(mavlink.MAV_MISSION_ACCEPTED, peer)
 
     def _serve(self, m, peer) -> None:
         if self.receiving:
             return self._ack(mavlink.MAV_MISSION_DENIED, peer)
         if not 0 <= m.seq < len(self.mission):
             return self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, peer)
-        it = self.mission[m.seq]
-        if self.profile == "ardupilot" and m.seq == 0:
-            it = Stored(0, 16, 0, 0, 0, 0, int(HOME[0] * 1e7), int(HOME[1] * 1e7), HOME[2])
+        it = _home_item() if self.flavour.home_at_seq0 and m.seq == 0 else self.mission[m.seq]
         z = it.z + (7.0 if m.seq == self.faults.corrupt_download_seq else 0.0)
-        frame = _NON_INT.get(it.frame, it.frame) if self.profile == "ardupilot" else it.frame
         current = int(m.seq == self.current_seq)
         if m.get_type() == "MISSION_REQUEST_INT":
-            self.mav.mission_item_int_send(peer[0], peer[1], m.seq, frame, it.command, current, 1,
-                                           it.p1, it.p2, it.p3, it.p4, it.x, it.y, z, 0)
+            self.mav.mission_item_int_send(peer[0], peer[1], m.seq, it.frame, it.command, current, it.autocontinue,
+                                           it.param1, it.param2, it.param3, it.param4, it.x, it.y, z, 0)
         else:
-            self.mav.mission_item_send(peer[0], peer[1], m.seq, frame, it.command, current, 1,
-                                       it.p1, it.p2, it.p3, it.p4, it.x / 1e7, it.y / 1e7, z, 0)
+            self.mav.mission_item_send(peer[0], peer[1], m.seq, it.frame, it.command, current, it.autocontinue,
+                                       it.param1, it.param2, it.param3, it.param4, it.x / 1e7, it.y / 1e7, z, 0)
 
     def _command(self, m, peer) -> None:
         self.commands.append(m.command)
@@ -310,7 +308,7 @@ class FakeVehicle:
                 result = mavlink.MAV_RESULT_UNSUPPORTED
             elif 0 <= seq < len(self.mission):
                 self.current_seq = seq
-                if self.profile == "ardupilot" and self.custom_mode == 10:
+                if self._ardupilot and self.custom_mode == 10:
                     # in AUTO, ArduPlane runs DO items at once and reports the NAV item after them
                     nav = [i for i in range(seq, len(self.mission)) if self.mission[i].command < 95]
                     self.current_seq = nav[0] if nav else seq
@@ -319,7 +317,7 @@ class FakeVehicle:
         elif m.command == mavlink.MAV_CMD_DO_SET_MODE and self.faults.deny_mode:
             result = mavlink.MAV_RESULT_DENIED
         elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
-            if self.profile == "ardupilot":
+            if self._ardupilot:
                 self.custom_mode = int(m.param2)
             else:
                 self.custom_mode = (int(m.param2) << 16) | (int(m.param3) << 24)
@@ -336,12 +334,15 @@ class FakeVehicle:
             return
         if self.faults.stall_at_seq is not None and self._expected >= self.faults.stall_at_seq:
             return  # stalled: silent on the mission protocol, still alive otherwise
-        timeout_s = 8.0 if self.profile == "ardupilot" else 5.0
-        resend_s = 1.0 if self.profile == "ardupilot" else 0.25
-        if now - self._last_rx_s > timeout_s:
-            self.receiving = False
-            self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)
-        elif now - self._last_request_s > resend_s:
+        f = self.flavour
+        silent = f.upload_timeout_s is not None and now - self._last_rx_s > f.upload_timeout_s
+        if now - self._last_request_s <= f.rerequest_s and not silent:
+            return
+        if silent or (f.requests_per_item is not None and self._requests_for_expected >= f.requests_per_item):
+            self.receiving = False  # gives up; ArduPilot says so, PX4 and MAVSDK go quiet
+            if f.cancel_ack:
+                self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)
+        else:
             self._request(now)
 
     def _fd(self) -> int | None:
@@ -374,7 +375,7 @@ class FakeVehicle:
                     next_garbage = now + self.faults.garbage_every_s
 
     # -- inspection ----------------------------------------------------------------------
-    def snapshot(self) -> list[Stored]:
+    def snapshot(self) -> list[MissionItem]:
         with self._lock:
             return list(self.mission)
 

@@ -12,6 +12,7 @@ import pytest
 from tigris_companion.autopilot.errors import VehicleMission
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame, MavMissionResult
 from tigris_companion.autopilot.messages import Message, MissionItem, msg
+from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import (
     MissionDownloader,
     MissionReceiver,
@@ -60,33 +61,45 @@ def run_pair(gcs, vehicle: MissionReceiver, *, loss=0.0, seed=0, step_s=0.01, li
     return now
 
 
-@pytest.mark.parametrize("options", [ReceiverOptions.px4(), ReceiverOptions.ardupilot()], ids=["px4", "ardupilot"])
+FLAVOURS = [ReceiverOptions.px4(), ReceiverOptions.ardupilot(), ReceiverOptions.mavsdk()]
+FLAVOUR_IDS = ["px4", "ardupilot", "mavsdk"]
+
+
+@pytest.mark.parametrize("options", FLAVOURS, ids=FLAVOUR_IDS)
 def test_clean_upload_then_download_round_trips(options):
     items = _items(12)
     vehicle = MissionReceiver(options)
-    up = MissionUploader(items, target_system=1, target_component=1)
+    up = MissionUploader(items, target_system=1, target_component=1, dialect=options.flavour)
     run_pair(up, vehicle)
     assert up.succeeded, up.error
-    assert vehicle.generation == 1 and vehicle.mission == items
+    assert vehicle.generation == 1 and vehicle.mission == [options.flavour.read_back(i) for i in items]
     down = MissionDownloader(target_system=1, target_component=1)
     run_pair(down, vehicle)
     assert down.succeeded, down.error
-    if options.non_int_frames_on_download:
-        assert {i.frame for i in down.items} == {int(MavFrame.GLOBAL_RELATIVE_ALT)}
-    assert [(i.x, i.y, i.z) for i in down.items] == [(i.x, i.y, i.z) for i in items]
+    assert not differences(items, down.items, kind=options.flavour)
+    assert [(i.x, i.y) for i in down.items] == [(i.x, i.y) for i in items]
 
 
-@pytest.mark.parametrize("options", [ReceiverOptions.px4(), ReceiverOptions.ardupilot()], ids=["px4", "ardupilot"])
+@pytest.mark.parametrize("options", FLAVOURS, ids=FLAVOUR_IDS)
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_upload_and_download_survive_20_percent_loss(options, seed):
+    """The uploader answers requests only, so even the MAVSDK rule (every received item appended,
+    mavlink_mission_transfer_server.cpp process_mission_item_int) ends with the right items."""
     items = _items(25)
     vehicle = MissionReceiver(options)
-    up = MissionUploader(items, target_system=1, target_component=1, timeouts=Timeouts(retries=20))
+    up = MissionUploader(items, target_system=1, target_component=1, timeouts=Timeouts(retries=20),
+                         dialect=options.flavour)
     run_pair(up, vehicle, loss=0.2, seed=seed)
+    expected = [options.flavour.read_back(i) for i in items]
+    if up.error is not None and up.error.stage == "items":
+        # MAVSDK's server gives up silently after 5 requests for one item (process_timeout,
+        # retries = 5); the mission it holds is still the old one (upload_mission starts again)
+        assert options.flavour.requests_per_item == 5 and not vehicle.receiving and vehicle.mission == []
+        return
     # a lost final ACK is the one loss the upload cannot recover from on its own
     if up.error is not None:
         assert up.error.stage == "ack" and up.error.vehicle_mission is VehicleMission.UNKNOWN
-    assert vehicle.mission == items
+    assert vehicle.mission == expected
     down = MissionDownloader(target_system=1, target_component=1, timeouts=Timeouts(retries=20))
     run_pair(down, vehicle, loss=0.2, seed=seed + 100)
     assert down.succeeded, down.error

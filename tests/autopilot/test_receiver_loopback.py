@@ -10,7 +10,9 @@ from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.loopback import LossyUdpProxy, ReceiverEndpoint
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
+from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionUploader, ReceiverOptions, Timeouts
+from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
 
 
@@ -24,46 +26,50 @@ def _session(url):
     return VehicleSession(link)
 
 
+FLAVOURS = [ReceiverOptions.px4(), ReceiverOptions.ardupilot(), ReceiverOptions.mavsdk()]
+FLAVOUR_IDS = ["px4", "ardupilot", "mavsdk"]
+
+
 @pytest.mark.parametrize("scheme", ["udpin", "tcpin"])
-@pytest.mark.parametrize("options", [ReceiverOptions.px4(), ReceiverOptions.ardupilot()], ids=["px4", "ardupilot"])
+@pytest.mark.parametrize("options", FLAVOURS, ids=FLAVOUR_IDS)
 def test_receiver_takes_an_upload_and_serves_it_back(scheme, options):
     items = _items(30)
     with ReceiverEndpoint(f"{scheme}:127.0.0.1:0", options) as vehicle:
         session = _session(vehicle.url)
         try:
             session.wait_heartbeat(5.0)
-            up = session.run(MissionUploader(items, target_system=1, target_component=1))
+            assert session.state.kind == ("ardupilot" if options.home_at_seq0 else "px4")
+            up = session.run(MissionUploader(items, target_system=1, target_component=1, dialect=options.flavour))
             assert up.succeeded, up.error
             down = session.run(MissionDownloader(target_system=1, target_component=1))
             assert down.succeeded, down.error
         finally:
             session.link.close()
-        assert vehicle.receiver.mission == items
-        skip = 1 if options.home_at_seq0 else 0  # ArduPilot: seq 0 comes back as the current home
-        assert [(d.x, d.y, d.z) for d in down.items[skip:]] == [(i.x, i.y, i.z) for i in items[skip:]]
-        if skip:
+        assert vehicle.receiver.mission == [options.flavour.read_back(i) for i in items]
+        assert not differences(items, down.items, kind=options.flavour)
+        if options.home_at_seq0:  # ArduPilot: seq 0 comes back as the current home
             assert down.items[0].frame == MavFrame.GLOBAL and down.items[0].z == 488.0
 
 
 @pytest.mark.slow
-def test_receiver_upload_through_20_percent_loss():
+@pytest.mark.parametrize("options", FLAVOURS, ids=FLAVOUR_IDS)
+def test_receiver_upload_through_20_percent_loss(options):
+    """upload_mission through a lossy UDP proxy against each flavour, MAVSDK's append-every-item
+    rule included (mavlink_mission_transfer_server.cpp, process_mission_item_int)."""
     items = _items(12)
-    with ReceiverEndpoint("udpin:127.0.0.1:0", ReceiverOptions.px4()) as vehicle:
+    with ReceiverEndpoint("udpin:127.0.0.1:0", options) as vehicle:
         host, port = vehicle.link.local_address
         with LossyUdpProxy((host, port), loss=0.2, seed=7) as proxy:
             session = _session(proxy.url)
             try:
                 session.wait_heartbeat(5.0)
-                up = session.run(MissionUploader(items, target_system=1, target_component=1,
-                                                 timeouts=Timeouts(retries=10)))
-                down = session.run(MissionDownloader(target_system=1, target_component=1,
-                                                     timeouts=Timeouts(retries=10)))
+                report = upload_mission(session, items, kind=options.flavour,
+                                        config=UploadConfig(timeouts=Timeouts(retries=10), timeout_s=300.0))
             finally:
                 session.link.close()
             assert proxy.dropped > 0
-        assert up.succeeded or up.error.stage == "ack"
-        assert vehicle.receiver.mission == items
-        assert down.succeeded and [d.x for d in down.items] == [i.x for i in items]
+        assert report.verified
+        assert vehicle.receiver.mission == [options.flavour.read_back(i) for i in items]
 
 
 

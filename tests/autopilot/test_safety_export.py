@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
-import numpy as np
 import pytest
 from plan_builders import ORIGIN, plan_dict
 
 from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.export import parse_wpl, qgc_plan_text, wpl_text
-from tigris_companion.autopilot.mission_compare import differences
+from tigris_companion.autopilot.mavlink_ids import FRAME_TO_NON_INT
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, enforce, violations
@@ -69,7 +68,10 @@ def test_wpl_round_trips_and_has_home_first():
     assert all(len(line.split("\t")) == 12 for line in lines[1:])
     back = parse_wpl(text)
     assert len(back) == len(items)
-    assert differences(items, back, skip_seq0=True) == []  # frames 3 vs 6 compare by meaning
+    # the file keeps every value; frames are written with their non-INT numbers (6 -> 3)
+    for sent, read in zip(items[1:], back[1:]):
+        assert read == replace(sent, frame=int(FRAME_TO_NON_INT.get(sent.frame, sent.frame)), x=read.x, y=read.y)
+        assert abs(read.x - sent.x) <= 1 and abs(read.y - sent.y) <= 1  # 8 decimals of a degree
 
 
 def test_qgc_plan_structure():
@@ -84,14 +86,3 @@ def test_qgc_plan_structure():
     assert wp["params"][4] == pytest.approx(items[1].lat_deg) and wp["Altitude"] == pytest.approx(120.0)
     assert doc["mission"]["plannedHomePosition"] == [ORIGIN.lat_deg, ORIGIN.lon_deg, 488.0]
     assert [m["doJumpId"] for m in mitems] == list(range(1, len(items) + 1))
-
-
-def test_compare_tolerates_ardupilot_rounding_but_not_real_changes():
-    _, items, _ = _setup()
-    rounded = [replace(i, z=round(i.z, 2), frame=3 if i.frame == 6 else i.frame, param2=float(round(i.param2))) for i in items]
-    assert differences(items, rounded, skip_seq0=True) == []
-    moved = list(rounded)
-    moved[5] = replace(moved[5], x=moved[5].x + 50)
-    assert any("seq 5: position" in d for d in differences(items, moved, skip_seq0=True))
-    assert differences(items, rounded[:-1], skip_seq0=True)[0].startswith("count")
-    np.testing.assert_equal(len(items), len(rounded))

@@ -36,32 +36,43 @@ def _flown(profile, stored):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("profile,seed", [("ardupilot", 11), ("px4", 12)])
+@pytest.mark.parametrize("profile,seed", [("ardupilot", 11), ("px4", 12), ("mavsdk", 13)])
 def test_20_percent_loss_each_way_still_uploads_and_verifies(profile, seed):
+    """Through a lossy UDP proxy the uploader only answers requests, so the MAVSDK rule (every
+    item appended, mavlink_mission_transfer_server.cpp process_mission_item_int) holds the right
+    items too; the vehicle's own re-requests (1 s ArduPilot, 0.25 s PX4, 0.5 s MAVSDK) drive it."""
+    kind = "ardupilot" if profile == "ardupilot" else "px4"
     with FakeVehicle(profile=profile, heartbeat_hz=4.0) as vehicle:
         with LossyUdpProxy(("127.0.0.1", vehicle.port), loss=0.2, seed=seed) as proxy:
-            items, report, _ = _upload(proxy.url, profile, timeouts=RADIO, set_current=1 if profile == "ardupilot" else 0)
+            items, report, _ = _upload(proxy.url, kind, timeouts=RADIO, set_current=1 if kind == "ardupilot" else 0)
             assert proxy.dropped > 0
         assert report.verified and report.current_seq is not None
         stored = vehicle.snapshot()
         assert len(stored) == len(items)
-        assert [(s.x, s.y) for s in _flown(profile, stored)] == [(i.x, i.y) for i in _flown(profile, items)]
+        assert [(s.x, s.y) for s in _flown(kind, stored)] == [(i.x, i.y) for i in _flown(kind, items)]
 
 
-@pytest.mark.parametrize("profile", ["ardupilot", "px4"])
-def test_stall_mid_upload_is_a_clear_timeout(profile):
+@pytest.mark.slow
+@pytest.mark.parametrize("profile,period_s", [("ardupilot", 1.25), ("px4", 0.5)])
+def test_stall_mid_upload_is_a_clear_timeout_after_a_second_transfer(profile, period_s):
+    """A vehicle that stops re-requesting (ArduPilot every 1 s, MissionItemProtocol.cpp update();
+    PX4 every 250 ms, mavlink_mission.cpp send()) is given retries + 1 of its periods (+ item_s),
+    then the transfer is started again with MISSION_COUNT; the second one stalls too."""
+    lines = []
     with FakeVehicle(profile=profile, faults=Faults(stall_at_seq=4)) as vehicle:
         session = vehicle_contract.connect(vehicle.url)
         try:
             with pytest.raises(MissionTransferError) as info:
                 upload_mission(session, vehicle_contract.contract_items(profile), kind=profile,
-                               config=UploadConfig(timeout_s=60.0))
+                               config=UploadConfig(timeout_s=60.0, transfer_attempts=2), progress=lines.append)
         finally:
             session.link.close()
+        counts = vehicle.received.count("MISSION_COUNT")
     err = info.value
     assert err.stage == "items" and err.seq == 3 and err.result is None
-    # the protocol's own timeout fired (retries without an answer), not the operation deadline
-    assert "timeout: the vehicle stopped requesting items (5 resends)" in err.reason
+    # the protocol's own timeout fired (the vehicle's cadence, 6 periods), not the operation deadline
+    assert f"timeout: the vehicle stopped requesting items (no request for {6 * period_s:.2f} s" in err.reason
+    assert counts == 2 and any("starting the transfer again (2 of 2)" in line for line in lines)
     assert err.vehicle_mission is VehicleMission.UNKNOWN and "MIX" in str(err)
     assert err.exit_code == ExitCode.MISSION
 
@@ -99,7 +110,7 @@ def test_download_that_differs_is_detected(profile):
             _upload(vehicle.url, profile, set_current=1, set_auto=True)
         assert vehicle.custom_mode not in (10, (4 << 16) | (4 << 24)), "no mode change after a failed verify"
     err = info.value
-    assert err.stage == "verify" and "seq 4: altitude" in err.reason
+    assert err.stage == "verify" and "seq 4: z is" in err.reason
     assert err.vehicle_mission is VehicleMission.UNKNOWN
 
 

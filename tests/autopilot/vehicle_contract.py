@@ -76,7 +76,8 @@ def check_streams(url: str, timeout_s: float = 5.0) -> None:
 
 
 def check_upload_verify_current_auto(url: str, *, set_auto: bool = True) -> None:
-    """Upload, download-compare, set the first new item current, switch to AUTO."""
+    """Upload, download-compare (through the autopilot's storage model), set the first new item
+    current, switch to AUTO."""
     session = connect(url)
     try:
         kind = session.state.kind
@@ -93,8 +94,34 @@ def check_upload_verify_current_auto(url: str, *, set_auto: bool = True) -> None
         session.link.close()
 
 
+def check_rerequests_drive_the_upload(url: str, timeout_s: float = 3.0) -> None:
+    """The vehicle drives an upload: an unanswered request is asked again on its own, every item
+    sent in answer to a request is taken, and the last one is acknowledged ACCEPTED. (The
+    companion never sends an item nobody asked for, so this is all it relies on.)"""
+    session = connect(url)
+    try:
+        items = contract_items(session.state.kind)[:3]
+        ids = {"target_system": session.target_system, "target_component": session.target_component}
+        session.link.send("MISSION_COUNT", **ids, count=len(items), mission_type=0)
+        first = session.wait_for(lambda m: m.name.startswith("MISSION_REQUEST") and m["seq"] == 0, timeout_s)
+        assert first is not None, "no request for item 0"
+        again = session.wait_for(lambda m: m.name.startswith("MISSION_REQUEST") and m["seq"] == 0, timeout_s)
+        assert again is not None, "the vehicle did not ask again for an unanswered item 0"
+        for item in items:
+            session.link.send_message(msg("MISSION_ITEM_INT", **item.to_int_fields(**_targets(ids))))
+            if item.seq < len(items) - 1:
+                req = session.wait_for(lambda m, s=item.seq + 1: m.name.startswith("MISSION_REQUEST") and m["seq"] == s,
+                                       timeout_s)
+                assert req is not None, f"no request for item {item.seq + 1}"
+        ack = session.wait_for(lambda m: m.name == "MISSION_ACK", timeout_s)
+        assert ack is not None and ack["type"] == MavMissionResult.ACCEPTED, f"final ACK {ack}"
+    finally:
+        session.link.close()
+
+
 def check_wrong_sequence_is_recoverable(url: str) -> None:
-    """A wrong-seq item does not end the transfer: the vehicle still takes the right one."""
+    """A wrong-seq item does not end the transfer: the vehicle still takes the right one.
+    (ArduPilot and PX4 meet this; a MAVSDK mission server does not, so it is not in check_all.)"""
     session = connect(url)
     try:
         kind = session.state.kind
@@ -126,5 +153,5 @@ def _targets(ids: dict) -> dict:
 def check_all(url: str) -> None:
     check_heartbeat(url)
     check_streams(url)
-    check_wrong_sequence_is_recoverable(url)
+    check_rerequests_drive_the_upload(url)
     check_upload_verify_current_auto(url)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
+from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
@@ -70,7 +71,7 @@ def safety_limits(args: argparse.Namespace, kind: str, plan: PlanFile, home_alt_
         polygon_en_m=plan.polygon_en_m, origin=plan.origin,
         alt_min_agl_m=plan.alt_min_agl_m, alt_max_agl_m=plan.alt_max_agl_m,
         margin_m=args.margin_m, max_items=args.max_items,
-        home_alt_amsl_m=home_alt_amsl_m, skip_seq0=kind == "ardupilot",
+        home_alt_amsl_m=home_alt_amsl_m, skip_seq0=dialect(kind).home_at_seq0,
     )
 
 

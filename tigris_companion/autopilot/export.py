@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import json
 
+from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.mavlink_ids import FRAME_TO_NON_INT, GLOBAL_FRAMES, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 
-QGC_FIRMWARE = {"ardupilot": 3, "px4": 12}  # MAV_AUTOPILOT
 QGC_VEHICLE_FIXED_WING = 1  # MAV_TYPE_FIXED_WING
 QGC_ALTITUDE_MODE = {  # QGC's AltitudeMode: 1 relative, 2 AMSL, 3 terrain-frame
     MavFrame.GLOBAL_RELATIVE_ALT: 1,
@@ -26,14 +26,10 @@ def _non_int(frame: int) -> int:
     return int(FRAME_TO_NON_INT.get(frame, frame))
 
 
-def _flown(items: list[MissionItem], kind: str) -> list[MissionItem]:
-    return items[1:] if kind == "ardupilot" else list(items)
-
-
 def qgc_plan(items: list[MissionItem], *, kind: str, home: tuple[float, float, float], cruise_speed_m_s: float) -> dict:
     """The ``.plan`` JSON object. ``home`` is (lat_deg, lon_deg, alt_amsl_m)."""
     out = []
-    for jump_id, item in enumerate(_flown(items, kind), start=1):
+    for jump_id, item in enumerate(dialect(kind).flown(items), start=1):
         frame = _non_int(item.frame)
         positional = item.frame in GLOBAL_FRAMES
         params = [item.param1, item.param2, item.param3, item.param4,
@@ -58,7 +54,7 @@ def qgc_plan(items: list[MissionItem], *, kind: str, home: tuple[float, float, f
         "groundStation": "tigris-companion",
         "mission": {
             "version": 2,
-            "firmwareType": QGC_FIRMWARE[kind],
+            "firmwareType": dialect(kind).qgc_firmware,
             "vehicleType": QGC_VEHICLE_FIXED_WING,
             "cruiseSpeed": cruise_speed_m_s,
             "hoverSpeed": cruise_speed_m_s,
@@ -85,7 +81,7 @@ def wpl_text(items: list[MissionItem], *, kind: str, home: tuple[float, float, f
     lat, lon, alt = home
     lines.append("\t".join(["0", "1", str(int(MavFrame.GLOBAL)), "16", "0", "0", "0", "0",
                             f"{lat:.8f}", f"{lon:.8f}", f"{alt:.3f}", "1"]))
-    for seq, item in enumerate(_flown(items, kind), start=1):
+    for seq, item in enumerate(dialect(kind).flown(items), start=1):
         positional = item.frame in GLOBAL_FRAMES
         fields = [
             str(seq), "0", str(_non_int(item.frame)), str(item.command),

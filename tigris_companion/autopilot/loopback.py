@@ -3,7 +3,9 @@
 ``LossyUdpProxy(upstream, loss=0.2, seed=1)`` forwards datagrams between one client and an
 upstream UDP endpoint, dropping each with probability ``loss`` (seeded ``numpy`` generator) and
 optionally interleaving garbage bytes. ``ReceiverEndpoint(options)`` is a vehicle built from
-``MissionReceiver`` on a ``Link`` (HEARTBEAT at 2 Hz; mission protocol only). Both run in a
+``MissionReceiver`` on a ``Link`` (HEARTBEAT at 2 Hz naming the flavour's autopilot; mission
+protocol only), with any flavour's storage and transfer rules (``ReceiverOptions.ardupilot()``,
+``.px4()``, ``.mavsdk()``). Both run in a
 daemon thread between ``start()``/``stop()`` (or as context managers); nothing runs on import.
 """
 
@@ -17,7 +19,7 @@ import time
 import numpy as np
 
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.mavlink_ids import MavAutopilot, MavType
+from tigris_companion.autopilot.mavlink_ids import MavType
 from tigris_companion.autopilot.mission_protocol import MissionReceiver, ReceiverOptions
 
 
@@ -98,7 +100,7 @@ class ReceiverEndpoint:
         self.receiver.set_home(*home)
         if options.home_at_seq0:
             self.receiver.mission = [self.receiver.home]
-        self.autopilot = MavAutopilot.ARDUPILOTMEGA if options.home_at_seq0 else MavAutopilot.PX4
+        self.autopilot = options.flavour.autopilot
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="receiver-endpoint", daemon=True)
 

@@ -1,41 +1,70 @@
-"""Compare a downloaded mission with the one uploaded, with the tolerances autopilots need (pure).
+"""Compare a downloaded mission with the one uploaded, through the autopilot's storage model (pure).
 
-ArduPlane stores altitudes as integer centimetres and radii as whole metres (truncated;
-acceptance radius at most 255 m), drops params it has no room for, answers with the non-INT
-frame number, and returns its current home at seq 0. Frames are therefore compared by meaning
-and values with tolerances; ``plan_to_items`` emits whole-metre radii so they survive exactly.
+Each uploaded item is first turned into what the autopilot stores and sends back
+(``Dialect.read_back``, the table in docs/mavlink.md): ArduPlane returns DO_CHANGE_SPEED with
+frame 0 and x = y = z = 0, truncates altitudes to centimetres and radii to whole metres, answers
+with the non-INT frame numbers; PX4 drops a waypoint's pass radius and wraps its yaw. A
+difference the table predicts is therefore not a difference; every other one is, on every field
+(frame, params 1-4, x, y, z, autocontinue) of every item. The home at seq 0 (ArduPilot) comes
+back as the vehicle's current home and is not compared.
 """
 
 from __future__ import annotations
 
-from tigris_companion.autopilot.mavlink_ids import FRAME_MEANING
+import math
+
+from tigris_companion.autopilot.dialect import ARDUPILOT, PX4, Dialect, ItemRefused, dialect
 from tigris_companion.autopilot.messages import MissionItem
 
-LATLON_TOL = 2  # [deg * 1e7], about 2 cm
-ALT_TOL_M = 0.02
-PARAM_TOL = 0.51
+FLOAT32_REL_TOL = 1e-6  # params and z travel as float32
+FLOAT_ABS_TOL = 1e-6
 
 
-def differences(expected: list[MissionItem], got: list[MissionItem], *, skip_seq0: bool = False) -> list[str]:
-    """Readable differences; empty when the vehicle holds ``expected``."""
+def _same(a: float, b: float, resolution: float = 0.0) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return abs(a - b) <= resolution + max(FLOAT_ABS_TOL, FLOAT32_REL_TOL * max(abs(a), abs(b)))
+
+
+def _expected(model: Dialect, item: MissionItem) -> tuple[MissionItem, str]:
+    try:
+        return model.read_back(item), ""
+    except ItemRefused as refused:
+        return item, f" ({model.name} would refuse it: {refused})"
+
+
+def item_differences(model: Dialect, sent: MissionItem, got: MissionItem) -> list[str]:
+    """Every field of ``got`` that differs from what ``model`` predicts for ``sent``."""
+    where = f"seq {sent.seq}"
+    if sent.command != got.command:
+        return [f"{where}: command is {got.command}, expected {sent.command}"]
+    want, note = _expected(model, sent)
+    out = []
+    for name in ("frame", "x", "y", "autocontinue"):
+        w, g = getattr(want, name), getattr(got, name)
+        if w != g:
+            out.append(f"{where}: {name} is {g}, expected {w} (sent {getattr(sent, name)}){note}")
+    for name in ("param1", "param2", "param3", "param4", "z"):
+        w, g = getattr(want, name), getattr(got, name)
+        if not _same(w, g, model.z_resolution_m if name == "z" else 0.0):
+            out.append(f"{where}: {name} is {g:g}, expected {w:g} (sent {getattr(sent, name):g}){note}")
+    return out
+
+
+def differences(expected: list[MissionItem], got: list[MissionItem], *, kind: str | Dialect | None = None,
+                skip_seq0: bool = False) -> list[str]:
+    """Readable differences, one per field and item ("seq 1: frame is 2, expected 0 (sent 2)");
+    empty when the vehicle holds ``expected``.
+
+    ``kind`` names the dialect whose storage model applies. Callers that predate dialects pass
+    only ``skip_seq0``, which names the dialect by its home rule (True: ArduPilot, else PX4).
+    """
+    model = dialect(kind) if kind is not None else (ARDUPILOT if skip_seq0 else PX4)
     out: list[str] = []
     if len(expected) != len(got):
         out.append(f"count: uploaded {len(expected)} items, vehicle holds {len(got)}")
-    for e, g in zip(expected, got):
-        if skip_seq0 and e.seq == 0:
+    for sent, held in zip(expected, got):
+        if model.home_at_seq0 and sent.seq == 0:
             continue
-        where = f"seq {e.seq}"
-        if e.command != g.command:
-            out.append(f"{where}: command {e.command} != {g.command}")
-            continue
-        if FRAME_MEANING.get(e.frame, e.frame) != FRAME_MEANING.get(g.frame, g.frame):
-            out.append(f"{where}: frame {e.frame} != {g.frame}")
-        if abs(e.x - g.x) > LATLON_TOL or abs(e.y - g.y) > LATLON_TOL:
-            out.append(f"{where}: position ({e.x}, {e.y}) != ({g.x}, {g.y}) [deg*1e7]")
-        if abs(e.z - g.z) > ALT_TOL_M:
-            out.append(f"{where}: altitude {e.z:.2f} != {g.z:.2f} m")
-        for name in ("param1", "param2", "param3", "param4"):
-            ev, gv = getattr(e, name), getattr(g, name)
-            if abs(ev - gv) > PARAM_TOL:
-                out.append(f"{where}: {name} {ev:g} != {gv:g}")
+        out += item_differences(model, sent, held)
     return out

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tigris_companion.autopilot.dialect import DIALECTS, dialect
 from tigris_companion.autopilot.mavlink_ids import INT_DEG_SCALE, MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.plan_file import PlanFile
@@ -26,7 +27,7 @@ ALTITUDE_FRAMES = {
     "amsl": MavFrame.GLOBAL_INT,
     "terrain": MavFrame.GLOBAL_TERRAIN_ALT_INT,
 }
-KINDS = ("ardupilot", "px4")
+KINDS = tuple(DIALECTS)
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ def plan_to_items(plan: PlanFile, options: MissionOptions = MissionOptions()) ->
     z = _z(poses[keep, 2], plan, options)
 
     items: list[MissionItem] = []
-    if options.kind == "ardupilot":
+    if dialect(options.kind).home_at_seq0:
         home_lat = plan.origin.lat_deg if options.home_lat_deg is None else options.home_lat_deg
         home_lon = plan.origin.lon_deg if options.home_lon_deg is None else options.home_lon_deg
         home_alt = plan.origin.alt_amsl_m if options.home_alt_amsl_m is None else options.home_alt_amsl_m
@@ -152,4 +153,4 @@ def plan_to_items(plan: PlanFile, options: MissionOptions = MissionOptions()) ->
 
 def first_new_item(kind: str) -> int:
     """Index to make current after an upload: the first item after ArduPilot's home."""
-    return 1 if kind == "ardupilot" else 0
+    return dialect(kind).first_new_item

@@ -12,24 +12,27 @@ API (every machine is driven the same way; no sockets, no clock reads)::
 ``mission_type``, are ignored by the GCS-side machines (the link filters by peer already).
 
 GCS side:
-- ``MissionUploader(items, target_system=, target_component=)``: MISSION_COUNT, then serves
-  MISSION_REQUEST_INT and MISSION_REQUEST (both answered with MISSION_ITEM_INT), re-requests and
-  out-of-order requests; resends COUNT / the last item on timeouts; gives up after ``retries``
-  resends with no answer at all, or ``stall_s`` without a new item requested; INVALID_SEQUENCE
-  ACKs are not fatal (they show the vehicle alive); succeeds only on MAV_MISSION_ACCEPTED. ``error`` is a ``MissionTransferError``.
+- ``MissionUploader(items, target_system=, target_component=, dialect=)``: MISSION_COUNT (resent
+  while no first request comes), then answers every MISSION_REQUEST_INT and MISSION_REQUEST
+  (re-requests and out-of-order requests too) with MISSION_ITEM_INT, and sends no item nobody
+  asked for: the vehicle drives the transfer with its own re-requests. It gives up when the
+  vehicle has stopped re-requesting: no request for ``retries + 1`` periods of the dialect's
+  re-request cadence plus ``item_s``, or ``stall_s`` without a new item requested. INVALID_SEQUENCE
+  ACKs are not fatal (they show the vehicle alive); succeeds only on MAV_MISSION_ACCEPTED.
+  ``error`` is a ``MissionTransferError``.
 - ``MissionDownloader(target_system=, target_component=)``: MISSION_REQUEST_LIST, MISSION_COUNT,
   MISSION_REQUEST_INT per item (re-requests on timeout or out-of-order), MISSION_ACK at the end.
   ``items`` holds the result.
 
 Vehicle side:
-- ``MissionReceiver(ReceiverOptions(...))`` answers MISSION_COUNT (requests items with
-  MISSION_REQUEST_INT or, ArduPilot-style, MISSION_REQUEST), MISSION_ITEM(_INT) (wrong seq:
-  ACK INVALID_SEQUENCE, transfer stays open), MISSION_REQUEST_LIST / MISSION_REQUEST(_INT)
-  (downloads, answered in kind), MISSION_CLEAR_ALL, MISSION_SET_CURRENT. ``mission`` is the
-  stored mission, ``generation`` counts accepted uploads, ``current_seq`` the current item.
-  ArduPilot habits are options: home at seq 0 (a download returns the current home there),
-  items stored as they arrive (a failed upload leaves a mix), re-request period 1 s and an
-  8 s upload timeout, non-INT frame numbers on download.
+- ``MissionReceiver(ReceiverOptions.ardupilot() | .px4() | .mavsdk())`` answers MISSION_COUNT
+  (requests items with MISSION_REQUEST_INT or, ArduPilot-style, MISSION_REQUEST), MISSION_ITEM(_INT),
+  MISSION_REQUEST_LIST / MISSION_REQUEST(_INT) (downloads, answered in kind), MISSION_CLEAR_ALL,
+  MISSION_SET_CURRENT. ``mission`` is the stored mission, each item as the flavour's storage model
+  (``Dialect.read_back``) stores and returns it; ``generation`` counts accepted uploads,
+  ``current_seq`` the current item. The options come from the flavour's ``Dialect``: home at
+  seq 0, what a wrong-seq item does (ACK INVALID_SEQUENCE / ignored / appended), whether items
+  overwrite the old mission as they arrive, the re-request cadence and when it gives up.
 """
 
 from __future__ import annotations
@@ -37,24 +40,24 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, Dialect, ItemRefused, WrongSeq
 from tigris_companion.autopilot.errors import MissionTransferError, VehicleMission
-from tigris_companion.autopilot.mavlink_ids import (
-    FRAME_MEANING,
-    FRAME_TO_NON_INT,
-    MavFrame,
-    MavMissionResult,
-    MavMissionType,
-)
+from tigris_companion.autopilot.mavlink_ids import MavFrame, MavMissionResult, MavMissionType
 from tigris_companion.autopilot.messages import Message, MissionItem, msg
 
 
 @dataclass(frozen=True)
 class Timeouts:
-    """Resend timeouts and retry count of the GCS side (defaults from the MAVLink spec)."""
+    """Timeouts and retry count of the GCS side (defaults from the MAVLink spec).
 
-    default_s: float = 1.5  # waiting for a reply to COUNT / REQUEST_LIST [s]
-    item_s: float = 0.25  # waiting for the next item request / item [s]
-    retries: int = 5  # resends without any answer before giving up
+    Download: an item is re-requested after ``item_s``. Upload: the vehicle drives, so ``item_s``
+    is the slack allowed on top of the vehicle's own re-request period for each expected
+    (re-)request, and ``retries`` how many of those may pass without one.
+    """
+
+    default_s: float = 1.5  # waiting for a reply to COUNT / REQUEST_LIST before resending it [s]
+    item_s: float = 0.25  # download: re-request an item; upload: slack per vehicle re-request [s]
+    retries: int = 5  # resends (or missed vehicle re-requests) without any answer before giving up
     stall_s: float = 8.0  # upload: give up when no new item was requested for this long [s]
 
     def __post_init__(self) -> None:
@@ -84,8 +87,12 @@ class MissionUploader:
         target_component: int,
         mission_type: int = MavMissionType.MISSION,
         timeouts: Timeouts = Timeouts(),
+        dialect: Dialect = ARDUPILOT,
     ):
+        """``dialect`` gives the vehicle's re-request cadence (default ArduPilot's, the slowest)."""
         self.items = [item.with_seq(i) if item.seq != i else item for i, item in enumerate(items)]
+        self.dialect = dialect
+        self.request_wait_s = dialect.rerequest_s + timeouts.item_s  # longest expected gap between requests [s]
         self.target_system = target_system
         self.target_component = target_component
         self.mission_type = int(mission_type)
@@ -147,7 +154,7 @@ class MissionUploader:
                 self.highest_requested = seq
                 self._progress_s = now_s
             self.last_requested = seq
-            self.next_deadline_s = now_s + self.timeouts.item_s
+            self.next_deadline_s = now_s + self.request_wait_s
             return [self._item_message(seq)]
         if message.name == "MISSION_ACK":
             result = int(message["type"])
@@ -175,19 +182,23 @@ class MissionUploader:
             return self._fail(stage, f"timeout: no new item requested for {self.timeouts.stall_s:g} s",
                               seq=self.last_requested)
         if self._retries_left <= 0:
-            what = {
-                "count": "no MISSION_REQUEST after MISSION_COUNT",
-                "items": "the vehicle stopped requesting items",
-                "ack": "no MISSION_ACK after the last item",
-            }[stage]
             seq = None if stage == "count" else self.last_requested
-            return self._fail(stage, f"timeout: {what} ({self.timeouts.retries} resends)", seq=seq)
+            if stage == "count":
+                return self._fail(stage, f"timeout: no MISSION_REQUEST after MISSION_COUNT "
+                                         f"({self.timeouts.retries} resends)")
+            what = "the vehicle stopped requesting items" if stage == "items" else "no MISSION_ACK after the last item"
+            silent_s = (self.timeouts.retries + 1) * self.request_wait_s
+            return self._fail(stage, f"timeout: {what} (no request for {silent_s:.2f} s, "
+                                     f"{self.dialect.name} re-requests every {self.dialect.rerequest_s:g} s)", seq=seq)
         self._retries_left -= 1
-        self.resends += 1
         if stage == "count":
+            self.resends += 1
             self.next_deadline_s = now_s + self.timeouts.default_s
             return [self._count_message()]
-        self.next_deadline_s = now_s + self.timeouts.item_s
+        self.next_deadline_s = now_s + self.request_wait_s
+        if not self.dialect.unsolicited_resends:
+            return []  # the vehicle asks again on its own; an item nobody asked for can corrupt it
+        self.resends += 1
         return [self._item_message(self.last_requested)]
 
 
@@ -295,35 +306,39 @@ class MissionDownloader:
 
 @dataclass(frozen=True)
 class ReceiverOptions:
-    """Behaviour of the vehicle side. Defaults are PX4-like; ``ardupilot()`` gives ArduPlane's."""
+    """Behaviour of the vehicle side: ``of(flavour)`` takes it from a ``Dialect`` (defaults: PX4)."""
 
-    request_int: bool = True  # request items with MISSION_REQUEST_INT (False: MISSION_REQUEST)
+    flavour: Dialect = PX4  # storage model (read_back), home at seq 0, wrong-seq rule, clear-all rule
+    request_int: bool = PX4.request_int  # request items with MISSION_REQUEST_INT (False: MISSION_REQUEST)
     max_items: int = 700  # COUNT above this: ACK NO_SPACE
-    home_at_seq0: bool = False  # seq 0 is home; a download returns the current home there
-    store_incrementally: bool = False  # write items as they arrive (a failed upload leaves a mix)
-    request_resend_s: float = 0.25  # re-request an item after this silence [s]
-    upload_timeout_s: float = 5.0  # cancel an upload (ACK OPERATION_CANCELLED) after this silence [s]
-    non_int_frames_on_download: bool = False  # return frame 3 for 6, 0 for 5, 10 for 11
-    clear_all_type_all_unsupported: bool = False  # MISSION_CLEAR_ALL with type 255: UNSUPPORTED
-    supported_frames: frozenset[int] = frozenset(int(f) for f in FRAME_MEANING)
+    request_resend_s: float = PX4.rerequest_s  # re-request an item after this silence [s]
+    upload_timeout_s: float | None = PX4.upload_timeout_s  # abandon an upload after this silence [s]
+    requests_per_item: int | None = PX4.requests_per_item  # ... or after this many requests for one item
 
     @classmethod
-    def ardupilot(cls, **overrides) -> ReceiverOptions:
-        """ArduPlane's habits (GCS_MAVLink/MissionItemProtocol.cpp, ArduPlane 4.7 SITL)."""
-        base = cls(
-            request_int=False,
-            home_at_seq0=True,
-            store_incrementally=True,
-            request_resend_s=1.0,
-            upload_timeout_s=8.0,
-            non_int_frames_on_download=True,
-            clear_all_type_all_unsupported=True,
-        )
+    def of(cls, flavour: Dialect, **overrides) -> ReceiverOptions:
+        base = cls(flavour=flavour, request_int=flavour.request_int, request_resend_s=flavour.rerequest_s,
+                   upload_timeout_s=flavour.upload_timeout_s, requests_per_item=flavour.requests_per_item)
         return replace(base, **overrides)
 
     @classmethod
+    def ardupilot(cls, **overrides) -> ReceiverOptions:
+        """ArduPlane's habits (GCS_MAVLink/MissionItemProtocol.cpp, AP_Mission.cpp)."""
+        return cls.of(ARDUPILOT, **overrides)
+
+    @classmethod
     def px4(cls, **overrides) -> ReceiverOptions:
-        return replace(cls(), **overrides)
+        """PX4's habits (src/modules/mavlink/mavlink_mission.cpp)."""
+        return cls.of(PX4, **overrides)
+
+    @classmethod
+    def mavsdk(cls, **overrides) -> ReceiverOptions:
+        """A vehicle on MAVSDK's MissionRawServer (mavlink_mission_transfer_server.cpp)."""
+        return cls.of(MAVSDK, **overrides)
+
+    @property
+    def home_at_seq0(self) -> bool:
+        return self.flavour.home_at_seq0
 
 
 class MissionReceiver:
@@ -347,6 +362,7 @@ class MissionReceiver:
         self._peer: tuple[int, int] = (0, 0)
         self._expected = 0
         self._count = 0
+        self._requests_for_expected = 0
         self._buffer: list[MissionItem] = []
         self._last_rx_s = 0.0
         self._last_request_s = 0.0
@@ -373,14 +389,21 @@ class MissionReceiver:
 
     def _request(self, now_s: float) -> Message:
         self._last_request_s = now_s
+        self._requests_for_expected += 1
         name = "MISSION_REQUEST_INT" if self.options.request_int else "MISSION_REQUEST"
         return msg(name, target_system=self._peer[0], target_component=self._peer[1], seq=self._expected, mission_type=0)
 
+    def _request_next(self, now_s: float) -> list[Message]:
+        self._requests_for_expected = 0
+        out = [self._request(now_s)]
+        self._update_deadline()
+        return out
+
     def _update_deadline(self) -> None:
         if self.receiving:
-            self.next_deadline_s = min(
-                self._last_request_s + self.options.request_resend_s, self._last_rx_s + self.options.upload_timeout_s
-            )
+            timeout_s = self.options.upload_timeout_s
+            self.next_deadline_s = min(self._last_request_s + self.options.request_resend_s,
+                                       float("inf") if timeout_s is None else self._last_rx_s + timeout_s)
         else:
             self.next_deadline_s = float("inf")
 
@@ -390,7 +413,7 @@ class MissionReceiver:
         self._update_deadline()
 
     def _complete(self, peer: tuple[int, int]) -> list[Message]:
-        if not self.options.store_incrementally:
+        if not self.options.flavour.store_incrementally:
             self.mission = list(self._buffer)
         self.generation += 1
         if self.current_seq >= len(self.mission):
@@ -433,55 +456,55 @@ class MissionReceiver:
         self._count = count
         self._expected = 0
         self._buffer = []
-        if self.options.store_incrementally:
+        if self.options.flavour.store_incrementally:
             self.mission = self.mission[:count]
         if count == 0:
             self.mission = []
             return self._complete(peer)
         self.receiving = True
         self._last_rx_s = now_s
-        out = [self._request(now_s)]
-        self._update_deadline()
-        return out
+        return self._request_next(now_s)
 
     def _item(self, peer: tuple[int, int], message: Message, now_s: float) -> list[Message]:
         if not self.receiving:
             return []  # a late duplicate after the transfer ended (ArduPilot stays silent)
         seq = int(message["seq"])
-        if seq != self._expected:
+        rule = self.options.flavour.wrong_seq
+        if seq != self._expected and rule is not WrongSeq.APPEND:
+            if rule is WrongSeq.IGNORE:
+                return []
             self.invalid_sequence_acks += 1
             return [self._ack(peer, MavMissionResult.INVALID_SEQUENCE)]
         if peer != self._peer:
             return [self._ack(peer, MavMissionResult.DENIED)]
-        item = MissionItem.from_message(message)
-        if item.frame not in self.options.supported_frames:
+        try:
+            item = self.options.flavour.read_back(MissionItem.from_message(message))
+        except ItemRefused as refused:
             self._stop_receiving()
-            return [self._ack(peer, MavMissionResult.UNSUPPORTED_FRAME)]
-        item = replace(item, current=0)
-        if self.options.store_incrementally:
+            return [self._ack(peer, refused.result)]
+        self._last_rx_s = now_s
+        if rule is WrongSeq.APPEND:
+            # MAVSDK: every item is appended; done when the one after the last expected arrives
+            self._buffer.append(item.with_seq(len(self._buffer)))
+            if self._expected + 1 == self._count:
+                return self._complete(peer)
+            self._expected = seq + 1
+            return self._request_next(now_s)
+        if self.options.flavour.store_incrementally:
             if seq < len(self.mission):
                 self.mission[seq] = item
             else:
                 self.mission.append(item)
         else:
             self._buffer.append(item)
-        self._last_rx_s = now_s
         self._expected += 1
         if self._expected >= self._count:
             return self._complete(peer)
-        out = [self._request(now_s)]
-        self._update_deadline()
-        return out
+        return self._request_next(now_s)
 
     def _stored_item(self, seq: int) -> MissionItem:
-        if self.options.home_at_seq0 and seq == 0 and self.home is not None:
-            item = self.home
-        else:
-            item = self.mission[seq]
-        item = replace(item, seq=seq, current=int(seq == self.current_seq))
-        if self.options.non_int_frames_on_download and item.frame in FRAME_TO_NON_INT:
-            item = replace(item, frame=int(FRAME_TO_NON_INT[MavFrame(item.frame)]))
-        return item
+        item = self.home if self.options.home_at_seq0 and seq == 0 and self.home is not None else self.mission[seq]
+        return replace(item, seq=seq, current=int(seq == self.current_seq))
 
     def _serve(self, peer: tuple[int, int], message: Message) -> list[Message]:
         if self.receiving:
@@ -495,7 +518,7 @@ class MissionReceiver:
         return [msg("MISSION_ITEM", **item.to_float_fields(peer[0], peer[1]))]
 
     def _clear_all(self, peer: tuple[int, int], mission_type: int) -> list[Message]:
-        if mission_type == MavMissionType.ALL and self.options.clear_all_type_all_unsupported:
+        if mission_type == MavMissionType.ALL and self.options.flavour.clear_all_type_all_unsupported:
             return [self._ack(peer, MavMissionResult.UNSUPPORTED, mission_type)]
         if mission_type not in (MavMissionType.MISSION, MavMissionType.ALL):
             return [self._ack(peer, MavMissionResult.UNSUPPORTED, mission_type)]
@@ -509,10 +532,12 @@ class MissionReceiver:
     def tick(self, now_s: float) -> list[Message]:
         if not self.receiving or now_s < self.next_deadline_s:
             return []
-        if now_s - self._last_rx_s >= self.options.upload_timeout_s:
+        timeout_s, limit = self.options.upload_timeout_s, self.options.requests_per_item
+        if (timeout_s is not None and now_s - self._last_rx_s >= timeout_s) or (
+                limit is not None and self._requests_for_expected >= limit):
             peer = self._peer
             self._stop_receiving()
-            return [self._ack(peer, MavMissionResult.OPERATION_CANCELLED)]
+            return [self._ack(peer, MavMissionResult.OPERATION_CANCELLED)] if self.options.flavour.cancel_ack else []
         out = [self._request(now_s)]
         self._update_deadline()
         return out

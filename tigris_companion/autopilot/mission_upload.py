@@ -17,12 +17,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
+from tigris_companion.autopilot.dialect import Dialect, dialect
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, VehicleMission
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavResult
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionUploader, Timeouts
-from tigris_companion.autopilot.modes import auto_mode
 from tigris_companion.autopilot.session import VehicleSession
 
 
@@ -34,6 +34,11 @@ class UploadConfig:
     set_current: int | None = None  # seq to make current after the verified upload (None: skip)
     set_auto: bool = False  # switch to AUTO after the verified upload, unless the mode changed meanwhile
     timeout_s: float = 120.0  # the whole operation's deadline [s]
+    transfer_attempts: int = 5  # transfers started (MISSION_COUNT) when the vehicle abandons one
+
+    def __post_init__(self) -> None:
+        if self.transfer_attempts < 1:
+            raise ValueError(f"transfer_attempts must be >= 1, got {self.transfer_attempts!r}")
 
 
 @dataclass
@@ -45,6 +50,7 @@ class UploadReport:
     mode: str | None = None
     stage_s: dict[str, float] = field(default_factory=dict)
     upload_resends: int = 0
+    upload_attempts: int = 0
     download_resends: int = 0
     notes: list[str] = field(default_factory=list)
 
@@ -68,7 +74,7 @@ def download_mission(session: VehicleSession, *, timeouts: Timeouts = Timeouts()
     return down.items
 
 
-def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTransferError, skip_seq0: bool,
+def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTransferError, model: Dialect,
             timeouts: Timeouts, deadline_s: float) -> MissionTransferError | None:
     """Download after an unclear failure: None if the vehicle provably holds ``items``."""
     try:
@@ -77,45 +83,66 @@ def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTra
         return error
     if down.error is not None:
         return error.with_vehicle_mission(VehicleMission.UNKNOWN, "read-back also failed")
-    if not differences(items, down.items, skip_seq0=skip_seq0):
+    if not differences(items, down.items, kind=model):
         return None
     return error.with_vehicle_mission(VehicleMission.UNKNOWN, "the read-back differs from the new mission")
+
+
+def _abandoned(err: MissionTransferError) -> bool:
+    """The vehicle went silent midway (gave the transfer up without a word); an error ACK stands."""
+    return err.stage == "items" and err.result is None
+
+
+def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect, config: UploadConfig,
+              deadline_s: float, report: UploadReport, progress: Callable[[str], None]) -> MissionUploader:
+    """MISSION_COUNT ... MISSION_ACK; a transfer the vehicle abandoned in silence is started again
+    (a MAVSDK server gives up without an ACK after 5 requests for one item; PX4 after 5 s)."""
+    attempt = 0
+    while True:
+        attempt += 1
+        report.upload_attempts = attempt
+        uploader = MissionUploader(items, target_system=session.target_system,
+                                   target_component=session.target_component, timeouts=config.timeouts,
+                                   dialect=model)
+        try:
+            session.run(uploader, deadline_s=deadline_s)
+        except LinkError as err:
+            holds = VehicleMission.OLD if uploader.requests_seen == 0 and attempt == 1 else VehicleMission.UNKNOWN
+            raise MissionTransferError("items" if uploader.requests_seen else "count", f"link: {err.reason}",
+                                       seq=uploader.last_requested if uploader.requests_seen else None,
+                                       vehicle_mission=holds) from err
+        report.upload_resends += uploader.resends
+        err = uploader.error
+        if err is None or not _abandoned(err) or attempt == config.transfer_attempts or session.link_lost():
+            return uploader
+        progress(f"upload: {err.reason}; starting the transfer again ({attempt + 1} of {config.transfer_attempts})")
 
 
 def upload_mission(
     session: VehicleSession,
     items: list[MissionItem],
     *,
-    kind: str,
+    kind: str | Dialect,
     config: UploadConfig = UploadConfig(),
     progress: Callable[[str], None] = lambda line: None,
 ) -> UploadReport:
-    """Upload, verify, set current, set mode (see the module docstring)."""
+    """Upload, verify, set current, set mode (see the module docstring). ``kind`` names the dialect."""
     clock = session.clock
     deadline = clock() + config.timeout_s
-    skip_seq0 = kind == "ardupilot"
+    model = dialect(kind)
     report = UploadReport(items=len(items))
     mode_at_start = session.state.custom_mode
 
     # 1. upload
     t0 = clock()
     progress(f"upload: sending {len(items)} items")
-    uploader = MissionUploader(items, target_system=session.target_system,
-                               target_component=session.target_component, timeouts=config.timeouts)
-    try:
-        session.run(uploader, deadline_s=deadline)
-    except LinkError as err:
-        holds = VehicleMission.OLD if uploader.requests_seen == 0 else VehicleMission.UNKNOWN
-        raise MissionTransferError("items" if uploader.requests_seen else "count", f"link: {err.reason}",
-                                   seq=uploader.last_requested if uploader.requests_seen else None,
-                                   vehicle_mission=holds) from err
-    report.upload_resends = uploader.resends
+    uploader = _transfer(session, items, model, config, deadline, report, progress)
     report.stage_s["upload"] = clock() - t0
     if uploader.error is not None:
         err = uploader.error
         if err.stage == "ack" and not session.link_lost():
             progress(f"upload: {err.reason}; reading the mission back to see what the vehicle holds")
-            settled = _settle(session, items, err, skip_seq0, config.timeouts, deadline)
+            settled = _settle(session, items, err, model, config.timeouts, deadline)
             if settled is not None:
                 raise settled from None
             report.notes.append("final MISSION_ACK lost; the read-back proves the vehicle holds the new mission")
@@ -136,10 +163,10 @@ def upload_mission(
             raise MissionTransferError("verify", f"link: {err.reason}", vehicle_mission=VehicleMission.UNKNOWN) from err
         if down.error is not None:
             raise down.error.with_vehicle_mission(VehicleMission.UNKNOWN, "the upload was acknowledged but cannot be read back")
-        diffs = differences(items, down.items, skip_seq0=skip_seq0)
+        diffs = differences(items, down.items, kind=model)
         if diffs:
-            more = f" (+{len(diffs) - 5} more)" if len(diffs) > 5 else ""
-            raise MissionTransferError("verify", "downloaded mission differs: " + "; ".join(diffs[:5]) + more,
+            raise MissionTransferError("verify", f"downloaded mission differs from what {model.name} stores, "
+                                       f"{len(diffs)} field(s):\n  " + "\n  ".join(diffs),
                                        vehicle_mission=VehicleMission.UNKNOWN)
         report.verified = True
         report.download_resends = down.resends
@@ -155,14 +182,14 @@ def upload_mission(
         progress(f"set current: MISSION_CURRENT = {report.current_seq}")
 
     # 4. mode
-    if config.set_auto and _switched_by_someone_else(session, kind, mode_at_start):
+    if config.set_auto and _switched_by_someone_else(session, model, mode_at_start):
         report.notes.append(f"AUTO not set: the vehicle changed to {session.state.mode} during the upload "
                             f"(another ground station or a failsafe), and that mode stands")
         progress(f"mode: {report.notes[-1]}")
     elif config.set_auto:
         t0 = clock()
         try:
-            report.mode = set_auto_mode(session, kind, config.command_timeouts, deadline)
+            report.mode = set_auto_mode(session, model, config.command_timeouts, deadline)
         except CommandError as err:
             raise CommandError(err.command, err.stage, f"{err.reason} (the vehicle holds the new, verified "
                                f"mission; only the mode change failed)", result=err.result) from err
@@ -171,10 +198,10 @@ def upload_mission(
     return report
 
 
-def _switched_by_someone_else(session: VehicleSession, kind: str, mode_at_start: int | None) -> bool:
+def _switched_by_someone_else(session: VehicleSession, model: Dialect, mode_at_start: int | None) -> bool:
     """The vehicle's newest mode is neither the one it had as the upload began nor AUTO."""
     now = session.state.custom_mode
-    return mode_at_start is not None and now not in (mode_at_start, auto_mode(kind).custom_mode)
+    return mode_at_start is not None and now not in (mode_at_start, model.auto_mode.custom_mode)
 
 
 NAV_COMMAND_LAST = 95  # MAV_CMD ids below this are NAV commands (MAV_CMD_NAV_LAST)
@@ -218,9 +245,9 @@ def set_current(session: VehicleSession, seq: int, timeouts: CommandTimeouts, de
                                vehicle_mission=VehicleMission.NEW)
 
 
-def set_auto_mode(session: VehicleSession, kind: str, timeouts: CommandTimeouts, deadline_s: float) -> str:
+def set_auto_mode(session: VehicleSession, kind: str | Dialect, timeouts: CommandTimeouts, deadline_s: float) -> str:
     """Switch to AUTO; confirmed by the HEARTBEAT's custom_mode. CommandError on failure."""
-    request = auto_mode(kind)
+    request = dialect(kind).auto_mode
 
     def confirmed(m) -> bool:
         return m.name == "HEARTBEAT" and int(m["custom_mode"]) == request.custom_mode

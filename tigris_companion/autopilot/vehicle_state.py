@@ -12,43 +12,20 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
-from tigris_companion.autopilot.mavlink_ids import (
-    ARDUPLANE_MODE_AUTO,
-    ARDUPLANE_MODE_GUIDED,
-    ARDUPLANE_MODE_LOITER,
-    ARDUPLANE_MODE_RTL,
-    INT_DEG_SCALE,
-    MAV_MODE_FLAG_SAFETY_ARMED,
-    MavAutopilot,
-)
+from tigris_companion.autopilot.dialect import DIALECTS, dialect_for_heartbeat
+from tigris_companion.autopilot.mavlink_ids import INT_DEG_SCALE, MAV_MODE_FLAG_SAFETY_ARMED
 from tigris_companion.autopilot.messages import Message
-
-ARDUPLANE_MODE_NAMES = {
-    0: "MANUAL", 1: "CIRCLE", 2: "STABILIZE", 3: "TRAINING", 4: "ACRO", 5: "FBWA", 6: "FBWB",
-    7: "CRUISE", 8: "AUTOTUNE", ARDUPLANE_MODE_AUTO: "AUTO", ARDUPLANE_MODE_RTL: "RTL",
-    ARDUPLANE_MODE_LOITER: "LOITER", 13: "TAKEOFF", 14: "AVOID_ADSB", ARDUPLANE_MODE_GUIDED: "GUIDED",
-}
-PX4_MAIN_MODE_NAMES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
-PX4_AUTO_SUB_MODE_NAMES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
 
 
 def autopilot_kind(autopilot: int) -> str:
-    """``ardupilot``, ``px4`` or ``other`` from HEARTBEAT.autopilot."""
-    if autopilot == MavAutopilot.ARDUPILOTMEGA:
-        return "ardupilot"
-    if autopilot == MavAutopilot.PX4:
-        return "px4"
-    return "other"
+    """The dialect name (``ardupilot``, ``px4``) of HEARTBEAT.autopilot, or ``other``."""
+    known = dialect_for_heartbeat(autopilot)
+    return "other" if known is None else known.name
 
 
 def mode_name(kind: str, custom_mode: int) -> str:
-    if kind == "ardupilot":
-        return ARDUPLANE_MODE_NAMES.get(custom_mode, f"MODE({custom_mode})")
-    if kind == "px4":
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        name = PX4_MAIN_MODE_NAMES.get(main, f"MAIN({main})")
-        return f"{name}.{PX4_AUTO_SUB_MODE_NAMES.get(sub, sub)}" if main == 4 else name
-    return f"MODE({custom_mode})"
+    known = DIALECTS.get(kind)
+    return f"MODE({custom_mode})" if known is None else known.mode_names(custom_mode)
 
 
 def _finite(*values: float) -> bool:

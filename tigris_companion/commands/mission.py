@@ -7,6 +7,7 @@ from pathlib import Path
 
 from tigris_companion.autopilot import safety
 from tigris_companion.autopilot.cli_support import add_mission_arguments, mission_options, safety_limits
+from tigris_companion.autopilot.dialect import DIALECTS, dialect
 from tigris_companion.autopilot.export import qgc_plan_text, wpl_text
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import plan_to_items
@@ -30,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", type=Path, help="plan.json written by `tigris-companion plan`")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE",
                         help="mission.plan (QGroundControl) or mission.waypoints (QGC WPL 110, Mission Planner)")
-    parser.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+    parser.add_argument("--autopilot", choices=tuple(DIALECTS), default="ardupilot",
                         help="item layout: ArduPilot has a home placeholder at seq 0, PX4 does not (default ardupilot)")
     add_mission_arguments(parser)
 
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         text = wpl_text(items, kind=args.autopilot, home=home)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text, encoding="utf-8")
-    waypoints = sum(1 for i in items if i.command == MavCmd.NAV_WAYPOINT) - (1 if args.autopilot == "ardupilot" else 0)
+    waypoints = sum(1 for i in dialect(args.autopilot).flown(items) if i.command == MavCmd.NAV_WAYPOINT)
     print(f"{len(items)} items ({waypoints} waypoints from {len(plan.poses_enu)} poses, "
           f"chord deviation <= {args.max_deviation_m:g} m), safety checks passed")
     print(f"wrote {args.out} ({'QGroundControl plan' if fmt == 'qgc-plan' else 'QGC WPL 110'})")

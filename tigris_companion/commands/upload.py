@@ -16,6 +16,7 @@ from tigris_companion.autopilot.cli_support import (
     protocol_timeouts,
     safety_limits,
 )
+from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.plan_file import load_plan
@@ -34,7 +35,7 @@ class AutopilotKindError(TigrisError):
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", type=Path, help="plan.json written by `tigris-companion plan`")
-    parser.add_argument("--autopilot", choices=("auto", "ardupilot", "px4"), default="auto",
+    parser.add_argument("--autopilot", choices=("auto", *DIALECTS), default="auto",
                         help="item layout and mode numbers (default: from the vehicle's HEARTBEAT)")
     parser.add_argument("--set-auto", action="store_true", help="switch to AUTO after the verified upload")
     parser.add_argument("--no-set-current", action="store_true",
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         state = session.state
         kind = state.kind if args.autopilot == "auto" else args.autopilot
-        if kind not in ("ardupilot", "px4"):
+        if kind not in DIALECTS:
             raise AutopilotKindError(str(state.kind))
         print(f"link: HEARTBEAT from {args.target_system}/{args.target_component}: {kind}, mode {state.mode}, "
               f"{'armed' if state.armed else 'disarmed'}")
