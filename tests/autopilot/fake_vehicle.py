@@ -18,8 +18,8 @@ and sends back are the ones the real autopilot's conversion functions produce. P
   0.5 s, gives up silently after 5 requests for one item; fields kept as received.
 
 Faults (``Faults``): refuse the upload (DENIED), an error ACK when item k arrives, stall
-before requesting item k, a download that differs at seq k, lost final ACK, garbage bytes on
-the link, no DO_SET_MISSION_CURRENT support; ``restart()`` closes and reopens the endpoint.
+before requesting item k, a download that differs at seq k, a wrong storage rule (every field
+kept as sent), lost final ACK, garbage bytes on the link, no DO_SET_MISSION_CURRENT support; ``restart()`` closes and reopens the endpoint.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import os
 import select
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pymavlink import mavutil
@@ -56,6 +56,7 @@ class Faults:
     no_set_current_command: bool = False
     no_message_interval: bool = False  # an old autopilot: only REQUEST_DATA_STREAM
     deny_mode: bool = False  # DO_SET_MODE answered MAV_RESULT_DENIED
+    store_as_sent: bool = False  # a deliberately wrong storage rule: every field kept as uploaded
 
 
 def _home_item() -> MissionItem:
@@ -247,7 +248,7 @@ class FakeVehicle:
         sent = MissionItem(seq=m.seq, command=m.command, frame=m.frame, param1=m.param1, param2=m.param2,
                            param3=m.param3, param4=m.param4, x=int(x), y=int(y), z=m.z, autocontinue=m.autocontinue)
         try:
-            item = self.flavour.read_back(sent)
+            item = replace(sent, current=0) if self.faults.store_as_sent else self.flavour.read_back(sent)
         except ItemRefused as refused:
             self.receiving = False
             return self._ack(int(refused.result), peer)

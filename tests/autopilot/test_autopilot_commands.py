@@ -48,6 +48,24 @@ def test_mission_usage_config_and_safety_errors(plan_file, unsafe_plan_file, tmp
     assert "outside the band [150, 200]" in err and "Traceback" not in err
 
 
+def test_upload_names_every_field_a_wrong_storage_rule_changed(plan_file, capsys):
+    """A vehicle that keeps every field as sent is not ArduPilot: AP_Mission.cpp
+    mission_cmd_to_mavlink_int returns DO_CHANGE_SPEED with frame 0 and x = y = z = 0 and every
+    located item with its non-INT frame; `upload` prints each differing field of each item."""
+    with FakeVehicle(profile="ardupilot", faults=Faults(store_as_sent=True)) as vehicle:
+        code = main(["upload", str(plan_file), "--connect", vehicle.url, "--set-auto", "--timeout-s", "30"])
+        assert vehicle.custom_mode != 10, "no AUTO on an unverified mission"
+    captured = capsys.readouterr()
+    assert code == ExitCode.MISSION
+    lines = [line.strip() for line in captured.err.splitlines()]
+    n_items = sum(1 for line in captured.out.splitlines() if line.startswith("upload: sending"))
+    assert n_items == 1
+    assert "seq 1: frame is 2, expected 0 (sent 2)" in lines  # the ArduPlane 4.7 report, now complete
+    flown = [line for line in lines if line.startswith("seq ") and ": frame is 6, expected 3" in line]
+    assert len(flown) == 9  # all 8 waypoints and the loiter, not only the first difference
+    assert any("differs from what ardupilot stores, 10 field(s)" in line for line in lines)
+
+
 @pytest.mark.parametrize("profile", ["ardupilot", "px4"])
 def test_upload_prints_stages_and_flies_auto(plan_file, profile, capsys):
     with FakeVehicle(profile=profile) as vehicle:

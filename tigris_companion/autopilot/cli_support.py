@@ -47,9 +47,13 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("mission protocol (defaults from the MAVLink spec; raise them on slow radios)")
-    g.add_argument("--default-timeout-ms", type=positive(float), default=1500.0, metavar="MS")
-    g.add_argument("--item-timeout-ms", type=positive(float), default=250.0, metavar="MS")
-    g.add_argument("--retries", type=non_negative(int), default=5, metavar="N")
+    g.add_argument("--default-timeout-ms", type=positive(float), default=1500.0, metavar="MS",
+                   help="resend MISSION_COUNT / MISSION_REQUEST_LIST after this silence (default 1500)")
+    g.add_argument("--item-timeout-ms", type=positive(float), default=250.0, metavar="MS",
+                   help="download: re-request an item after this; upload: slack on top of the autopilot's own "
+                        "re-request period (ArduPilot 1 s, PX4 0.25 s) per expected request (default 250)")
+    g.add_argument("--retries", type=non_negative(int), default=5, metavar="N",
+                   help="resends, or missed autopilot re-requests during an upload, before giving up (default 5)")
 
 
 def mission_options(args: argparse.Namespace, kind: str, plan: PlanFile, home=None) -> MissionOptions:
