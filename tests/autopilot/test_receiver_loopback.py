@@ -6,6 +6,7 @@ import threading
 
 import pytest
 
+from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.loopback import LossyUdpProxy, ReceiverEndpoint
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame
@@ -38,7 +39,7 @@ def test_receiver_takes_an_upload_and_serves_it_back(scheme, options):
         session = _session(vehicle.url)
         try:
             session.wait_heartbeat(5.0)
-            assert session.state.kind == ("ardupilot" if options.home_at_seq0 else "px4")
+            assert dialect(session.state.kind).home_at_seq0 == options.home_at_seq0
             up = session.run(MissionUploader(items, target_system=1, target_component=1, dialect=options.flavour))
             assert up.succeeded, up.error
             down = session.run(MissionDownloader(target_system=1, target_component=1))

@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 from plan_builders import ORIGIN, plan_dict
 
+from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.export import parse_wpl, qgc_plan_text, wpl_text
 from tigris_companion.autopilot.mavlink_ids import FRAME_TO_NON_INT
@@ -21,7 +22,7 @@ def _setup(kind="ardupilot", **plan_kw):
     plan = plan_from_dict(plan_dict(**plan_kw))
     items = plan_to_items(plan, MissionOptions(kind=kind))
     limits = SafetyLimits(polygon_en_m=plan.polygon_en_m, origin=plan.origin, alt_min_agl_m=plan.alt_min_agl_m,
-                          alt_max_agl_m=plan.alt_max_agl_m, margin_m=50.0, skip_seq0=kind == "ardupilot")
+                          alt_max_agl_m=plan.alt_max_agl_m, margin_m=50.0, skip_seq0=dialect(kind).home_at_seq0)
     return plan, items, limits
 
 

@@ -10,6 +10,7 @@ import pytest
 import vehicle_contract
 from fake_vehicle import FakeVehicle, Faults
 
+from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, dialect, dialect_for_heartbeat
 from tigris_companion.autopilot.errors import MissionTransferError, VehicleMission
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.loopback import LossyUdpProxy
@@ -31,8 +32,8 @@ def _upload(url, profile, **config):
         session.link.close()
 
 
-def _flown(profile, stored):
-    return stored[1:] if profile == "ardupilot" else stored
+def _flown(kind, stored):
+    return dialect(kind).flown(stored)
 
 
 @pytest.mark.slow
@@ -41,10 +42,10 @@ def test_20_percent_loss_each_way_still_uploads_and_verifies(profile, seed):
     """Through a lossy UDP proxy the uploader only answers requests, so the MAVSDK rule (every
     item appended, mavlink_mission_transfer_server.cpp process_mission_item_int) holds the right
     items too; the vehicle's own re-requests (1 s ArduPilot, 0.25 s PX4, 0.5 s MAVSDK) drive it."""
-    kind = "ardupilot" if profile == "ardupilot" else "px4"
+    kind = dialect_for_heartbeat(VEHICLE_FLAVOURS[profile].autopilot).name  # a MAVSDK vehicle says PX4
     with FakeVehicle(profile=profile, heartbeat_hz=4.0) as vehicle:
         with LossyUdpProxy(("127.0.0.1", vehicle.port), loss=0.2, seed=seed) as proxy:
-            items, report, _ = _upload(proxy.url, kind, timeouts=RADIO, set_current=1 if kind == "ardupilot" else 0)
+            items, report, _ = _upload(proxy.url, kind, timeouts=RADIO, set_current=dialect(kind).first_new_item)
             assert proxy.dropped > 0
         assert report.verified and report.current_seq is not None
         stored = vehicle.snapshot()
@@ -191,7 +192,7 @@ def test_a_mode_change_during_the_upload_is_not_overridden_by_auto(profile, loit
 
         try:
             report = upload_mission(session, vehicle_contract.contract_items(profile), kind=profile,
-                                    config=UploadConfig(set_current=1 if profile == "ardupilot" else 0, set_auto=True),
+                                    config=UploadConfig(set_current=dialect(profile).first_new_item, set_auto=True),
                                     progress=operator_switches)
         finally:
             session.link.close()

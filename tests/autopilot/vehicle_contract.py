@@ -17,6 +17,7 @@ import math
 
 from plan_builders import plan_dict
 
+from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER, MavMissionResult
 from tigris_companion.autopilot.messages import MissionItem, msg
@@ -48,7 +49,7 @@ def check_heartbeat(url: str) -> str:
     session = connect(url)
     try:
         state = session.state
-        assert state.kind in ("ardupilot", "px4"), f"HEARTBEAT.autopilot not ArduPilot/PX4: {state.kind}"
+        assert state.kind in DIALECTS, f"HEARTBEAT.autopilot not ArduPilot/PX4: {state.kind}"
         assert state.vehicle_type == 1, f"HEARTBEAT.type {state.vehicle_type} is not MAV_TYPE_FIXED_WING"
         assert state.mode is not None
         return state.kind

@@ -1,14 +1,15 @@
 """Upload a mission the careful way, over a live ``VehicleSession``.
 
-Stages, each reported through ``progress``: upload (MISSION_COUNT ... MISSION_ACK), verify
-(download and compare), set current (MAV_CMD_DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT as
-fallback, confirmed by MISSION_CURRENT), and optionally mode AUTO (MAV_CMD_DO_SET_MODE,
-confirmed by HEARTBEAT). AUTO is not set over a mode change made during the upload by someone
-else (another ground station, a failsafe): their choice stands. Any failure raises a named
-error; for mission errors ``vehicle_mission`` says whether the vehicle holds the new mission,
-the old one, or an unknown mix. When the outcome of an upload is unknown and the link still
-works, the mission is downloaded to settle it: a lost final ACK with an exact read-back counts
-as uploaded.
+Stages, each reported through ``progress``: upload (MISSION_COUNT ... MISSION_ACK; a transfer
+the vehicle abandons in silence is started again, up to ``transfer_attempts``), verify
+(download and compare through the dialect's storage model, every differing field named), set
+current (MAV_CMD_DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT as fallback, confirmed by
+MISSION_CURRENT), and optionally mode AUTO (MAV_CMD_DO_SET_MODE, confirmed by HEARTBEAT). AUTO
+is not set over a mode change made during the upload by someone else (another ground station,
+a failsafe): their choice stands. Any failure raises a named error; for mission errors
+``vehicle_mission`` says whether the vehicle holds the new mission, the old one, or an unknown
+mix. When the outcome of an upload is unknown and the link still works, the mission is
+downloaded to settle it: a lost final ACK with an exact read-back counts as uploaded.
 """
 
 from __future__ import annotations
