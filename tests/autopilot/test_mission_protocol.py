@@ -6,9 +6,12 @@ real loopback sockets in test_receiver_loopback.py.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from tigris_companion.autopilot.dialect import ARDUPILOT, PX4
 from tigris_companion.autopilot.errors import VehicleMission
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame, MavMissionResult
 from tigris_companion.autopilot.messages import Message, MissionItem, msg
@@ -210,3 +213,57 @@ def test_uploader_serves_out_of_order_and_legacy_requests():
         assert out[0].name == "MISSION_ITEM_INT" and MissionItem.from_message(out[0]) == items[seq]
     up.handle(_stamp(msg("MISSION_ACK", type=0), VEHICLE), 0.2)
     assert up.succeeded
+
+
+@pytest.mark.parametrize("model", [ARDUPILOT, PX4], ids=["ardupilot", "px4"])
+def test_uploader_sends_no_item_nobody_asked_for_and_times_out_on_the_vehicle_cadence(model):
+    """ArduPilot re-requests after 1 s (GCS_MAVLink/MissionItemProtocol.cpp update()), PX4 after
+    250 ms (mavlink_mission.h MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT): the uploader waits retries + 1
+    of those periods plus item_s, silently, then gives up."""
+    timeouts = Timeouts(retries=3)
+    up = MissionUploader(_items(3), target_system=1, target_component=1, timeouts=timeouts, dialect=model)
+    up.start(0.0)
+    assert [m.name for m in up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=0), VEHICLE), 0.0)] == ["MISSION_ITEM_INT"]
+    sent, now = [], 0.0
+    while not up.done:
+        now = round(now + 0.01, 2)
+        sent += up.tick(now)
+    assert sent == [] and up.resends == 0
+    assert now == pytest.approx(4 * (model.rerequest_s + timeouts.item_s), abs=0.02)
+    assert up.error.stage == "items" and "the vehicle stopped requesting items" in up.error.reason
+
+
+def test_a_dialect_that_needs_unsolicited_resends_gets_them():
+    up = MissionUploader(_items(3), target_system=1, target_component=1, timeouts=Timeouts(retries=2),
+                         dialect=replace(PX4, unsolicited_resends=True))
+    up.start(0.0)
+    up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=1), VEHICLE), 0.0)
+    assert [m["seq"] for m in up.tick(0.51)] == [1] and up.resends == 1
+
+
+def test_mavsdk_rule_appends_a_duplicate_and_ends_with_a_wrong_mission():
+    """mavlink/MAVSDK mavlink_mission_transfer_server.cpp ReceiveIncomingMission::process_mission_item_int
+    pushes every MISSION_ITEM_INT and sets the next seq to seq + 1: one unsolicited duplicate of
+    item 0 leaves four items for a COUNT of 3 (why the uploader never sends one)."""
+    items = _items(3)
+    vehicle = MissionReceiver(ReceiverOptions.mavsdk())
+    vehicle.handle(_stamp(msg("MISSION_COUNT", count=3), GCS), 0.0)
+    out = []
+    for item in (items[0], items[0], items[1], items[2]):
+        out = vehicle.handle(_stamp(msg("MISSION_ITEM_INT", **item.to_int_fields(1, 1)), GCS), 0.1)
+    assert out[0].name == "MISSION_ACK" and out[0]["type"] == MavMissionResult.ACCEPTED
+    assert [i.x for i in vehicle.mission] == [items[0].x, items[0].x, items[1].x, items[2].x]
+    assert differences(items, vehicle.mission, kind="px4")[0] == "count: uploaded 3 items, vehicle holds 4"
+
+
+def test_mavsdk_rule_gives_up_silently_after_five_requests():
+    """process_timeout: re-request every timeout_s (0.5 s) until retries (5) requests were sent,
+    then Result::Timeout without any MISSION_ACK to the ground station."""
+    vehicle = MissionReceiver(ReceiverOptions.mavsdk())
+    requests = vehicle.handle(_stamp(msg("MISSION_COUNT", count=3), GCS), 0.0)
+    now = 0.0
+    while vehicle.receiving:
+        now = round(now + 0.01, 2)
+        requests += vehicle.tick(now)
+    assert [m.name for m in requests] == ["MISSION_REQUEST_INT"] * 5
+    assert now == pytest.approx(2.5, abs=0.02)
