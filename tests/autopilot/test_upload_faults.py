@@ -78,8 +78,26 @@ def test_stall_mid_upload_is_a_clear_timeout_after_a_second_transfer(profile, pe
     assert err.exit_code == ExitCode.MISSION
 
 
+def test_a_cancelled_transfer_is_started_again():
+    """ArduPilot answers OPERATION_CANCELLED when it gives an upload up (8 s without an item,
+    MissionItemProtocol.cpp update()): the upload starts a new transfer, up to transfer_attempts."""
+    faults = Faults(error_ack_at_seq=5, error_ack_result=15)
+    lines = []
+    with FakeVehicle(profile="ardupilot", faults=faults) as vehicle:
+        session = vehicle_contract.connect(vehicle.url)
+        try:
+            with pytest.raises(MissionTransferError) as info:
+                upload_mission(session, vehicle_contract.contract_items("ardupilot"), kind="ardupilot",
+                               config=UploadConfig(transfer_attempts=3), progress=lines.append)
+        finally:
+            session.link.close()
+        counts = vehicle.received.count("MISSION_COUNT")
+    assert (info.value.stage, info.value.seq, info.value.result) == ("items", 5, "MAV_MISSION_OPERATION_CANCELLED")
+    assert counts == 3 and sum("starting the transfer again" in line for line in lines) == 2
+
+
 @pytest.mark.parametrize("profile,result,name", [("ardupilot", 4, "MAV_MISSION_NO_SPACE"),
-                                                  ("px4", 15, "MAV_MISSION_OPERATION_CANCELLED")])
+                                                  ("px4", 1, "MAV_MISSION_ERROR")])
 def test_error_ack_mid_upload_stops_with_seq_and_result(profile, result, name):
     with FakeVehicle(profile=profile, faults=Faults(error_ack_at_seq=5, error_ack_result=result)) as vehicle:
         with pytest.raises(MissionTransferError) as info:

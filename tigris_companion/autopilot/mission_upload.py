@@ -1,15 +1,16 @@
 """Upload a mission the careful way, over a live ``VehicleSession``.
 
 Stages, each reported through ``progress``: upload (MISSION_COUNT ... MISSION_ACK; a transfer
-the vehicle abandons in silence is started again, up to ``transfer_attempts``), verify
-(download and compare through the dialect's storage model, every differing field named), set
-current (MAV_CMD_DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT as fallback, confirmed by
-MISSION_CURRENT), and optionally mode AUTO (MAV_CMD_DO_SET_MODE, confirmed by HEARTBEAT). AUTO
-is not set over a mode change made during the upload by someone else (another ground station,
-a failsafe): their choice stands. Any failure raises a named error; for mission errors
-``vehicle_mission`` says whether the vehicle holds the new mission, the old one, or an unknown
-mix. When the outcome of an upload is unknown and the link still works, the mission is
-downloaded to settle it: a lost final ACK with an exact read-back counts as uploaded.
+the vehicle abandons, in silence or with OPERATION_CANCELLED, is started again, up to
+``transfer_attempts``), verify (download and compare through the dialect's storage model, every
+differing field named), set current (MAV_CMD_DO_SET_MISSION_CURRENT, MISSION_SET_CURRENT as
+fallback, confirmed by MISSION_CURRENT), and optionally mode AUTO (MAV_CMD_DO_SET_MODE,
+confirmed by HEARTBEAT). AUTO is not set over a mode change made during the upload by someone
+else (another ground station, a failsafe): their choice stands. Any failure raises a named
+error; for mission errors ``vehicle_mission`` says whether the vehicle holds the new mission,
+the old one, or an unknown mix. When the outcome of an upload is unknown and the link still
+works, the mission is downloaded to settle it: a lost final ACK with an exact read-back counts
+as uploaded.
 """
 
 from __future__ import annotations
@@ -90,14 +91,16 @@ def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTra
 
 
 def _abandoned(err: MissionTransferError) -> bool:
-    """The vehicle went silent midway (gave the transfer up without a word); an error ACK stands."""
-    return err.stage == "items" and err.result is None
+    """The vehicle gave the transfer up midway: silence, or ArduPilot's OPERATION_CANCELLED after
+    8 s without an item (MissionItemProtocol.cpp update()). Any other error ACK stands."""
+    return err.stage == "items" and err.result in (None, "MAV_MISSION_OPERATION_CANCELLED")
 
 
 def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect, config: UploadConfig,
               deadline_s: float, report: UploadReport, progress: Callable[[str], None]) -> MissionUploader:
-    """MISSION_COUNT ... MISSION_ACK; a transfer the vehicle abandoned in silence is started again
-    (a MAVSDK server gives up without an ACK after 5 requests for one item; PX4 after 5 s)."""
+    """MISSION_COUNT ... MISSION_ACK; a transfer the vehicle abandoned is started again (a MAVSDK
+    server gives up without an ACK after 5 requests for one item, ArduPilot with
+    OPERATION_CANCELLED after 8 s without an item)."""
     attempt = 0
     while True:
         attempt += 1
