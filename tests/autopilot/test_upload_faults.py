@@ -10,6 +10,7 @@ import pytest
 import vehicle_contract
 from fake_vehicle import FakeVehicle, Faults
 
+from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, dialect, dialect_for_heartbeat
 from tigris_companion.autopilot.errors import MissionTransferError, VehicleMission
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.loopback import LossyUdpProxy
@@ -31,43 +32,72 @@ def _upload(url, profile, **config):
         session.link.close()
 
 
-def _flown(profile, stored):
-    return stored[1:] if profile == "ardupilot" else stored
+def _flown(kind, stored):
+    return dialect(kind).flown(stored)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("profile,seed", [("ardupilot", 11), ("px4", 12)])
+@pytest.mark.parametrize("profile,seed", [("ardupilot", 11), ("px4", 12), ("mavsdk", 13)])
 def test_20_percent_loss_each_way_still_uploads_and_verifies(profile, seed):
+    """Through a lossy UDP proxy the uploader only answers requests, so the MAVSDK rule (every
+    item appended, mavlink_mission_transfer_server.cpp process_mission_item_int) holds the right
+    items too; the vehicle's own re-requests (1 s ArduPilot, 0.25 s PX4, 0.5 s MAVSDK) drive it."""
+    kind = dialect_for_heartbeat(VEHICLE_FLAVOURS[profile].autopilot).name  # a MAVSDK vehicle says PX4
     with FakeVehicle(profile=profile, heartbeat_hz=4.0) as vehicle:
         with LossyUdpProxy(("127.0.0.1", vehicle.port), loss=0.2, seed=seed) as proxy:
-            items, report, _ = _upload(proxy.url, profile, timeouts=RADIO, set_current=1 if profile == "ardupilot" else 0)
+            items, report, _ = _upload(proxy.url, kind, timeouts=RADIO, set_current=dialect(kind).first_new_item)
             assert proxy.dropped > 0
         assert report.verified and report.current_seq is not None
         stored = vehicle.snapshot()
         assert len(stored) == len(items)
-        assert [(s.x, s.y) for s in _flown(profile, stored)] == [(i.x, i.y) for i in _flown(profile, items)]
+        assert [(s.x, s.y) for s in _flown(kind, stored)] == [(i.x, i.y) for i in _flown(kind, items)]
 
 
-@pytest.mark.parametrize("profile", ["ardupilot", "px4"])
-def test_stall_mid_upload_is_a_clear_timeout(profile):
+@pytest.mark.slow
+@pytest.mark.parametrize("profile,period_s", [("ardupilot", 1.25), ("px4", 0.5)])
+def test_stall_mid_upload_is_a_clear_timeout_after_a_second_transfer(profile, period_s):
+    """A vehicle that stops re-requesting (ArduPilot every 1 s, MissionItemProtocol.cpp update();
+    PX4 every 250 ms, mavlink_mission.cpp send()) is given retries + 1 of its periods (+ item_s),
+    then the transfer is started again with MISSION_COUNT; the second one stalls too."""
+    lines = []
     with FakeVehicle(profile=profile, faults=Faults(stall_at_seq=4)) as vehicle:
         session = vehicle_contract.connect(vehicle.url)
         try:
             with pytest.raises(MissionTransferError) as info:
                 upload_mission(session, vehicle_contract.contract_items(profile), kind=profile,
-                               config=UploadConfig(timeout_s=60.0))
+                               config=UploadConfig(timeout_s=60.0, transfer_attempts=2), progress=lines.append)
         finally:
             session.link.close()
+        counts = vehicle.received.count("MISSION_COUNT")
     err = info.value
     assert err.stage == "items" and err.seq == 3 and err.result is None
-    # the protocol's own timeout fired (retries without an answer), not the operation deadline
-    assert "timeout: the vehicle stopped requesting items (5 resends)" in err.reason
+    # the protocol's own timeout fired (the vehicle's cadence, 6 periods), not the operation deadline
+    assert f"timeout: the vehicle stopped requesting items (no request for {6 * period_s:.2f} s" in err.reason
+    assert counts == 2 and any("starting the transfer again (2 of 2)" in line for line in lines)
     assert err.vehicle_mission is VehicleMission.UNKNOWN and "MIX" in str(err)
     assert err.exit_code == ExitCode.MISSION
 
 
+def test_a_cancelled_transfer_is_started_again():
+    """ArduPilot answers OPERATION_CANCELLED when it gives an upload up (8 s without an item,
+    MissionItemProtocol.cpp update()): the upload starts a new transfer, up to transfer_attempts."""
+    faults = Faults(error_ack_at_seq=5, error_ack_result=15)
+    lines = []
+    with FakeVehicle(profile="ardupilot", faults=faults) as vehicle:
+        session = vehicle_contract.connect(vehicle.url)
+        try:
+            with pytest.raises(MissionTransferError) as info:
+                upload_mission(session, vehicle_contract.contract_items("ardupilot"), kind="ardupilot",
+                               config=UploadConfig(transfer_attempts=3), progress=lines.append)
+        finally:
+            session.link.close()
+        counts = vehicle.received.count("MISSION_COUNT")
+    assert (info.value.stage, info.value.seq, info.value.result) == ("items", 5, "MAV_MISSION_OPERATION_CANCELLED")
+    assert counts == 3 and sum("starting the transfer again" in line for line in lines) == 2
+
+
 @pytest.mark.parametrize("profile,result,name", [("ardupilot", 4, "MAV_MISSION_NO_SPACE"),
-                                                  ("px4", 15, "MAV_MISSION_OPERATION_CANCELLED")])
+                                                  ("px4", 1, "MAV_MISSION_ERROR")])
 def test_error_ack_mid_upload_stops_with_seq_and_result(profile, result, name):
     with FakeVehicle(profile=profile, faults=Faults(error_ack_at_seq=5, error_ack_result=result)) as vehicle:
         with pytest.raises(MissionTransferError) as info:
@@ -99,7 +129,7 @@ def test_download_that_differs_is_detected(profile):
             _upload(vehicle.url, profile, set_current=1, set_auto=True)
         assert vehicle.custom_mode not in (10, (4 << 16) | (4 << 24)), "no mode change after a failed verify"
     err = info.value
-    assert err.stage == "verify" and "seq 4: altitude" in err.reason
+    assert err.stage == "verify" and "seq 4: z is" in err.reason
     assert err.vehicle_mission is VehicleMission.UNKNOWN
 
 
@@ -180,7 +210,7 @@ def test_a_mode_change_during_the_upload_is_not_overridden_by_auto(profile, loit
 
         try:
             report = upload_mission(session, vehicle_contract.contract_items(profile), kind=profile,
-                                    config=UploadConfig(set_current=1 if profile == "ardupilot" else 0, set_auto=True),
+                                    config=UploadConfig(set_current=dialect(profile).first_new_item, set_auto=True),
                                     progress=operator_switches)
         finally:
             session.link.close()

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, Dialect, dialect
 from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.messages import MissionItem
@@ -63,12 +64,13 @@ PX4_PARAMS: dict[str, tuple[ParamSpec, ...]] = {
 }
 
 
-def param_specs(kind: str) -> dict[str, tuple[ParamSpec, ...]]:
-    if kind == "ardupilot":
-        return ARDUPLANE_PARAMS
-    if kind == "px4":
-        return PX4_PARAMS
-    raise ValueError(f"no parameter names known for autopilot kind {kind!r}")
+PARAMS_BY_DIALECT = {ARDUPILOT.name: ARDUPLANE_PARAMS, PX4.name: PX4_PARAMS,
+                     MAVSDK.name: PX4_PARAMS}  # a vehicle on MAVSDK's mission server presents itself as PX4
+
+
+def param_specs(kind: str | Dialect) -> dict[str, tuple[ParamSpec, ...]]:
+    """The parameters read for ``kind``'s limits; DialectError for an unknown autopilot."""
+    return PARAMS_BY_DIALECT[dialect(kind).name]
 
 
 def default_params(kind: str) -> dict[str, float]:

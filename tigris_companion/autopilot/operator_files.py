@@ -17,6 +17,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.plan_file import PlanFile
 from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission
 from tigris_companion.config import Mission, load_mission
@@ -55,7 +56,7 @@ class OperatorLimits:
     def safety_limits(self, kind: str, home_alt_amsl_m: float | None = None) -> SafetyLimits:
         return limits_for_mission(self.mission, band_agl_m=self.band_agl_m, margin_m=self.margin_m,
                                   max_items=self.max_items, home_alt_amsl_m=home_alt_amsl_m,
-                                  skip_seq0=kind == "ardupilot")
+                                  skip_seq0=dialect(kind).home_at_seq0)
 
 
 def _candidates(plan: PlanFile, explicit: Path | None) -> list[Path]:

@@ -95,7 +95,7 @@ def table_md(rows: list[dict], planners: list[str], title: str, anytime: list[di
             out += [f"| difference vs {name} | " + " | ".join(diff) + " |",
                     f"| percent difference vs {name} | " + " | ".join(pct) + " |",
                     f"| p (one-sided Welch t, TIGRIS > {name}) | " + " | ".join(pv) + " |",
-                    f"| p (one-sided paired t on the same scenarios) | " + " | ".join(paired) + " |",
+                    "| p (one-sided paired t on the same scenarios) | " + " | ".join(paired) + " |",
                     f"| scenarios where TIGRIS > {name} | " + " | ".join(wins) + " |"]
     out += ["", "The paper's Table I at 5 s, for reference: "
             + "; ".join(f"{NAMES[p]} " + ", ".join(f"{c}: {m} ± {s}" for c, (m, s) in PAPER[p].items()) for p in PAPER), ""]

@@ -8,6 +8,7 @@ import sys
 
 from tigris_companion.argtypes import positive
 from tigris_companion.autopilot.cli_support import add_link_arguments, open_session
+from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.limits import AutopilotLimits, read_limits
 from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.session import VehicleSession
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         session.request_streams()
         kind = session.state.kind
-        limits = read_limits(session, kind, PARAM_TIMEOUTS) if kind in ("ardupilot", "px4") else None
+        limits = read_limits(session, kind, PARAM_TIMEOUTS) if kind in DIALECTS else None
         clock = session.clock
         if args.once:
             end = clock() + args.gather_s

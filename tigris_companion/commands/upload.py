@@ -15,6 +15,7 @@ from tigris_companion.autopilot.cli_support import (
     open_session,
     protocol_timeouts,
 )
+from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
@@ -35,7 +36,7 @@ class AutopilotKindError(TigrisError):
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", type=Path, help="plan.json written by `tigris-companion plan`")
-    parser.add_argument("--autopilot", choices=("auto", "ardupilot", "px4"), default="auto",
+    parser.add_argument("--autopilot", choices=("auto", *DIALECTS), default="auto",
                         help="item layout and mode numbers (default: from the vehicle's HEARTBEAT)")
     parser.add_argument("--set-auto", action="store_true", help="switch to AUTO after the verified upload")
     parser.add_argument("--no-set-current", action="store_true",
@@ -62,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         state = session.state
         kind = state.kind if args.autopilot == "auto" else args.autopilot
-        if kind not in ("ardupilot", "px4"):
+        if kind not in DIALECTS:
             raise AutopilotKindError(str(state.kind))
         print(f"link: HEARTBEAT from {args.target_system}/{args.target_component}: {kind}, mode {state.mode}, "
               f"{'armed' if state.armed else 'disarmed'}")

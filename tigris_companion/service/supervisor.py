@@ -35,6 +35,7 @@ from enum import Enum
 
 import numpy as np
 
+from tigris_companion.autopilot.dialect import DIALECTS, dialect
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, SafetyError, VehicleMission
 from tigris_companion.autopilot.limits import AutopilotLimits, check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.link import Link
@@ -343,7 +344,7 @@ class Supervisor:
             self._event("reverify_failed", error=str(err))
             self._reverify_at_s = self.clock() + REVERIFY_RETRY_S
             return
-        diffs = differences(self.active.items, held, skip_seq0=self.kind == "ardupilot")
+        diffs = differences(self.active.items, held, kind=self.kind)
         if diffs:
             log.warning("the vehicle's mission differs from the verified one (%s); replanning", diffs[0])
             self._event("reverify_differs", differences=diffs[:5])
@@ -417,7 +418,7 @@ class Supervisor:
         if st.kind is None:
             return
         if self.kind is None:
-            if st.kind not in ("ardupilot", "px4"):
+            if st.kind not in DIALECTS:
                 log.error("unsupported autopilot kind %s", st.kind)
                 return
             self.kind = st.kind
@@ -635,7 +636,8 @@ class Supervisor:
         return limits_for_mission(self.mission, band_agl_m=safety_band_m(self.settings, self.mission),
                                   margin_m=area_margin_m(self.settings, self.mission),
                                   max_items=self.settings.limits.max_items,
-                                  home_alt_amsl_m=self.session.state.home_alt_amsl_m, skip_seq0=self.kind == "ardupilot")
+                                  home_alt_amsl_m=self.session.state.home_alt_amsl_m,
+                                  skip_seq0=dialect(self.kind).home_at_seq0)
 
     def _check_items(self, items: list) -> None:
         """The safety checks (SafetyError) and the autopilot's limits (SafetyError; warnings logged once).

@@ -377,7 +377,6 @@ class FlightController:
         self._state = s
         if first:
             self.set_mode(self.mode)
-        pos, vel = (s.north_m, s.east_m), (s.north_m_s, s.east_m_s)
         step = self._active if self.mode == Mode.AUTO else None
         if step is not None and step.kind is StepKind.WAYPOINT:
             lat, alt_target = self._fly_waypoint(s, step)
