@@ -76,33 +76,29 @@ def _assert_clear(err: ConfigError) -> None:
 
 # --- the committed corpus ----------------------------------------------------------------
 
-@pytest.mark.parametrize("path", _corpus("mission", ".yaml"), ids=lambda p: p.name)
-def test_mission_corpus(path):
+def _assert_settings(settings) -> None:
+    assert isinstance(settings, Settings)
+
+
+# kind -> (file suffix, loader, check of an accepted result)
+CORPUS_KINDS = {
+    "mission": (".yaml", load_mission, lambda m: _assert_valid_mission(m)),
+    "settings": (".yaml", load_settings, _assert_settings),
+    "plan": (".json", load_plan, lambda p: _assert_valid_plan(p)),
+}
+
+
+@pytest.mark.parametrize(("kind", "path"), [(kind, path) for kind, (suffix, _, _) in CORPUS_KINDS.items()
+                                            for path in _corpus(kind, suffix)],
+                         ids=lambda v: v if isinstance(v, str) else v.name)
+def test_corpus(kind, path):
+    """An ``accept-*`` file loads and is valid; every other file is a clear ConfigError."""
+    _, load, check = CORPUS_KINDS[kind]
     if path.name.startswith("accept-"):
-        _assert_valid_mission(load_mission(path))
+        check(load(path))
     else:
         with pytest.raises(ConfigError) as info:
-            load_mission(path)
-        _assert_clear(info.value)
-
-
-@pytest.mark.parametrize("path", _corpus("settings", ".yaml"), ids=lambda p: p.name)
-def test_settings_corpus(path):
-    if path.name.startswith("accept-"):
-        assert isinstance(load_settings(path), Settings)
-    else:
-        with pytest.raises(ConfigError) as info:
-            load_settings(path)
-        _assert_clear(info.value)
-
-
-@pytest.mark.parametrize("path", _corpus("plan", ".json"), ids=lambda p: p.name)
-def test_plan_corpus(path):
-    if path.name.startswith("accept-"):
-        _assert_valid_plan(load_plan(path))
-    else:
-        with pytest.raises(ConfigError) as info:
-            load_plan(path)
+            load(path)
         _assert_clear(info.value)
 
 

@@ -77,7 +77,7 @@ class FakeVehicle:
         self.sysid, self.compid = sysid, compid
         self.max_items = max_items
         # parameters: the project's ParamServer over the flavour's documented defaults (autopilot/limits.py)
-        self.params = ParamServer(DictStore(default_params(profile) if params is None else params))
+        self.params = ParamServer(DictStore(default_params(self.flavour) if params is None else params))
         self._rng = np.random.default_rng(seed)
         self._scheme = url.split(":")[0]
         self._url = url

@@ -17,7 +17,7 @@ from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, ItemRefus
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame, MavMissionResult
 from tigris_companion.autopilot.messages import Message, MissionItem
 from tigris_companion.autopilot.mission_compare import differences
-from tigris_companion.autopilot.mission_protocol import MissionReceiver
+from tigris_companion.autopilot.mission_protocol import MissionReceiver, ReceiverOptions
 
 LAT, LON = 473977420, 85455940
 F = MavFrame
@@ -166,6 +166,8 @@ def test_compare_allows_the_centimetre_the_table_predicts_and_no_more():
     assert differences([wp], [], kind="px4") == ["count: uploaded 1 items, vehicle holds 0"]
 
 
+@pytest.mark.parametrize("options", [ReceiverOptions.ardupilot(), ReceiverOptions.px4(), ReceiverOptions.mavsdk()],
+                         ids=["ardupilot", "px4", "mavsdk"])
 def test_the_receiver_stores_through_the_model(options):
     """The vehicle side used by the SITL and the loopback endpoint stores read_back(item), and
     refuses what the model refuses with its MAV_MISSION_RESULT (ArduPilot handle_mission_item:

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 
 import pytest
 from test_end_to_end import Flight
-from test_run_store_full_disk import _fill, _no_debris
+from test_run_store_full_disk import _fill, _no_debris, tmpfs
 
 from tigris_companion.service.supervisor import State
 
@@ -17,19 +16,12 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture
 def small_runs_dir(tmp_path):
-    """tmp_path/runs as a 2 MB tmpfs (root only), almost full from the start."""
-    if os.geteuid() != 0:
-        pytest.skip("mounting a tmpfs needs root; tests/service/test_run_store_full_disk.py simulates ENOSPC without it")
-    runs = tmp_path / "runs"
-    runs.mkdir()
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(runs)], check=True)
-    try:
+    """tmp_path/runs as a 2 MB tmpfs, almost full from the start."""
+    with tmpfs(tmp_path / "runs") as runs:
         filler = _fill(runs)
         with open(filler, "r+b") as f:
             f.truncate(os.path.getsize(filler) - (300 << 10))  # leave 300 kB: the disk fills during the search
         yield runs, filler
-    finally:
-        subprocess.run(["umount", "-l", str(runs)], check=True)
 
 
 def test_search_flies_to_the_end_on_a_full_disk_and_catches_up(tmp_path, small_runs_dir):
@@ -51,9 +43,10 @@ def test_search_flies_to_the_end_on_a_full_disk_and_catches_up(tmp_path, small_r
     assert final is State.DONE, sup.summary()
     assert seen["degraded_at_upload"] is not None and seen["freed"], "the disk never filled"
     assert not store.degraded  # caught up once space returned
-    changes = [c.degraded for c in store.health_changes()]
-    assert changes[:2] == [True, False], changes
     run = store.run_dir
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+    changes = [e["degraded"] for e in events if e["event"] == "persistence"]  # the supervisor said so, in order
+    assert changes[:2] == [True, False], changes
     assert (run / "finished.json").exists()
     observations = [json.loads(line) for line in (run / "observations.jsonl").read_text().splitlines()]
     assert [o["seq"] for o in observations] == list(range(len(observations)))  # nothing lost, nothing torn

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -19,18 +20,25 @@ from tigris_companion.service.run_store import STATUSTEXT_CHARS, RunStore
 ITEMS = [MissionItem(seq=0, command=16, frame=0, x=397000000, y=-746000000, z=20.0)]
 
 
-@pytest.fixture
-def small_fs(tmp_path):
-    """A 2 MB tmpfs mounted under tmp_path (needs root: CI and the development machines run as root)."""
+@contextlib.contextmanager
+def tmpfs(mountpoint: Path, size: str = "2m"):
+    """``mountpoint`` (created) as a small tmpfs while the block runs (needs root: CI and the
+    development machines run as root; the simulated-ENOSPC tests cover the same paths without it)."""
     if os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root; test_simulated_enospc_* cover the same paths without it")
-    mnt = tmp_path / "small"
-    mnt.mkdir()
-    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], check=True)
+    mountpoint.mkdir()
+    subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mountpoint)], check=True)
     try:
-        yield mnt
+        yield mountpoint
     finally:
-        subprocess.run(["umount", "-l", str(mnt)], check=True)
+        subprocess.run(["umount", "-l", str(mountpoint)], check=True)
+
+
+@pytest.fixture
+def small_fs(tmp_path):
+    """A 2 MB tmpfs mounted under tmp_path."""
+    with tmpfs(tmp_path / "small") as mnt:
+        yield mnt
 
 
 def _fill(directory: Path) -> Path:
