@@ -53,6 +53,20 @@ def test_straight_line_is_one_leg():
     assert chord_indices(pts, 1.0) == [0, 100]
 
 
+@pytest.mark.parametrize(("kind", "default_m"), [("ardupilot", 0.0), ("px4", 10.0)])
+def test_waypoint_acceptance_radius_defaults_to_the_dialects(kind, default_m):
+    """ArduPilot gets param2 = 0: ArduPlane/commands_logic.cpp ``Plane::verify_nav_wp`` takes a
+    param2 above 0 as the acceptance distance as given, with no turn anticipation, and 0 as
+    ``nav_controller->turn_distance(get_wp_radius(), auto_state.next_turn_angle)``, which starts
+    each chord of an arc in time (tests/sitl/test_sitl_plan_flight.py measures both). PX4 gets an
+    explicit 10 m (its param2 0 would mean NAV_ACC_RAD). An explicit radius never rounds to 0."""
+    plan = plan_from_dict(plan_dict())
+    wps = [i for i in plan_to_items(plan, MissionOptions(kind=kind)) if i.command == MavCmd.NAV_WAYPOINT and i.seq > 0]
+    assert wps and all(w.param2 == default_m for w in wps)
+    forced = plan_to_items(plan, MissionOptions(kind=kind, acceptance_radius_m=0.4))
+    assert {i.param2 for i in forced if i.command == MavCmd.NAV_WAYPOINT and i.seq > 0} == {1.0}
+
+
 def test_ardupilot_layout_home_speed_waypoints_loiter():
     plan = plan_from_dict(plan_dict())
     items = plan_to_items(plan, MissionOptions(kind="ardupilot", acceptance_radius_m=12.0))

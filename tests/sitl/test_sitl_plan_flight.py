@@ -2,7 +2,7 @@
 
 Golden data (tests/sitl/data/default_tigris_plan.json, its "source" says how it was made): the
 70 ArduPilot items of a TIGRIS plan over the default mission (chords within 5 m of the Dubins
-curve, 10 m acceptance radii, arcs at exactly the 100 m minimum radius) and the plan's dense
+curve, acceptance radius 0 as plan_to_items sends it to ArduPilot, arcs at exactly the 100 m minimum radius) and the plan's dense
 path. Flown with ``bench/flight_check.py``'s helpers (in-process, lock-step); the figures are in
 docs/sitl.md.
 """
@@ -36,8 +36,8 @@ def as_uploaded():
 
 
 @pytest.fixture(scope="module")
-def anticipated():
-    return _fly(with_acceptance(ITEMS, 0.0))
+def fixed_radius():
+    return _fly(with_acceptance(ITEMS, 10.0))
 
 
 def test_the_whole_plan_is_flown_in_about_its_length(as_uploaded):
@@ -47,24 +47,24 @@ def test_the_whole_plan_is_flown_in_about_its_length(as_uploaded):
     assert length / 20.0 < track.t[-1] < 1.15 * length / 20.0
 
 
-def test_plan_as_uploaded_runs_outside_the_arcs(as_uploaded):
-    """With param2 = 10 m ArduPlane takes the acceptance radius as given and skips its turn
+def test_a_fixed_acceptance_radius_runs_outside_the_arcs(fixed_radius):
+    """With param2 = 10 m (what the companion sent before 2026-12-17) ArduPlane takes the acceptance radius as given and skips its turn
     anticipation (ArduPilot/ardupilot ArduPlane/commands_logic.cpp ``Plane::verify_nav_wp``:
     ``if (cmd_acceptance_distance > 0) acceptance_distance_m = cmd_acceptance_distance``), so
     each 63 m chord of a 100 m arc is switched 10 m before its end and L1, 81 m ahead, runs
     some 20 m outside the arc (measured: median 6.9 m, 95 % 20.7 m). Height within 3 m."""
-    _, _, horiz, vert = as_uploaded
+    _, _, horiz, vert = fixed_radius
     assert np.median(horiz) < 10.0
     assert np.quantile(horiz, 0.95) < 25.0
     assert horiz.max() < 40.0
     assert np.quantile(np.abs(vert), 0.95) < 3.0
 
 
-def test_plan_with_turn_anticipation_follows_the_dubins_path(anticipated):
-    """param2 = 0: the next chord starts ``AP_L1_Control::turn_distance(WP_RADIUS,
+def test_plan_as_uploaded_follows_the_dubins_path(as_uploaded):
+    """param2 = 0 (ArduPilot's dialect default): the next chord starts ``AP_L1_Control::turn_distance(WP_RADIUS,
     next_turn_angle)`` before each waypoint (min(WP_RADIUS, L1) scaled by turn angle / 90 deg),
     and the track stays within a few metres of the Dubins path (measured: 3.6 m, 95 % 9.9 m)."""
-    _, track, horiz, _ = anticipated
+    _, track, horiz, _ = as_uploaded
     assert track.seq[-1] == len(ITEMS) - 1
     assert np.median(horiz) < 5.0
     assert np.quantile(horiz, 0.95) < 15.0

@@ -22,8 +22,9 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
                    help="altitude frame of the waypoints (default: relative to home)")
     g.add_argument("--max-deviation-m", type=positive(float), default=5.0, metavar="M",
                    help="largest distance of the planned curve from the waypoint chords (default 5)")
-    g.add_argument("--acceptance-radius-m", type=positive(float), default=10.0, metavar="M",
-                   help="waypoint acceptance radius, param2 (default 10; ArduPlane's own default 90 cuts arcs)")
+    g.add_argument("--acceptance-radius-m", type=non_negative(float), default=None, metavar="M",
+                   help="waypoint acceptance radius, param2 (default: ArduPilot 0, its own turn anticipation; "
+                        "PX4 10)")
     g.add_argument("--loiter-radius-m", type=positive(float), metavar="M",
                    help="radius of the final NAV_LOITER_UNLIM (default 1.2 x the plan's min turn radius)")
     s = parser.add_argument_group("safety checks (a violation is an error; nothing is sent)")

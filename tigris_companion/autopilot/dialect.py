@@ -229,6 +229,7 @@ class Dialect:
     loiter_mode: ModeRequest  # circle where the aircraft is (the service's safe mode)
     mode_names: Callable[[int], str]
     qgc_firmware: int  # QGC .plan firmwareType (MAV_AUTOPILOT)
+    waypoint_acceptance_m: float  # NAV_WAYPOINT param2 the companion sends [m]; 0: the autopilot's own rule
     unsolicited_resends: bool = False  # the uploader must resend an item nobody asked for (no known firmware)
 
     @property
@@ -280,6 +281,10 @@ ARDUPILOT = Dialect(
     auto_mode=_arduplane_mode("AUTO", ARDUPLANE_MODE_AUTO), rtl_mode=_arduplane_mode("RTL", ARDUPLANE_MODE_RTL),
     loiter_mode=_arduplane_mode("LOITER", ARDUPLANE_MODE_LOITER),
     mode_names=_arduplane_mode_name, qgc_firmware=int(MavAutopilot.ARDUPILOTMEGA),
+    # ArduPlane/commands_logic.cpp Plane::verify_nav_wp: param2 > 0 is the acceptance distance as
+    # given (no turn anticipation: L1 then runs outside every arc); 0 is
+    # turn_distance(WP_RADIUS, next_turn_angle), which starts each chord of an arc in time.
+    waypoint_acceptance_m=0.0,
 )
 PX4 = Dialect(
     name="px4", autopilot=int(MavAutopilot.PX4), home_at_seq0=False,
@@ -293,6 +298,7 @@ PX4 = Dialect(
     rtl_mode=_px4_auto_mode("AUTO.RTL", PX4_SUB_MODE_AUTO_RTL),
     loiter_mode=_px4_auto_mode("AUTO.LOITER", PX4_SUB_MODE_AUTO_LOITER),
     mode_names=_px4_mode_name, qgc_firmware=int(MavAutopilot.PX4),
+    waypoint_acceptance_m=10.0,  # param2 0 would mean NAV_ACC_RAD; say it explicitly
 )
 MAVSDK = replace(
     PX4, name="mavsdk", read_back=mavsdk_read_back,

@@ -5,7 +5,7 @@ curve is farther than ``max_deviation_m`` from the chord polyline; straights col
 leg. The mission is::
 
     [home placeholder (ArduPilot only)] DO_CHANGE_SPEED(airspeed)
-    NAV_WAYPOINT ... (acceptance radius param2 set deliberately)
+    NAV_WAYPOINT ... (acceptance radius param2 from the dialect: ArduPilot 0, its turn anticipation)
     NAV_LOITER_UNLIM (circle tangent to the last leg, on the side deeper inside the area)
 """
 
@@ -42,7 +42,7 @@ class MissionOptions:
     kind: str = "ardupilot"
     altitude_frame: str = "relative"
     max_deviation_m: float = 5.0  # largest distance of the Dubins curve from the chords [m]
-    acceptance_radius_m: float = 10.0  # NAV_WAYPOINT param2 [m], whole metres (ArduPlane's default: 90)
+    acceptance_radius_m: float | None = None  # NAV_WAYPOINT param2 [m], whole metres; None: the dialect's
     loiter_radius_m: float | None = None  # final loiter [m], whole metres; default 1.2 x min turn radius
     airspeed_m_s: float | None = None  # DO_CHANGE_SPEED; default the plan's airspeed
     home_alt_amsl_m: float | None = None
@@ -56,8 +56,16 @@ class MissionOptions:
             raise ValueError(f"altitude_frame must be one of {tuple(ALTITUDE_FRAMES)}, got {self.altitude_frame!r}")
         if not self.max_deviation_m > 0:
             raise ValueError(f"max_deviation_m must be > 0, got {self.max_deviation_m!r}")
-        if not 0 < self.acceptance_radius_m <= 255:
-            raise ValueError(f"acceptance_radius_m must be in (0, 255], got {self.acceptance_radius_m!r}")
+        if self.acceptance_radius_m is not None and not 0 <= self.acceptance_radius_m <= 255:
+            raise ValueError(f"acceptance_radius_m must be in [0, 255], got {self.acceptance_radius_m!r}")
+
+
+def waypoint_acceptance_m(options: MissionOptions) -> float:
+    """NAV_WAYPOINT param2 [m]: the option, else the dialect's; whole metres as ArduPlane keeps them
+    (a radius never rounds down to 0, which would mean the autopilot's own rule)."""
+    radius = dialect(options.kind).waypoint_acceptance_m if options.acceptance_radius_m is None \
+        else options.acceptance_radius_m
+    return 0.0 if radius == 0 else float(max(1, round(radius)))
 
 
 def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -152,7 +160,7 @@ def plan_to_items(plan: PlanFile, options: MissionOptions = MissionOptions()) ->
         home_alt = plan.origin.alt_amsl_m if options.home_alt_amsl_m is None else options.home_alt_amsl_m
         items.append(_item(0, MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL, home_lat, home_lon, home_alt))
     airspeed = plan.airspeed_m_s if options.airspeed_m_s is None else options.airspeed_m_s
-    acceptance = float(max(1, round(options.acceptance_radius_m)))  # ArduPlane keeps whole metres
+    acceptance = waypoint_acceptance_m(options)
     items.append(MissionItem(seq=len(items), command=int(MavCmd.DO_CHANGE_SPEED), frame=int(MavFrame.MISSION),
                              param1=0.0, param2=float(airspeed), param3=-1.0))
     for la, lo, zz in zip(lat, lon, z):

@@ -235,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\n| wind E,N [m/s] | plan items | median distance to the Dubins path [m] | 95 % [m] | max [m] "
           "| height error 95 % [m] | flown [s] | finished |")
     print("|---|---|---|---|---|---|---|---|")
-    variants = [("as uploaded", items, True), ("param2 = 0", with_acceptance(items, 0.0), False)]
+    variants = [("as uploaded", items, True), ("param2 = 10 m", with_acceptance(items, 10.0), False)]
     for east, north in winds:
         for label, plan_items, scored in variants:
             r = check_plan(mission, params, (north, east), plan_items, path)
