@@ -51,12 +51,14 @@ camera:                      # forward-facing, tilted down; pitch measured from 
   vfov_deg: 36.9
   pitch_from_nadir_deg: 65.0
 
-sensor:                      # the paper's equation (1)
+sensor:                      # TPR(range): the paper's equation (1)
   model: logistic
   a: 1.1
   b_per_m: 0.01
   c_m: 610.0
   cutoff_m: 600.0
+  false_positive: per_frame  # a detector: Poisson false alarms per frame (paper: FPR = 1 - TPR per cell)
+  false_alarms_per_frame: 0.05
 
 reward:
   positive_weight: 1.0       # R_p

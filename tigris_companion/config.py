@@ -169,7 +169,23 @@ class CameraConfig(_Strict):
         return self
 
 
-class LogisticSensor(_Strict):
+MAX_FALSE_ALARMS_PER_FRAME = 100.0
+
+
+class _FalsePositives(_Strict):
+    """How the detector errs when nothing is there (both sensor models).
+
+    `paper`: FPR = 1 - TPR(range) in every cell in view (the paper's form; the iros2022 protocol);
+    `per_frame`: a detector with `false_alarms_per_frame` false detections per frame (Poisson, at
+    uniform points of the footprint), so each of the n cells a frame covers holds one with
+    probability rate / n (capped at 0.5).
+    """
+
+    false_positive: Literal["paper", "per_frame"] = "paper"
+    false_alarms_per_frame: float = Field(default=0.05, ge=0, le=MAX_FALSE_ALARMS_PER_FRAME, allow_inf_nan=False)
+
+
+class LogisticSensor(_FalsePositives):
     """The paper's equation (1): TPR(r) = 1 / (a + exp(b (r - c))) up to `cutoff_m`, 0.5 beyond."""
 
     model: Literal["logistic"]
@@ -179,7 +195,7 @@ class LogisticSensor(_Strict):
     cutoff_m: float = Field(gt=0, le=MAX_COORD_M)
 
 
-class TableSensor(_Strict):
+class TableSensor(_FalsePositives):
     """TPR by range, linearly interpolated; 0.5 beyond `cutoff_m`."""
 
     model: Literal["table"]

@@ -195,3 +195,20 @@ def test_probabilities_stay_in_the_unit_interval_and_move_the_right_way(prior, e
         assert (b.prob[c] - clipped_old[c]) * (tpr[c] - 0.5) >= -1e-12
     for c in set(seen.cells) - set(up_.positive_cells):
         assert (b.prob[c] - clipped_old[c]) * (tpr[c] - 0.5) <= 1e-12
+
+
+def test_hand_worked_nadir_frame_with_the_per_frame_detector():
+    """The hand-worked frame above with `false_positive: per_frame`, 0.05 false alarms per frame:
+    the 9 footprint cells share FPR q = 0.05 / 9. The centre cell's detection: 0.90408*0.1 /
+    (0.90408*0.1 + q*0.9) = 0.94759 (a detector's hit is strong evidence, unlike the paper's
+    0.51154); a side cell's miss: 0.09602*0.1 / (0.09602*0.1 + (1-q)*0.9) = 0.010615."""
+    detector = SensorModel(cutoff_m=600.0, false_alarms_per_frame=0.05, a=1.1, b_per_m=0.01, c_m=610.0)
+    b = grid()
+    apply_frame(b, coverage(b, NADIR), detector, pose(), [det()])
+    q = 0.05 / 9
+    f_centre, f_side = detector.tpr(100.0), detector.tpr(math.hypot(100.0, 20.0))
+    assert b.prob[11 * 25 + 11] == pytest.approx(f_centre * 0.1 / (f_centre * 0.1 + q * 0.9), rel=1e-9)
+    assert b.prob[11 * 25 + 11] == pytest.approx(0.94759, abs=1e-5)
+    side = (1 - f_side) * 0.1 / ((1 - f_side) * 0.1 + (1 - q) * 0.9)
+    assert b.prob[11 * 25 + 12] == pytest.approx(side, rel=1e-9) and side == pytest.approx(0.010615, abs=1e-6)
+    assert detector.fpr(700.0, 9) == pytest.approx(detector.tpr(700.0)), "beyond the cutoff a frame says nothing"

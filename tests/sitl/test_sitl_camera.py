@@ -1,5 +1,6 @@
-"""The simulated camera and world: detection statistics against the sensor model, image
-coordinates that the belief module's ray casting maps back to the targets, and target draws."""
+"""The simulated camera and world: detection statistics against the sensor model (TPR by range;
+false detections per frame or per cell), image coordinates that the belief module's ray casting
+maps back to the targets, the attitude error and image noise, and target draws."""
 
 from __future__ import annotations
 
@@ -23,6 +24,16 @@ def grid(default_mission):
 
 def _no_targets():
     return Targets(np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
+
+
+def _with_false_positives(mission, form: str, rate: float = 0.05):
+    sensor = mission.sensor.model_copy(update={"false_positive": form, "false_alarms_per_frame": rate})
+    return mission.model_copy(update={"sensor": sensor})
+
+
+def _exact(mission, grid, targets):
+    """A camera without attitude error or image noise: statistics against the model alone."""
+    return CameraSim(mission, grid, targets, attitude_error_deg=0.0, uv_noise=0.0)
 
 
 def _cast_back(sim: CameraSim, pose: CameraPose, u: float, v: float) -> np.ndarray:
@@ -73,7 +84,7 @@ def test_detection_rate_matches_tpr_by_range(default_mission, grid):
             north.append(LEVEL_NORTH.north_m + ground)
             bins.append(b)
     east, north, bins = np.array(east), np.array(north), np.array(bins)
-    sim = CameraSim(default_mission, grid, Targets(east, north, grid.geometry.cell_index(east, north)))
+    sim = _exact(default_mission, grid, Targets(east, north, grid.geometry.cell_index(east, north)))
     _, _, rng_m, ok = sim.project(LEVEL_NORTH, east, north)
     assert ok.all(), "every test target is in view"
     rng = np.random.default_rng(20261213)
@@ -94,8 +105,9 @@ def test_detection_rate_matches_tpr_by_range(default_mission, grid):
     assert observed[0] / n[0] > observed[-1] / n[-1], "near targets are seen more often"
 
 
-def test_false_detections_follow_one_minus_tpr_per_cell(default_mission, grid):
-    sim = CameraSim(default_mission, grid, _no_targets())
+def test_paper_false_detections_follow_one_minus_tpr_per_cell(default_mission, grid):
+    """`false_positive: paper`: each empty cell in view yields one with probability 1 - TPR."""
+    sim = _exact(_with_false_positives(default_mission, "paper"), grid, _no_targets())
     cutoff2 = sim.sensor.cutoff_m**2 - LEVEL_NORTH.up_m**2
     e, n = grid.centres_east_m[grid.inside], grid.centres_north_m[grid.inside]
     near = (e - LEVEL_NORTH.east_m) ** 2 + (n - LEVEL_NORTH.north_m) ** 2 <= cutoff2
@@ -108,6 +120,54 @@ def test_false_detections_follow_one_minus_tpr_per_cell(default_mission, grid):
     assert abs(counts.mean() - expected) < 4 * math.sqrt(var / counts.size)
     dets = sim.capture(LEVEL_NORTH, rng)
     assert all(d.target == -1 and 0.5 <= d.score < 1.0 and abs(d.u) <= 1 and abs(d.v) <= 1 for d in dets)
+
+
+def test_per_frame_false_detections_are_poisson_over_the_footprint(default_mission, grid):
+    """`false_positive: per_frame`: the count per frame is Poisson(rate) (mean and variance), every
+    one lies in the image within the cutoff, and they spread evenly left and right of a level,
+    north-facing camera's axis (a symmetric footprint)."""
+    rate = 3.0
+    sim = _exact(_with_false_positives(default_mission, "per_frame", rate), grid, _no_targets())
+    rng = np.random.default_rng(17)
+    frames = [sim.capture(LEVEL_NORTH, rng) for _ in range(600)]
+    counts = np.array([len(f) for f in frames])
+    assert abs(counts.mean() - rate) < 4 * math.sqrt(rate / counts.size)
+    assert 0.7 < counts.var() / counts.mean() < 1.3, "Poisson: variance equals mean"
+    dets = [d for f in frames for d in f]
+    assert all(d.target == -1 and abs(d.u) <= 1 and abs(d.v) <= 1 and d.range_m <= sim.sensor.cutoff_m for d in dets)
+    ground = np.array([_cast_back(sim, LEVEL_NORTH, d.u, d.v) for d in dets])
+    left = float(np.mean(ground[:, 0] < LEVEL_NORTH.east_m))
+    assert abs(left - 0.5) < 4 * math.sqrt(0.25 / len(dets))
+    default = CameraSim(default_mission, grid, _no_targets())
+    assert default.sensor.false_alarms_per_frame == pytest.approx(0.05), "the default mission's detector"
+
+
+def test_attitude_error_and_image_noise_displace_geolocation(default_mission, grid):
+    """The camera's true attitude differs from the telemetry's by 1 degree RMS per axis (default):
+    a target cast back from the telemetry pose lands metres away, about range x 1 degree; the
+    same seed gives the same frames."""
+    rng = np.random.default_rng(5)
+    angles = np.array([[p.roll_rad, p.pitch_rad, p.heading_rad]
+                       for p in (LEVEL_NORTH.perturbed(rng, math.radians(1.0)) for _ in range(4000))])
+    assert np.degrees(angles.std(axis=0)) == pytest.approx([1.0, 1.0, 1.0], rel=0.06)
+    north = LEVEL_NORTH.north_m + np.linspace(200.0, 450.0, 30)
+    east = np.zeros_like(north)
+    targets = Targets(east, north, grid.geometry.cell_index(east, north))
+    sim = CameraSim(_with_false_positives(default_mission, "per_frame", 0.0), grid, targets)
+    errors, ranges = [], []
+    for _ in range(40):
+        for d in sim.capture(LEVEL_NORTH, rng):
+            errors.append(np.hypot(*(_cast_back(sim, LEVEL_NORTH, d.u, d.v) - [east[d.target], north[d.target]])))
+            ranges.append(d.range_m)
+    errors, ranges = np.array(errors), np.array(ranges)
+    assert len(errors) > 200
+    assert 0.3 < np.median(errors / (ranges * math.radians(1.0))) < 10.0, "metres off, not exact, not wild"
+    exact = _exact(default_mission, grid, targets)
+    d = next(d for d in exact.capture(LEVEL_NORTH, np.random.default_rng(1)) if d.target >= 0)
+    assert np.allclose(_cast_back(exact, LEVEL_NORTH, d.u, d.v), [east[d.target], north[d.target]], atol=1e-6)
+    first = [(d.u, d.v, d.target) for d in sim.capture(LEVEL_NORTH, np.random.default_rng(9))]
+    again = [(d.u, d.v, d.target) for d in sim.capture(LEVEL_NORTH, np.random.default_rng(9))]
+    assert first == again and first
 
 
 def test_targets_bernoulli_per_cell_and_fixed_count(grid):

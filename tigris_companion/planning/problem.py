@@ -72,7 +72,8 @@ class Problem:
 
     def look(self, prior_p: np.ndarray, seen: Seen) -> tuple[np.ndarray, float]:
         """Posterior and summed reward of one optimistic look at `seen` cells with beliefs `prior_p`."""
-        after, reward = optimistic_look(prior_p, self.sensor.tpr(seen.range_m), self.weights)
+        after, reward = optimistic_look(prior_p, self.sensor.tpr(seen.range_m), self.weights,
+                                        self.sensor.fpr(seen.range_m, len(prior_p)))
         return after, float(reward.sum())
 
     def within_area(self, poses: np.ndarray) -> bool:

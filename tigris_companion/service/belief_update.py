@@ -8,7 +8,9 @@ Given the vehicle pose and attitude at the capture time:
    search area is not placed;
 3. the cells holding a placed detection get a positive measurement, every other footprint
    cell a negative one, each with the sensor's TPR at the range from the camera to the cell's
-   centre (`SensorModel`, `posterior`). Several detections in one cell are one measurement.
+   centre and the FPR of the mission's false-positive form (`SensorModel.tpr`, `.fpr`: the paper's
+   1 - TPR, or the per-frame rate over the footprint's cell count), as the planner's reward uses
+   them (`posterior`). Several detections in one cell are one measurement.
 """
 
 from __future__ import annotations
@@ -131,7 +133,7 @@ def apply_frame(belief: BeliefGrid, coverage: Coverage, sensor: SensorModel, pos
     ranges = np.concatenate([seen.range_m[negative], pos_range])
     detected = np.concatenate([np.zeros(int(negative.sum()), dtype=bool), np.ones(len(positive), dtype=bool)])
     old = belief.prob[cells]
-    new = posterior(old, sensor.tpr(ranges), detected)
+    new = posterior(old, sensor.tpr(ranges), detected, sensor.fpr(ranges, len(seen.cells)))
     belief.prob[cells] = new
     after = before - float(entropy_bits(old).sum()) + float(entropy_bits(new).sum())
     return FrameUpdate(len(seen.cells), len(cells), tuple(int(c) for c in positive), tuple(placed), tuple(unplaced),

@@ -8,15 +8,22 @@ Targets (``draw_targets``), with ``rng = np.random.default_rng(seed)``:
 - ``count=N``: N cells drawn with replacement in proportion to their prior probability.
 Each target sits at a uniformly random point of its cell; flat ground (up = 0).
 
-Camera (``CameraSim.capture``): the mission's pinhole camera posed from the TRUE attitude.
-A target whose ray falls inside the image and whose slant range is within the sensor's cutoff
-is detected with probability TPR(range). False detections follow the same sensor model the
-belief update assumes (FPR = 1 - TPR, per cell): every grid cell whose centre is in view
-within the cutoff and which holds no target yields one with probability 1 - TPR(range to
-the cell centre), placed at a random point of the cell that is in view (the centre if none of
-a few tries is). Every detection carries normalised image coordinates (u, v) in the
-convention of ``tigris_companion.belief.camera`` (u -1 left .. +1 right, v -1 top .. +1
-bottom, (0, 0) on the optical axis), a score in [0.5, 1) and a label.
+Camera (``CameraSim.capture``): the mission's pinhole camera. The telemetry attitude the
+service geolocates with is the airframe's; the camera's true attitude differs from it by a
+Gaussian error per axis and frame (`attitude_error_deg` RMS, default 1 degree), so a placed
+detection lands some metres off, as in the air. Seen from that true pose, a target whose ray
+falls inside the image and whose slant range is within the sensor's cutoff is detected with
+probability TPR(range). False detections follow the mission's sensor model:
+- `per_frame` (a detector): a Poisson number per frame, `false_alarms_per_frame` on average, at
+  uniformly random points of the footprint within the cutoff;
+- `paper` (FPR = 1 - TPR per cell, what the iros2022 protocol assumes): every grid cell whose
+  centre is in view within the cutoff and which holds no target yields one with probability
+  1 - TPR(range to the cell centre), at a random point of the cell that is in view (the centre
+  if none of a few tries is).
+Image coordinates carry Gaussian noise (`uv_noise` RMS, normalised units) and are clipped to
+the image. Every detection carries normalised image coordinates (u, v) in the convention of
+``tigris_companion.belief.camera`` (u -1 left .. +1 right, v -1 top .. +1 bottom, (0, 0) on the
+optical axis), a score in [0.5, 1) and a label. All randomness comes from the `rng` passed in.
 """
 
 from __future__ import annotations
@@ -31,6 +38,8 @@ from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
 
 _FALSE_POSITION_TRIES = 8
+ATTITUDE_ERROR_DEG = 1.0  # RMS per axis, camera attitude against the telemetry's
+UV_NOISE = 0.005  # RMS of the image coordinates [normalised]: about 2 px of a 800 px image
 
 
 @dataclass(frozen=True)
@@ -77,6 +86,12 @@ class CameraPose:
         """Body (forward-left-up) -> ENU."""
         return body_to_enu(np.pi / 2 - self.heading_rad, self.pitch_rad, self.roll_rad)
 
+    def perturbed(self, rng: np.random.Generator, error_rad: float) -> "CameraPose":
+        """This pose with a Gaussian error of RMS `error_rad` [rad] on each attitude angle."""
+        d_roll, d_pitch, d_heading = rng.normal(0.0, error_rad, 3) if error_rad > 0 else (0.0, 0.0, 0.0)
+        return CameraPose(self.east_m, self.north_m, self.up_m, self.roll_rad + d_roll, self.pitch_rad + d_pitch,
+                          self.heading_rad + d_heading)
+
 
 @dataclass(frozen=True)
 class Detection:
@@ -91,12 +106,15 @@ class Detection:
 class CameraSim:
     """The simulated forward camera over a set of targets."""
 
-    def __init__(self, mission: Mission, grid: BeliefGrid, targets: Targets, label: str = "person"):
+    def __init__(self, mission: Mission, grid: BeliefGrid, targets: Targets, label: str = "person",
+                 attitude_error_deg: float = ATTITUDE_ERROR_DEG, uv_noise: float = UV_NOISE):
         self.camera = Camera.from_config(mission.camera)
         self.sensor = SensorModel.from_config(mission.sensor)
         self.grid = grid
         self.targets = targets
         self.label = label
+        self.attitude_error_rad = float(np.radians(attitude_error_deg))
+        self.uv_noise = float(uv_noise)
         self._target_cells = set(int(c) for c in targets.cell)
         inside = np.flatnonzero(grid.inside)
         self._cells = inside
@@ -117,16 +135,48 @@ class CameraSim:
         ok = (depth > 1e-6) & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (rng_m <= self.sensor.cutoff_m)
         return u, v, rng_m, ok
 
-    def capture(self, pose: CameraPose, rng: np.random.Generator) -> list[Detection]:
-        """One frame's detections (true and false), in no particular order."""
+    def capture(self, telemetry_pose: CameraPose, rng: np.random.Generator) -> list[Detection]:
+        """One frame's detections (true and false), in no particular order, from the pose the telemetry reports."""
+        pose = telemetry_pose.perturbed(rng, self.attitude_error_rad)
         out: list[Detection] = []
         t = self.targets
         if len(t):
             u, v, r, ok = self.project(pose, t.east_m, t.north_m)
             idx = np.flatnonzero(ok)
             hit = rng.random(idx.size) < self.sensor.tpr(r[idx])
-            for k in idx[hit]:
-                out.append(Detection(float(u[k]), float(v[k]), float(rng.uniform(0.5, 1.0)), self.label, int(k), float(r[k])))
+            out += [self._detection(rng, u[k], v[k], int(k), r[k]) for k in idx[hit]]
+        if self.sensor.false_alarms_per_frame is None:
+            out += self._paper_false(pose, rng)
+        else:
+            out += self._poisson_false(pose, rng, self.sensor.false_alarms_per_frame)
+        return out
+
+    def _detection(self, rng: np.random.Generator, u: float, v: float, target: int, range_m: float) -> Detection:
+        nu, nv = np.clip(np.array([u, v], dtype=float) + rng.normal(0.0, self.uv_noise, 2), -1.0, 1.0) \
+            if self.uv_noise > 0 else (u, v)
+        return Detection(float(nu), float(nv), float(rng.uniform(0.5, 1.0)), self.label, target, float(range_m))
+
+    def _poisson_false(self, pose: CameraPose, rng: np.random.Generator, rate: float) -> list[Detection]:
+        """A Poisson(`rate`) number of false detections at uniform points of the footprint within the cutoff."""
+        count = int(rng.poisson(rate))
+        if count == 0:
+            return []
+        reach_m = np.sqrt(max(self.sensor.cutoff_m**2 - pose.up_m**2, 0.0))
+        lo = np.array([pose.east_m, pose.north_m]) - reach_m
+        hi = lo + 2.0 * reach_m
+        out: list[Detection] = []
+        tries = 0
+        while len(out) < count and tries < 256 * count:  # rejection sampling over the cutoff circle's square
+            tries += 1
+            e, n = lo + rng.random(2) * (hi - lo)
+            u, v, r, ok = self.project(pose, np.array([e]), np.array([n]))
+            if ok[0]:
+                out.append(self._detection(rng, u[0], v[0], -1, r[0]))
+        return out
+
+    def _paper_false(self, pose: CameraPose, rng: np.random.Generator) -> list[Detection]:
+        """The paper's per-cell coin: each empty cell in view yields one with probability 1 - TPR."""
+        out: list[Detection] = []
         cutoff2 = self.sensor.cutoff_m**2 - pose.up_m**2
         near = np.flatnonzero((self._cell_e - pose.east_m) ** 2 + (self._cell_n - pose.north_m) ** 2 <= cutoff2)
         u, v, r, ok = self.project(pose, self._cell_e[near], self._cell_n[near])
@@ -145,5 +195,5 @@ class CameraSim:
                 if pok[0]:
                     fu, fv, fr = float(pu[0]), float(pv[0]), float(pr[0])
                     break
-            out.append(Detection(fu, fv, float(rng.uniform(0.5, 1.0)), self.label, -1, fr))
+            out.append(self._detection(rng, fu, fv, -1, fr))
         return out
