@@ -3,6 +3,12 @@
 The planner is CPU-bound Python; in a thread it would starve the loop that sends heartbeats
 and drains the observation socket. A single spawned worker process plans while the main loop
 keeps running, and reports back a `Plan`.
+
+Warm-up: the worker's first job is a tiny plan (`WARM_UP_ITERATIONS` iterations of the
+mission's own problem with the service's planner), which compiles the numba kernels, or loads
+them from the cache, inside the worker. The service reports READY only once it is done
+(`PlannerWorker.warm`), so a cold cache costs start-up time and never the first plan's budget;
+the warm-up plan is no plan of the flight (it is not counted, kept, nor re-rooted).
 """
 
 from __future__ import annotations
@@ -83,6 +89,23 @@ def plan_request(request: PlanRequest) -> Plan:
     return dataclasses.replace(plan, search=None, poses_enu=join_paths(transit, plan.poses_enu))
 
 
+WARM_UP_ITERATIONS = 30
+
+
+@dataclass(frozen=True)
+class WarmUp:
+    """What the worker's warm-up did: its iterations and the worker's time for them [s]."""
+
+    iterations: int
+    elapsed_s: float
+
+
+def warm_up(mission: Mission, planner: str) -> WarmUp:
+    """In the worker: plan once, briefly, so the compiled kernels are built or loaded before the first real plan."""
+    plan = run_planner(Problem.from_mission(mission), planner, seed=0, iterations=WARM_UP_ITERATIONS)
+    return WarmUp(plan.iterations, plan.planning_time_s)
+
+
 PARENT_CHECK_S = 1.0  # how often the worker checks that the service is still alive
 
 
@@ -105,12 +128,15 @@ def _exit_with_parent(parent_pid: int) -> None:
 class PlannerWorker:
     """`submit(request) -> Future[Plan]`; one plan at a time; `close()` ends the process.
 
-    The worker ends by itself within a second when the service process dies without closing it.
+    With a mission, the worker warms up first (`warm_up`; `warm` is its future): a plan submitted
+    meanwhile waits its turn, and its time limit starts only when it runs. The worker ends by
+    itself within a second when the service process dies without closing it.
     """
 
-    def __init__(self):
+    def __init__(self, mission: Mission | None = None, planner: str = "tigris"):
         self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_exit_with_parent, initargs=(os.getpid(),))
+        self.warm: Future | None = None if mission is None else self._pool.submit(warm_up, mission, planner)
 
     def submit(self, request: PlanRequest) -> Future:
         return self._pool.submit(plan_request, request)

@@ -79,6 +79,7 @@ class ObservationSettings(_Strict):
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
     pending_timeout_s: float = Field(default=3.0, gt=0, le=60)  # a frame waits this long for telemetry [wall s]
+    confirm_threshold: float = Field(default=0.9, gt=0.5, lt=1)  # P(target in cell) that confirms a target
 
 
 class ReplanSettings(_Strict):

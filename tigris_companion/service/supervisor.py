@@ -70,6 +70,7 @@ from tigris_companion.service.replan import (
 )
 from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings, area_margin_m, safety_band_m
+from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
 from tigris_companion.service.statustext import Announcer
 from tigris_companion.service.telemetry import Odometer, Telemetry
 from tigris_companion.service.transit import outside_m
@@ -209,7 +210,8 @@ class Supervisor:
         self._flyable = False  # the autopilot's limits were read and allow the mission
         self._warned: set[str] = set()  # warnings already logged once
         self.last_mission_plan: Path | None = None
-        self.worker = PlannerWorker()
+        self.worker = PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
+        self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each
         self.link: Link | None = None
         self.session: VehicleSession | None = None
         self.feed: ObservationFeed | None = None
@@ -436,6 +438,8 @@ class Supervisor:
             return
         if st.lat_deg is None or self.history.latest() is None:
             return
+        if not self.notifier.is_ready and not self._planner_warm():
+            return
         if not self.notifier.is_ready:  # the vehicle is known: READY=1 once, the watchdog from now on
             self.history.set_home_alt_amsl_m(st.home_alt_amsl_m)
             self._event("vehicle_known", autopilot=self.kind, mode=st.mode, streams=self._streams_how)
@@ -447,6 +451,28 @@ class Supervisor:
             self._reverify()
         else:
             self._start_plan(State.PLANNING, "first plan")
+
+    def _planner_warm(self) -> bool:
+        """True once the worker's warm-up (the compiled kernels) is done; a failed one is logged, not fatal."""
+        warm = self.worker.warm
+        if warm is None or not warm.done():
+            return warm is None
+        self.worker.warm = None
+        try:
+            w = warm.result()
+            self._event("planner_warm", iterations=w.iterations, elapsed_s=round(w.elapsed_s, 2))
+        except Exception as err:  # the first real plan then compiles; the flight goes on
+            log.error("planner warm-up failed: %s", err)
+            self._event("planner_warm_failed", error=repr(err))
+        return True
+
+    def _announce_confirmed(self) -> None:
+        """Each newly confirmed target once, to the ground station and the event log."""
+        for target in confirmed_targets(self.belief, self.mission.origin.geo(), self.settings.observations.confirm_threshold):
+            if target.cell not in self.confirmed:
+                self.confirmed[target.cell] = target
+                self._event("target_confirmed", **target.to_json())
+                self.announcer.say(target.status_line(), "notice")
 
     def _check_autopilot_limits(self) -> bool:
         """Read the autopilot's limits (once they allow the mission, never again); False while they refuse it.
@@ -513,6 +539,8 @@ class Supervisor:
             self.detections_en_m.extend((e, n) for e, n in points)
             self._event("detections", frames=len(records), points_en_m=points)
         self._dirty = True
+        if points:
+            self._announce_confirmed()
         newest = self.history.newest_unix_s
         if newest is not None and (not self.entropy_track or newest - self.entropy_track[-1][0] >= 1.0):
             self.entropy_track.append((newest, self.belief.entropy_bits()))
@@ -570,7 +598,7 @@ class Supervisor:
         except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one
             log.error("the planner worker died; starting a new one")
             self._event("planner_worker_restarted")
-            self.worker = PlannerWorker()
+            self.worker = PlannerWorker(self.mission, rs.planner)  # the plan waits for its warm-up, not on its budget
             future = self.worker.submit(request)
         self._pending = PendingPlan(future, request, self.active, ahead)
         self._last_plan_vehicle_s = self.history.newest_unix_s
@@ -801,6 +829,8 @@ class Supervisor:
             "frames_applied": self.counters.frames_applied,
             "frames_dropped": self.feed.counters.to_json() if self.feed else {},
             "detections": self.counters.detections,
+            "confirmed_targets": [t.to_json() for t in confirmed_targets(
+                self.belief, self.mission.origin.geo(), self.settings.observations.confirm_threshold)],
             "plans": self.counters.plans,
             "replans": self.counters.replans,
             "uploads": self.counters.uploads,

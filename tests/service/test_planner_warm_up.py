@@ -1,0 +1,38 @@
+"""The planner worker warms up before the first real plan: with a cold kernel cache the first
+plan still gets its whole time limit (no compiling inside it), and the warm-up leaves no tree
+behind for the first plan to re-root."""
+
+from __future__ import annotations
+
+import pytest
+
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.service.planner_worker import WARM_UP_ITERATIONS, PlannerWorker, PlanRequest
+
+
+def _request(mission, time_limit_s: float, reuse: bool) -> PlanRequest:
+    s = mission.vehicle.start
+    prob = BeliefGrid.from_mission(mission).prob.copy()
+    return PlanRequest(mission, prob, (s.east_m, s.north_m, s.alt_agl_m, s.yaw_rad), mission.vehicle.budget_m,
+                       "tigris", 0, time_limit_s, reuse)
+
+
+@pytest.mark.slow
+def test_a_cold_cache_costs_the_warm_up_not_the_first_plan(default_mission, tmp_path, monkeypatch):
+    """NUMBA_CACHE_DIR is an empty directory, so the spawned worker compiles every kernel. The
+    warm-up does that (its WARM_UP_ITERATIONS iterations take the compile time); the first and the
+    second plan, with the same 1 s limit and seed, then run about as many iterations (ratio, not
+    time, asserted). Before the warm-up the first plan of a fresh install ran 1 iteration."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba-cache"))
+    worker = PlannerWorker(default_mission, "tigris")
+    try:
+        warm = worker.warm.result(timeout=600)
+        first = worker.submit(_request(default_mission, 1.0, reuse=True)).result(timeout=600)
+        second = worker.submit(_request(default_mission, 1.0, reuse=False)).result(timeout=600)
+    finally:
+        worker.close()
+    assert warm.iterations == WARM_UP_ITERATIONS
+    assert any((tmp_path / "numba-cache").rglob("*.nbi")), "the worker compiled into the cold cache"
+    assert first.reused_nodes == 0, "the warm-up's tree is not the flight's"
+    assert second.iterations > 10
+    assert first.iterations >= 0.6 * second.iterations, (first.iterations, second.iterations)
