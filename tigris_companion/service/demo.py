@@ -25,12 +25,15 @@ from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.progress import Progress
+from tigris_companion.service.confirmed import confirmed_targets
 from tigris_companion.service.report import write_report
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
 SITL_START_TIMEOUT_S = 60.0
+TRUE_DETECTION_RADIUS_M = 100.0  # a placed detection this near a true target is drawn as true (1 degree of
+# attitude error moves a ray meeting the ground 500 m away by up to about 50 m)
 
 
 class DemoError(TigrisError):
@@ -125,10 +128,33 @@ def summarize(sup: Supervisor, targets: np.ndarray, target_cells: np.ndarray, tr
         "likely_target_cells": int(np.count_nonzero(sup.belief.prob[sup.belief.inside] >= CONFIDENCE_THRESHOLD)),
         "time_to_first_detection_s": None if first is None or t0 is None else round(first["capture_time_unix_s"] - t0, 1),
         "false_detections": sum(1 for f in truth_frames for t in f.get("truth", []) if t["target"] < 0),
+        "true_detections": sum(1 for f in truth_frames for t in f.get("truth", []) if t["target"] >= 0),
+        "plan_iterations": plan_iterations(sup.store.run_dir / "events.jsonl"),
         "entropy_reduction_bits": round(sup.prior_entropy_bits - sup.belief.entropy_bits(), 2),
         "entropy_over_time": [{"t_s": round(t - (t0 or t), 1), "entropy_bits": round(h, 2)} for t, h in sup.entropy_track],
     })
     return s
+
+
+def plan_iterations(events_path: Path) -> list[int]:
+    """The iteration count of each plan of the flight, in order, from the event log."""
+    counts = []
+    for line in events_path.read_text().splitlines() if events_path.exists() else []:
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if rec.get("event") == "planned":
+            counts.append(int(rec["iterations"]))
+    return counts
+
+
+def near_a_target(points_en_m: np.ndarray, targets_en_m: np.ndarray, radius_m: float = TRUE_DETECTION_RADIUS_M) -> np.ndarray:
+    """Per point, whether a true target lies within `radius_m` [m]: the report's true detections."""
+    if not len(points_en_m) or not len(targets_en_m):
+        return np.zeros(len(points_en_m), dtype=bool)
+    d = np.linalg.norm(points_en_m[:, None, :] - targets_en_m[None, :, :], axis=-1)
+    return d.min(axis=1) <= radius_m
 
 
 def run_demo(opts: DemoOptions, mission: Mission) -> dict:
@@ -180,7 +206,9 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
     detections = np.array(sup.detections_en_m) if sup.detections_en_m else np.empty((0, 2))
     write_report(out, mission, prior, sup.belief, track, sup.plans, detections, targets,
                  f"{mission.name}: {opts.planner}, {summary['targets_found']}/{summary['targets_total']} targets found, "
-                 f"entropy -{summary['entropy_reduction_bits']:.0f} bit")
+                 f"{len(summary['confirmed_targets'])} confirmed, entropy -{summary['entropy_reduction_bits']:.0f} bit",
+                 detection_true=near_a_target(detections, targets),
+                 confirmed=confirmed_targets(sup.belief, mission.origin.geo(), settings.observations.confirm_threshold))
     if sup.last_mission_plan is not None:
         shutil.copy(sup.last_mission_plan, out / "last-mission.plan")
     write_atomic(out / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
