@@ -50,3 +50,11 @@ def test_a_table_sensor_takes_the_same_form():
     model = SensorModel.from_config(parse_mission(text).sensor)
     assert model.false_alarms_per_frame == pytest.approx(0.2)
     assert model.fpr(100.0, 40) == pytest.approx(0.2 / 40)
+
+
+def test_the_iros2022_protocol_keeps_the_papers_false_positives():
+    from tigris_companion.bench import iros2022
+
+    model = SensorModel.from_config(iros2022.scenario(0).mission().sensor)
+    assert model.false_alarms_per_frame is None
+    assert model.fpr(200.0, 100) == pytest.approx(1.0 - model.tpr(200.0))

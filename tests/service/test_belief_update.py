@@ -212,3 +212,20 @@ def test_hand_worked_nadir_frame_with_the_per_frame_detector():
     side = (1 - f_side) * 0.1 / ((1 - f_side) * 0.1 + (1 - q) * 0.9)
     assert b.prob[11 * 25 + 12] == pytest.approx(side, rel=1e-9) and side == pytest.approx(0.010615, abs=1e-6)
     assert detector.fpr(700.0, 9) == pytest.approx(detector.tpr(700.0)), "beyond the cutoff a frame says nothing"
+
+
+@settings(max_examples=40, deadline=None)
+@given(prior=st.floats(0.0, 1.0), e=st.floats(0, 500), n=st.floats(0, 500), up=st.floats(30, 300),
+       rate=st.floats(0.0, 5.0), dets=st.lists(st.tuples(uv, uv), max_size=4))
+def test_the_per_frame_detector_moves_beliefs_the_right_way(prior, e, n, up, rate, dets):
+    """With per-frame false alarms TPR > FPR in view: a hit raises the belief, a miss lowers it."""
+    detector = SensorModel(cutoff_m=600.0, false_alarms_per_frame=rate, a=1.1, b_per_m=0.01, c_m=610.0)
+    b = grid(cell_m=25.0, n=20, p=prior)
+    old = np.clip(b.prob.copy(), 1e-9, 1 - 1e-9)
+    up_ = apply_frame(b, coverage(b, NADIR), detector, pose(e, n, up), [det(u, v) for u, v in dets])
+    assert np.all((b.prob >= 0) & (b.prob <= 1)) and np.all(np.isfinite(b.prob))
+    for c in up_.positive_cells:
+        assert b.prob[c] >= old[c] - 1e-12
+    seen = coverage(b, NADIR).frame(pose(e, n, up).frame_pose, pitch_rad=0.0, roll_rad=0.0)
+    for c in set(seen.cells) - set(up_.positive_cells):
+        assert b.prob[c] <= old[c] + 1e-12
