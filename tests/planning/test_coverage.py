@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage, Trapezoid, sweep_pieces
+from tigris_companion.belief.coverage import Coverage, Trapezoid, _piece_breaks, sweep_pieces
+from tigris_companion.planning import dubins_closed_form
 from tigris_companion.belief.grid import GridGeometry
 
 CELL_M = 10.0
@@ -51,7 +52,7 @@ def test_r_min_cases_one_two_four_on_a_straight():
     g = cov.grid
     t = Trapezoid.of(PAPER_CAMERA, UP_M)
     start, end = np.array([0.0, 0.0, UP_M, 0.0]), np.array([1000.0, 0.0, UP_M, 0.0])
-    seen, at_end = cov.straight(start, end)
+    seen = cov.straight(start, end)
     near_cell = int(g.cell_index(505.0, 5.0))
     assert _range_of(seen, near_cell) == pytest.approx(math.sqrt(t.near_m**2 + 25 + UP_M**2))
     c = 105.0
@@ -60,7 +61,6 @@ def test_r_min_cases_one_two_four_on_a_straight():
     a_star = t.near_m + (c - t.near_half_width_m) * (t.far_m - t.near_m) / (t.far_half_width_m - t.near_half_width_m)
     assert _range_of(seen, side_cell) == pytest.approx(math.sqrt(a_star**2 + c**2 + UP_M**2))
     end_cell = int(g.cell_index(1395.0, 5.0))
-    assert at_end[seen.cells == end_cell][0]
     assert _range_of(seen, end_cell) == pytest.approx(math.sqrt(395**2 + 25 + UP_M**2))
     edge = cov.edge(np.array([start, end]))
     assert end_cell not in edge.cells and near_cell in edge.cells
@@ -72,7 +72,7 @@ def test_r_min_case_three_nadir_inside_footprint():
     """A camera 10 deg from nadir with a 40 deg vertical view sees under the aircraft: r = sqrt(c^2 + h^2)."""
     cam = Camera(math.radians(40.0), math.radians(40.0), math.radians(10.0))
     cov = _coverage(cam)
-    seen, _ = cov.straight(np.array([0.0, 0.0, UP_M, 0.0]), np.array([1000.0, 0.0, UP_M, 0.0]))
+    seen = cov.straight(np.array([0.0, 0.0, UP_M, 0.0]), np.array([1000.0, 0.0, UP_M, 0.0]))
     cell = int(cov.grid.cell_index(505.0, 15.0))
     assert _range_of(seen, cell) == pytest.approx(math.sqrt(15**2 + UP_M**2))
 
@@ -114,8 +114,8 @@ def _sweep_reference(cov: Coverage, starts: np.ndarray, ends: np.ndarray):
     east, north = np.meshgrid(g.south_west_en_m[0] + (np.arange(g.shape[1]) + 0.5) * g.cell_size_m,
                               g.south_west_en_m[1] + (np.arange(g.shape[0]) + 0.5) * g.cell_size_m)
     east, north = east.ravel(), north.ravel()
-    best, at_last = np.full(g.size, np.inf), np.full(g.size, np.inf)
-    for p, (a, b) in enumerate(zip(starts, ends)):
+    best = np.full(g.size, np.inf)
+    for a, b in zip(starts, ends):
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         up = 0.5 * (a[2] + b[2])
         yaw = a[3] if length < 1e-9 else math.atan2(b[1] - a[1], b[0] - a[0])
@@ -130,10 +130,8 @@ def _sweep_reference(cov: Coverage, starts: np.ndarray, ends: np.ndarray):
         rng = np.sqrt(np.minimum(np.maximum(0.0, low), high) ** 2 + c**2 + up**2)
         ok = cov.inside & (low <= high) & (rng <= cov.cutoff_m)
         best = np.where(ok, np.minimum(best, rng), best)
-        if p == len(starts) - 1:
-            at_last = np.where(ok & (x - length > near), rng, np.inf)
     cells = np.flatnonzero(np.isfinite(best))
-    return cells, best[cells], np.isfinite(at_last[cells]) & np.isclose(best[cells], at_last[cells])
+    return cells, best[cells]
 
 
 @pytest.mark.parametrize("camera", [PAPER_CAMERA, Camera(math.radians(40.0), math.radians(40.0), math.radians(10.0))],
@@ -149,14 +147,48 @@ def test_sweep_kernel_equals_the_rule_on_every_cell(camera):
         poses = np.column_stack([pts, ups, rng.uniform(-4, 4, n + 1)])
         if rng.random() < 0.2:
             poses[1:, :2] = poses[0, :2]  # a piece without length keeps its start's heading
-        cells, ranges, flag = _sweep_reference(cov, poses[:-1], poses[1:])
-        got_cells, got_ranges, got_flag = sweep_pieces(poses[:-1].copy(), poses[1:].copy(), cov.kernel_args)
+        cells, ranges = _sweep_reference(cov, poses[:-1], poses[1:])
+        got_cells, got_ranges = sweep_pieces(poses[:-1].copy(), poses[1:].copy(), cov.kernel_args)
         np.testing.assert_array_equal(got_cells, cells)
         np.testing.assert_allclose(got_ranges, ranges, rtol=1e-9)
-        np.testing.assert_array_equal(got_flag, flag)
 
 
 def test_a_camera_seeing_the_horizon_is_refused():
     """The compiled sweep assumes a finite footprint; mission validation refuses such cameras first."""
     with pytest.raises(ValueError, match="horizon"):
         _coverage(Camera(math.radians(40.0), math.radians(40.0), math.radians(75.0)))
+
+
+def _edges_ending_in_turns(n_edges: int, seed: int) -> list[np.ndarray]:
+    """Dubins edges cut at 500 m as the planner's Steer cuts them (10 m poses), kept when they end mid-turn."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n_edges:
+        start = np.array([*rng.uniform(-300, 300, 2), rng.uniform(80, 200), rng.uniform(-math.pi, math.pi)])
+        goal = np.array([*rng.uniform(-900, 900, 2), rng.uniform(80, 200), 0.0])
+        edge, _ = dubins_closed_form.steer(start, goal, 500.0, 10.0, 100.0, math.tan(math.radians(8.0)), 1.0)
+        if len(edge) > 2 and abs(np.angle(np.exp(1j * (edge[-1, 3] - edge[-2, 3])))) > 1e-3:
+            out.append(edge)
+    return out
+
+
+def test_edges_ending_in_turns_update_every_covered_cell_exactly_once():
+    """Sliding footprint (chords) plus end frame: the edge leaves to the frame exactly the cells the frame sees.
+
+    The last chord of an arc flies the chord's heading, the end frame the end pose's yaw and
+    height. A rule that leaves to the frame only the cells whose r_min falls at the last chord's
+    end (case 4) skips cells the chord saw but the frame does not, and updates twice cells the
+    frame sees but whose r_min came from the chord's near edge.
+    """
+    cov = _coverage(PAPER_CAMERA)
+    for poses in _edges_ending_in_turns(12, seed=3):
+        breaks = _piece_breaks(poses, cov.arc_chord_m)
+        swept, _ = sweep_pieces(poses[breaks[:-1]].copy(), poses[breaks[1:]].copy(), cov.kernel_args)
+        frame = cov.frame(poses[-1])
+        edge = cov.edge(poses)
+        assert len(frame.cells) > 0
+        covered = np.union1d(swept, frame.cells)
+        updates = np.concatenate([edge.cells, frame.cells])
+        cells, times = np.unique(updates, return_counts=True)
+        np.testing.assert_array_equal(cells, covered)  # none skipped
+        assert times.max() == 1  # none twice

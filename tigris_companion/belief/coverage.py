@@ -15,8 +15,14 @@ piece can reach, a* = clip(0, max(near, x - len), min(far, x)), which gives the 
 1. near edge:  |c| <= L        -> a* = n0
 2. side edge:  |c| >  L        -> a* = n0 + (|c| - L) / tan(alpha)
 3. nadir:      near(|c|) <= 0  -> a* = 0 (a camera that looks under the aircraft)
-4. edge end:   x - len > near  -> a* = x - len, the cell is still ahead when the piece ends;
-   the end node's own frame sees it at that same range, so the edge leaves it to the node.
+4. edge end:   x - len > near  -> a* = x - len, the cell is still ahead when the piece ends.
+
+The edge leaves to its end node exactly the cells the end pose's frame sees (at their Euclidean
+ranges from that pose), so every cell the sliding footprint or the end frame covers is updated
+once. On a straight the two agree: the end frame sees the case-4 cells at that same range. At
+the end of an arc they do not: the last chord flies the chord's heading while the end frame
+looks along the end pose's yaw, so a rule "leave case 4 to the node" would skip some cells the
+chord saw and update twice some the frame sees.
 
 A Dubins edge is a chain of such pieces: its straight is one piece and its arcs are cut into
 chords at most `arc_chord_m` long; a cell's r_min is the minimum over the pieces. A chord flies
@@ -186,22 +192,18 @@ def _row_span(planes, dn, lo_e, hi_e):
 # the results depend on how a caller inlines the kernel, so code compiled in one process and loaded
 # from the cache in another gave different last bits. Every value in the sweep is finite.
 @njit(fastmath={"nnan", "ninf", "nsz"})
-def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, end_range, touched):
+def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, touched):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
     Piece p flies from starts[p] to ends[p] with the trapezoid traps[p] = (n0, far, L, W).
-    Returns (cells sorted, r_min over the pieces, flag) where flag marks the cells whose
-    minimum falls at the last piece's end pose (case 4). `best` and `end_range` are scratch
-    arrays of the grid's size holding UNSEEN (they hold squared ranges while it runs), and
-    `touched` one of its size; they are restored.
+    Returns (cells sorted, r_min over the pieces). `best` is a scratch array of the grid's size
+    holding UNSEEN (it holds squared ranges while it runs), and `touched` one of its size; `best`
+    is restored.
     """
     n_touched = 0
-    last = starts.shape[0] - 1
     planes = np.empty((6, 3))
     plane_ab = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]])  # (alpha, beta)
     cutoff2 = cutoff_m**2
-    n_end = 0
-    end_cells = np.empty(0, dtype=np.int64)
     for p in range(starts.shape[0]):
         e0, n0 = starts[p, 0], starts[p, 1]
         de, dn = ends[p, 0] - e0, ends[p, 1] - n0
@@ -254,8 +256,6 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
             planes[k, 0] = 1.0 / k_e if abs(k_e) > 1e-12 else 0.0
             planes[k, 1] = alpha * sy + beta * cy
             planes[k, 2] = gamma
-        if p == last:
-            end_cells = np.empty(max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0), dtype=np.int64)
         for i in range(i0, i1 + 1):
             span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
             span_lo, span_hi = span_lo + e0, span_hi + e0
@@ -287,23 +287,13 @@ def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, insi
                         touched[n_touched] = idx
                         n_touched += 1
                     best[idx] = r2
-                if p == last and (x - length) > near:
-                    end_range[idx] = r2
-                    end_cells[n_end] = idx
-                    n_end += 1
     cells = np.sort(touched[:n_touched])
     ranges = np.empty(n_touched)
-    flag = np.zeros(n_touched, dtype=np.bool_)
     for k in range(n_touched):
         idx = cells[k]
         ranges[k] = np.sqrt(best[idx])
-        b = np.sqrt(end_range[idx])
-        # np.isclose(overall minimum, the last piece's range), as the minimum may fall elsewhere
-        flag[k] = end_range[idx] != UNSEEN and abs(ranges[k] - b) <= 1e-8 + 1e-5 * abs(b)
         best[idx] = UNSEEN
-    for k in range(n_end):
-        end_range[end_cells[k]] = UNSEEN
-    return cells, ranges, flag
+    return cells, ranges
 
 
 @njit
@@ -320,12 +310,24 @@ def sweep_pieces(starts, ends, cov):
         for q in range(4):
             traps[p, q] = up * unit_trap[q]
     return _sweep_kernel(starts, ends, traps, cov[3], cov[4], cov[5], cov[6], cov[7], cov[8], cov[9], cov[10],
-                         cov[11], cov[12])
+                         cov[11])
 
 
 @njit
-def edge_kernel(poses, cov):
-    """Coverage.edge compiled: (cells sorted, r_min) swept along dense poses, end frame's cells excluded.
+def _without(cells, ranges, drop):
+    """The sorted `cells` (with their `ranges`) that are not in the sorted `drop`."""
+    keep = np.ones(cells.shape[0], dtype=np.bool_)
+    j = 0
+    for i in range(cells.shape[0]):
+        while j < drop.shape[0] and drop[j] < cells[i]:
+            j += 1
+        keep[i] = not (j < drop.shape[0] and drop[j] == cells[i])
+    return cells[keep], ranges[keep]
+
+
+@njit
+def edge_minus_frame_kernel(poses, frame_cells, cov):
+    """(cells sorted, r_min) swept along dense poses, without the sorted `frame_cells` of the end frame.
 
     `cov` is `Coverage.kernel_args`.
     """
@@ -338,9 +340,8 @@ def edge_kernel(poses, cov):
     for p in range(n):
         starts[p] = poses[breaks[p]]
         ends[p] = poses[breaks[p + 1]]
-    cells, ranges, at_end = sweep_pieces(starts, ends, cov)
-    keep = ~at_end
-    return cells[keep], ranges[keep]
+    cells, ranges = sweep_pieces(starts, ends, cov)
+    return _without(cells, ranges, frame_cells)
 
 
 @njit
@@ -380,7 +381,7 @@ class Coverage:
             self.cutoff_m,  # 3
             float(grid.south_west_en_m[0]), float(grid.south_west_en_m[1]), float(grid.cell_size_m),  # 4-6
             int(grid.shape[0]), int(grid.shape[1]), self.inside,  # 7-9
-            np.full(grid.size, UNSEEN), np.full(grid.size, UNSEEN), np.empty(grid.size, dtype=np.int64),  # 10-12: scratch
+            np.full(grid.size, UNSEEN), np.empty(grid.size, dtype=np.int64),  # 10-11: scratch
         )
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:
@@ -399,21 +400,20 @@ class Coverage:
         cells, ranges = _frame_kernel(corners, east0, north0, up, float(reach), self.cutoff_m, *cov[4:10])
         return Seen(cells, ranges)
 
-    def straight(self, start, end) -> tuple[Seen, np.ndarray]:
-        """r_min of every cell swept by the level footprint from `start` to `end` (one heading).
-
-        Returns the sighting and a bool per cell: True where the minimum falls at the end
-        pose (case 4), i.e. where the end frame sees the cell at that same range.
-        """
+    def straight(self, start, end) -> Seen:
+        """r_min of every cell swept by the level footprint from `start` to `end` (one heading)."""
         starts = np.asarray(start, dtype=float)[None, :4].copy()
         ends = np.asarray(end, dtype=float)[None, :4].copy()
-        cells, ranges, at_end = sweep_pieces(starts, ends, self.kernel_args)
-        return Seen(cells, ranges), at_end
+        return Seen(*sweep_pieces(starts, ends, self.kernel_args))
 
     def edge(self, poses: np.ndarray) -> Seen:
         """Cells swept along an edge given as dense poses (N, 4), each at r_min, end frame excluded.
 
         Runs of poses with one heading form straight pieces; elsewhere consecutive poses form
-        chords. The cells whose minimum falls at the last pose are left to the end frame.
+        chords. The cells the last pose's (level) frame sees are left to that frame.
         """
-        return Seen(*edge_kernel(np.ascontiguousarray(poses, dtype=float), self.kernel_args))
+        poses = np.ascontiguousarray(poses, dtype=float)
+        if len(poses) < 2:
+            return Seen.empty()
+        frame = level_frame_kernel(np.ascontiguousarray(poses[-1]), self.kernel_args)[0]
+        return Seen(*edge_minus_frame_kernel(poses, frame, self.kernel_args))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tigris_companion.belief.coverage import edge_kernel, level_frame_kernel
+from tigris_companion.belief.coverage import edge_minus_frame_kernel, level_frame_kernel
 from tigris_companion.belief.reward import look_kernel
 from tigris_companion.jit import njit
 from tigris_companion.planning.problem import Problem
@@ -54,20 +54,6 @@ def _path_beliefs(node, cells_a, cells_b, state):
 
 
 @njit
-def _overlay(cells, probs, over_cells, over_probs):
-    """`probs` of sorted `cells`, replaced by `over_probs` where sorted `over_cells` has the cell."""
-    out = probs.copy()
-    j = 0
-    m = over_cells.shape[0]
-    for i in range(cells.shape[0]):
-        while j < m and over_cells[j] < cells[i]:
-            j += 1
-        if j < m and over_cells[j] == cells[i]:
-            out[i] = over_probs[j]
-    return out
-
-
-@njit
 def _union(cells_a, probs_a, cells_b, probs_b):
     """Sorted union of two sorted cell lists with their values; b's value wins a shared cell."""
     n = cells_a.shape[0] + cells_b.shape[0]
@@ -93,17 +79,15 @@ def expand_kernel(parent, parent_reward, edge, edge_reward, cov, look, state):
 
     `cov` is `Coverage.kernel_args`, `look` is `reward.look_args(...)`, `state` `Tree.kernel_state`.
     """
-    if edge_reward:
-        cells_e, range_e = edge_kernel(edge, cov)
+    cells_n, range_n = level_frame_kernel(edge[edge.shape[0] - 1], cov)
+    if edge_reward:  # the edge leaves the end frame's cells to the frame: the two sets are disjoint
+        cells_e, range_e = edge_minus_frame_kernel(edge, cells_n, cov)
     else:
         cells_e, range_e = np.empty(0, dtype=np.int64), np.empty(0)
-    cells_n, range_n = level_frame_kernel(edge[edge.shape[0] - 1], cov)
     p_e, p_n = _path_beliefs(parent, cells_e, cells_n, state)
     after_e, r_e = look_kernel(p_e, range_e, look)
-    if cells_e.shape[0] > 0 and cells_n.shape[0] > 0:
-        p_n = _overlay(cells_n, p_n, cells_e, after_e)
     after_n, r_n = look_kernel(p_n, range_n, look)
-    cells, probs = _union(cells_e, after_e, cells_n, after_n)  # the frame's value wins
+    cells, probs = _union(cells_e, after_e, cells_n, after_n)
     return parent_reward + r_e + r_n, cells, probs
 
 
@@ -180,8 +164,9 @@ class Tree:
     def expand(self, parent: int, edge: np.ndarray, edge_reward: bool) -> tuple[float, np.ndarray, np.ndarray]:
         """Reward of flying `edge` (dense poses) after `parent` (-1: from the prior), and the cells it updates.
 
-        The edge's swept cells get one update each at r_min (when `edge_reward`), then the end
-        pose's frame sees its cells at their Euclidean ranges from the edge-updated belief.
+        The edge's swept cells get one update each at r_min (when `edge_reward`), except those the
+        end pose's frame sees: the frame updates those, at their Euclidean ranges. Each cell is
+        updated once.
         Returns (cumulative reward, updated cells, their posteriors).
         """
         problem = self.problem
