@@ -326,6 +326,50 @@ def _without(cells, ranges, drop):
 
 
 @njit
+def _refine_arcs(poses, arc_chord_m):
+    """`poses` with every turning step longer than `arc_chord_m` split into equal sub-steps on an arc.
+
+    A step turning d_psi is replaced by the circular arc through its two positions that turns
+    d_psi, symmetric about the step's chord (for a step on a Dubins arc: that arc), cut into
+    equal sub-steps at equal heading increments (height linear). So the pieces can turn less
+    than the path's own pose spacing allows, and the last sub-step still ends on the next pose.
+    """
+    n = poses.shape[0]
+    counts = np.ones(n - 1, dtype=np.int64)
+    for k in range(n - 1):
+        d = poses[k + 1, 3] - poses[k, 3]
+        d = np.arctan2(np.sin(d), np.cos(d))
+        step = np.hypot(poses[k + 1, 0] - poses[k, 0], poses[k + 1, 1] - poses[k, 1])
+        if abs(d) > STRAIGHT_TOL_RAD and step > arc_chord_m:
+            counts[k] = int(np.ceil(step / arc_chord_m))
+    out = np.empty((int(counts.sum()) + 1, 4))
+    m = 0
+    for k in range(n - 1):
+        out[m] = poses[k]
+        m += 1
+        q = counts[k]
+        if q == 1:
+            continue
+        de, dn = poses[k + 1, 0] - poses[k, 0], poses[k + 1, 1] - poses[k, 1]
+        d = poses[k + 1, 3] - poses[k, 3]
+        d = np.arctan2(np.sin(d), np.cos(d))
+        radius = np.hypot(de, dn) / (2.0 * np.sin(0.5 * abs(d)))
+        heading0 = np.arctan2(dn, de) - 0.5 * d  # the arc's tangent at its start
+        c0, s0 = np.cos(heading0), np.sin(heading0)
+        for i in range(1, q):
+            theta = d * i / q
+            ahead = radius * np.sin(abs(theta))
+            left = np.sign(d) * radius * (1.0 - np.cos(theta))
+            out[m, 0] = poses[k, 0] + ahead * c0 - left * s0
+            out[m, 1] = poses[k, 1] + ahead * s0 + left * c0
+            out[m, 2] = poses[k, 2] + (poses[k + 1, 2] - poses[k, 2]) * i / q
+            out[m, 3] = poses[k, 3] + theta
+            m += 1
+    out[m] = poses[n - 1]
+    return out
+
+
+@njit
 def edge_minus_frame_kernel(poses, frame_cells, cov):
     """(cells sorted, r_min) swept along dense poses, without the sorted `frame_cells` of the end frame.
 
@@ -333,6 +377,7 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
     """
     if poses.shape[0] < 2:
         return np.empty(0, dtype=np.int64), np.empty(0)
+    poses = _refine_arcs(poses, cov[2])
     breaks = _piece_breaks(poses, cov[2])
     n = breaks.shape[0] - 1
     starts = np.empty((n, 4))

@@ -19,7 +19,7 @@ from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
 from tigris_companion.planning.dubins import DubinsCurves
 
-ARC_CHORD_YAW_RAD = 0.1  # 600 m ahead, a chord's fixed heading misplaces the footprint by 30 m at most
+ARC_CHORD_YAW_RAD = 0.05  # 600 m ahead, a chord's fixed heading misplaces the footprint by 15 m at most
 
 
 @dataclass
