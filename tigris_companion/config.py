@@ -202,6 +202,7 @@ class PlannerConfig(_Strict):
     eval_piece_m: float | None = Field(default=None, gt=0)
     sample_spacing_m: float = Field(default=10.0, gt=0, le=50)
     viewpoint_v: float = Field(default=0.6, ge=-1, le=1)  # image row informed samples aim at (1 = bottom edge)
+    near_loop: Literal["paper", "fast"] = "paper"  # when the Near loop runs (planning/tigris.py, docs/planning.md)
 
 
 class Mission(_Strict):

@@ -5,8 +5,12 @@ Each iteration:
 2. x_near  <- Nearest(x_samp)     over the open nodes
 3. x_feas  <- Steer(x_near, x_samp): the Dubins curve cut at the extend distance and at the
                                    remaining budget; a node reaching the budget is closed
-4. add x_feas unless Prune() finds a node within the prune radius with lower cost and higher reward
-5. for every open x in Near(x_feas, near radius): add Steer(x, x_feas) the same way
+4. `near_loop: paper` (Algorithm 1 as written): when x_feas differs from x_near, for every open
+   x in Near(x_feas, near radius), x_near included, add Steer(x, x_feas) unless it leaves the
+   area or Prune() finds a node within the prune radius with lower cost and higher reward.
+   `near_loop: fast`: add Steer(x_near, x_samp) first, the same way; only when it was added,
+   extend every other open node of Near(x_feas) towards it. The whole loop is skipped when the
+   nearest node's extension leaves the area or is pruned (70-95 % of iterations at 3 s).
 The best path ends at the node of highest cumulative reward (anytime).
 TIGRIS scores nodes with edge rewards (the sliding footprint) plus node frames; RIG-tree with
 node frames only. Stopped by a wall-clock limit, or by an iteration count (then fully
@@ -27,6 +31,7 @@ from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler
 from tigris_companion.planning.tree import Tree, expand_kernel
 
+NEAR_LOOPS = ("paper", "fast")
 MIN_STEP_M = 1.0  # an extension shorter than this adds nothing
 ADDED, TOO_SHORT, OUTSIDE, DOMINATED = 0, 1, 2, 3  # what became of one extension
 
@@ -191,8 +196,14 @@ class TreeSearch:
     """The TIGRIS / RIG-tree loop over one `Problem`."""
 
     def __init__(self, problem: Problem, informed: bool, edge_reward: bool, rng: np.random.Generator,
-                 tree: Tree | None = None):
-        """`tree`: a tree to grow on (e.g. the last plan's, re-rooted at this start); default a new root."""
+                 tree: Tree | None = None, near_loop: str | None = None):
+        """`tree`: a tree to grow on (e.g. the last plan's, re-rooted at this start); default a new root.
+
+        `near_loop`: "paper" or "fast" (module docstring); default the mission's `planner.near_loop`.
+        """
+        self.near_loop = problem.mission.planner.near_loop if near_loop is None else near_loop
+        if self.near_loop not in NEAR_LOOPS:
+            raise ValueError(f"unknown near loop {self.near_loop!r}; choose one of {', '.join(NEAR_LOOPS)}")
         self.problem = problem
         self.edge_reward = edge_reward
         self.rng = rng
@@ -250,6 +261,8 @@ class TreeSearch:
         near_id = self._nearest_open(sample)
         if near_id < 0:
             return best
+        if self.near_loop == "paper":
+            return self._near_loop_paper(best, near_id, sample)
         added = self._extend_from(np.array([near_id]), sample)
         if not added:
             return best
@@ -260,6 +273,20 @@ class TreeSearch:
         near = self._open_within(target, self.near_m)
         near = near[(near != feas) & (near != tree.parent[feas])]
         for new in self._extend_from(near, target):
+            if tree.reward[new] > tree.reward[best]:
+                best = new
+        return best
+
+    def _near_loop_paper(self, best: int, near_id: int, sample: np.ndarray) -> int:
+        """Algorithm 1, lines 7-17: x_feas from the nearest node, then the Near loop towards it."""
+        tree = self.tree
+        extend_m, budget_m, spacing_m, radius_m, climb_slope = self._steer
+        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, min(extend_m, budget_m - tree.cost_m[near_id]),
+                                           spacing_m, radius_m, climb_slope, MIN_STEP_M)
+        if edge.shape[0] == 0:  # x_feas = x_near: nothing to extend towards
+            return best
+        feasible = edge[-1].copy()
+        for new in self._extend_from(self._open_within(feasible, self.near_m), feasible):
             if tree.reward[new] > tree.reward[best]:
                 best = new
         return best
