@@ -1,17 +1,30 @@
-"""The one evaluator every planner's path is scored by.
+"""The two evaluators every planner's path is scored by: pieces (the paper's model) and frames (the camera's).
 
-The path's dense poses are re-cut into pieces of `eval_piece_m` along the curve (default: the
-extend distance). The start pose's frame is scored first, then each piece in turn with the
-edge-reward rule (sliding footprint at r_min, then the piece's end frame), each from the belief
-the earlier pieces left. So planners are compared on the same reward, whatever their own edges.
+`evaluate_path` (pieces): the path's dense poses are re-cut into pieces of `eval_piece_m` along
+the curve (default: the extend distance). The start pose's frame is scored first, then each
+piece in turn with the edge-reward rule (sliding footprint at r_min, then the piece's end
+frame), each from the belief the earlier pieces left. So planners are compared on the same
+reward, whatever their own edges; but the figure depends on where the path is cut (a cell seen
+by two pieces counts twice, at r_min).
+
+`evaluate_frames` (frames): the path scored the way the camera sees it. Frames are taken at the
+camera's frame rate along the dense path (default 2 per second of flight at the mission's
+airspeed, from the start pose on); each frame is one optimistic Bayes update (equation (3)) of
+every cell it sees, at that cell's own slant range, from the belief the earlier frames left. A
+property of the path alone: it does not depend on how the path is cut into edges.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from tigris_companion.belief.coverage import level_frame_kernel
+from tigris_companion.belief.reward import look_kernel
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
+
+FRAME_RATE_HZ = 2.0  # the frame evaluator's default camera frame rate [1/s]
+EVALUATORS = ("pieces", "frames")
 
 
 def arc_length_m(poses: np.ndarray) -> np.ndarray:
@@ -41,3 +54,34 @@ def evaluate_path(problem: Problem, poses: np.ndarray, piece_m: float | None = N
         reward, cells, probs = tree.expand(node, piece, edge_reward=True)
         node = tree.add(node, piece, 0.0, reward, cells, probs, False)
     return float(tree.reward[node])
+
+
+def frame_poses(poses: np.ndarray, spacing_m: float) -> np.ndarray:
+    """Poses every `spacing_m` of arc length along dense poses (N, 4), from the first; linear between poses."""
+    s = arc_length_m(poses)
+    at = np.arange(0.0, s[-1] + 1e-9, spacing_m)
+    yaw = np.unwrap(poses[:, 3])
+    return np.column_stack([np.interp(at, s, poses[:, k]) for k in range(3)] + [np.interp(at, s, yaw)])
+
+
+def evaluate_frames(problem: Problem, poses: np.ndarray, frame_rate_hz: float = FRAME_RATE_HZ) -> float:
+    """The frame evaluator's reward (module docstring) of dense poses (N, 4) starting at the problem's start."""
+    spacing_m = problem.mission.vehicle.airspeed_m_s / frame_rate_hz
+    belief = np.ascontiguousarray(problem.belief.prob, dtype=float).ravel().copy()
+    cov, look = problem.coverage.kernel_args, problem.look_args
+    total = 0.0
+    for pose in frame_poses(np.asarray(poses, dtype=float), spacing_m):
+        cells, ranges = level_frame_kernel(pose, cov)
+        after, reward = look_kernel(belief[cells], ranges, look)
+        belief[cells] = after
+        total += reward
+    return float(total)
+
+
+def evaluate(problem: Problem, poses: np.ndarray, evaluator: str) -> float:
+    """The reward of dense poses under `evaluator` ("pieces" or "frames")."""
+    if evaluator == "pieces":
+        return evaluate_path(problem, poses)
+    if evaluator == "frames":
+        return evaluate_frames(problem, poses)
+    raise ValueError(f"unknown evaluator {evaluator!r}; choose one of {', '.join(EVALUATORS)}")

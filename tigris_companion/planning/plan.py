@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from tigris_companion.atomic import write_atomic
-from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
+from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import reroot
@@ -41,6 +41,7 @@ class Plan:
     anytime: list[tuple[float, int, float]] = field(default_factory=list)
     reused_nodes: int = 0  # nodes of the previous plan's tree it started from
     search: SearchResult | None = field(default=None, repr=False, compare=False)  # tree planners only
+    frame_reward: float | None = None  # the frame evaluator's (planning/evaluate.py): the figure the service logs
 
     @property
     def length_m(self) -> float:
@@ -50,7 +51,7 @@ class Plan:
 def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: float | None = None,
                 iterations: int | None = None, clock: Callable[[], float] = time.monotonic,
                 progress: Callable[[float], None] | None = None, reuse: Plan | None = None) -> Plan:
-    """Plan with `planner`, score the path with the common evaluator, return the `Plan`.
+    """Plan with `planner`, score the path with both evaluators (pieces: `reward`; frames: `frame_reward`).
 
     `reuse`: the previous plan of the same planner; its tree is re-rooted at this problem's
     start (`planning/reuse.py`) and grown on, when the start lies on its best path.
@@ -61,7 +62,8 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
     if planner == "lawnmower":
         poses, nodes = lawnmower_path(problem)
         reward = evaluate_path(problem, poses)
-        return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward)
+        return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward,
+                    frame_reward=evaluate_frames(problem, poses))
     edge_reward = planner == "tigris"
     tree, kept = None, 0
     if reuse is not None and reuse.search is not None and reuse.planner == planner:
@@ -75,7 +77,7 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
     elapsed = clock() - t0
     return Plan(planner, seed, time_limit_s if iterations is None else None, result.iterations, tree.size, elapsed,
                 problem.budget_m, poses, nodes, evaluate_path(problem, poses), float(tree.reward[result.best_node]),
-                result.anytime, kept, result)
+                result.anytime, kept, result, evaluate_frames(problem, poses))
 
 
 def _resolved(problem: Problem) -> dict:

@@ -488,7 +488,7 @@ class Supervisor:
         doc = plan_json(plan, problem_for(pending.request), "prior.npy", str(self.settings.mission_path))
         self.store.save_plan(doc)
         committed = pending.committed_prefix(self.history.latest(), self.odometer.flown_m)
-        self._event("planned", planner=plan.planner, seed=plan.seed, reward=plan.reward, length_m=plan.length_m,
+        self._event("planned", planner=plan.planner, seed=plan.seed, reward=plan.frame_reward, length_m=plan.length_m,
                     iterations=plan.iterations, tree_size=plan.tree_size, reused_nodes=plan.reused_nodes,
                     committed_poses=len(committed))
         if self.operator_has_control and not self.settings.control.may_retake_control:
