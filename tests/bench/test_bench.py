@@ -165,25 +165,31 @@ def test_unknown_planner_is_a_usage_error(capsys):
 
 
 def test_table_statistics_match_scipy():
-    """Means, SDs, percent difference and the one-sided Welch p of table.md, on made-up rewards."""
+    """Means, SDs, percent difference and the one-sided Welch p of table.md, on made-up rewards, per evaluator."""
     rng = np.random.default_rng(0)
-    a, b = rng.normal(430, 120, 30), rng.normal(360, 130, 30)
-    rows = ([{"seed": k, "planner": "tigris", "group": "1-3" if k < 10 else "4-6", "reward": float(x)} for k, x in enumerate(a)]
-            + [{"seed": k, "planner": "rig-tree", "group": "1-3" if k < 10 else "4-6", "reward": float(x)} for k, x in enumerate(b)])
-    for r in rows:
-        r.update(iterations=1, tree_size=1, iterations_per_s=1.0, nodes_per_s=1.0, planning_time_s=1.0, wall_time_s=1.0,
-                 cpu_time_s=1.0, peak_memory_mb=1.0)
+    by_key = {"reward_pieces": (rng.normal(430, 120, 30), rng.normal(360, 130, 30)),
+              "reward_frames": (rng.normal(330, 90, 30), rng.normal(300, 100, 30))}
+    rows = []
+    for planner, col in (("tigris", 0), ("rig-tree", 1)):
+        for k in range(30):
+            rows.append({"seed": k, "planner": planner, "group": "1-3" if k < 10 else "4-6", "iterations": 1,
+                         "tree_size": 1, "iterations_per_s": 1.0, "nodes_per_s": 1.0, "planning_time_s": 1.0,
+                         "wall_time_s": 1.0, "cpu_time_s": 1.0, "peak_memory_mb": 1.0,
+                         **{key: float(v[col][k]) for key, v in by_key.items()}})
     table = report.table_md(rows, ["tigris", "rig-tree"], "t")
-    p = stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue
-    table_one = table.split("## Speed")[0]
-    overall = {line.split("|")[1].strip(): line.split("|")[-2].strip() for line in table_one.splitlines() if line.startswith("| ")}
-    assert overall["TIGRIS"] == f"{a.mean():.2f} ± {a.std(ddof=1):.2f}"
-    assert overall["percent difference vs RIG-tree"] == f"{100 * (a.mean() - b.mean()) / b.mean():.1f} %"
-    assert overall["p (one-sided Welch t, TIGRIS > RIG-tree)"] == (f"{p:.2e}" if p < 1e-3 else f"{p:.4f}")
-    assert overall["scenarios"] == "30"
-    paired = stats.ttest_rel(a, b, alternative="greater").pvalue
-    assert overall["p (one-sided paired t on the same scenarios)"] == (f"{paired:.2e}" if paired < 1e-3 else f"{paired:.4f}")
-    assert overall["scenarios where TIGRIS > RIG-tree"] == f"{int(np.sum(a > b))} / 30"
+    sections = table.split("## Speed")[0].split("## Reward under the ")[1:]
+    assert [s.split()[0] for s in sections] == ["piece", "frame"]
+    for section, (a, b) in zip(sections, by_key.values()):
+        p = stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue
+        overall = {line.split("|")[1].strip(): line.split("|")[-2].strip() for line in section.splitlines()
+                   if line.startswith("| ")}
+        assert overall["TIGRIS"] == f"{a.mean():.2f} ± {a.std(ddof=1):.2f}"
+        assert overall["percent difference vs RIG-tree"] == f"{100 * (a.mean() - b.mean()) / b.mean():.1f} %"
+        assert overall["p (one-sided Welch t, TIGRIS > RIG-tree)"] == (f"{p:.2e}" if p < 1e-3 else f"{p:.4f}")
+        assert overall["scenarios"] == "30"
+        paired = stats.ttest_rel(a, b, alternative="greater").pvalue
+        assert overall["p (one-sided paired t on the same scenarios)"] == (f"{paired:.2e}" if paired < 1e-3 else f"{paired:.4f}")
+        assert overall["scenarios where TIGRIS > RIG-tree"] == f"{int(np.sum(a > b))} / 30"
 
 
 def test_trial_rejects_an_unknown_planner():

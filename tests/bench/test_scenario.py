@@ -70,3 +70,24 @@ def test_ablation_runs_the_chosen_variants_against_rig_tree(capsys):
     out = capsys.readouterr().out
     assert "4 scenarios" in out and "sigma 200-300 m, background 1e-06" in out
     assert "| rig-tree |" in out and "| tigris |" in out and "| informed+node |" not in out
+
+
+def test_ia_tigris_scenarios_draw_inside_the_authors_ranges():
+    """ia-tigris/ia-tigris src/ipp_metrics/config/mc_test_random.yaml: 4-20 targets, sigma 2-15 cells,
+    confidence 0.05-0.5, budget 15000, drone_speed 50, planning_time 10; a random start per trial."""
+    from tigris_companion.bench import ia_tigris
+
+    counts, starts = set(), set()
+    for seed in range(40):
+        m = ia_tigris.scenario(seed).mission()
+        g = m.prior.gaussians
+        counts.add(len(g))
+        assert 4 <= len(g) <= 20
+        assert all(2 * 50.0 <= x.sigma_m <= 15 * 50.0 and 0.05 <= x.peak <= 0.5 for x in g)
+        assert m.vehicle.budget_m == 15000.0 and m.vehicle.airspeed_m_s == 50.0 and m.planner.time_limit_s == 10.0
+        s = m.vehicle.start
+        assert max(abs(s.east_m), abs(s.north_m)) <= 2000.0
+        starts.add((s.east_m, s.north_m))
+        assert ia_tigris.group_of(len(g)) in {f"{lo}-{hi}" for lo, hi in ia_tigris.GROUPS}
+    assert len(counts) > 8 and len(starts) == 40
+    assert ia_tigris.scenario(7).text == ia_tigris.scenario(7).text

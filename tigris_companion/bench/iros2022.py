@@ -82,33 +82,47 @@ def scenario(seed: int, time_limit_s: float = 5.0, sigma_m: tuple[float, float] 
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
     gaussians, n = draw_gaussians(seed, sigma_m)
+    return mission_text(NAME, seed, n, gaussians, start=dict(START), budget_m=BUDGET_M, time_limit_s=time_limit_s,
+                        background=background)
+
+
+def mission_text(protocol: str, seed: int, n: int, gaussians: list[dict], *, start: dict, budget_m: float,
+                 time_limit_s: float, background: float = BACKGROUND, airspeed_m_s: float = VEHICLE["airspeed_m_s"]
+                 ) -> Scenario:
+    """The mission file of a scenario on this protocol's square area, camera, sensor and vehicle."""
     half = AREA_SIDE_M / 2
     doc = {
-        "name": f"{NAME}-seed-{seed}",
+        "name": f"{protocol}-seed-{seed}",
         "origin": dict(ORIGIN),
         "area": {"polygon_en_m": [[-half, -half], [half, -half], [half, half], [-half, half]], "margin_m": AREA_MARGIN_M},
         "grid": {"cell_size_m": CELL_SIZE_M},
         "prior": {"background_probability": background, "gaussians": gaussians},
         "vehicle": {
             **VEHICLE,
+            "airspeed_m_s": airspeed_m_s,
             "altitude_agl_m": {"min_m": ALTITUDE_BAND_M[0], "max_m": ALTITUDE_BAND_M[1]},
-            "budget_m": BUDGET_M,
-            "start": dict(START),
+            "budget_m": budget_m,
+            "start": start,
         },
         "camera": {"hfov_deg": FOV_DEG, "vfov_deg": FOV_DEG, "pitch_from_nadir_deg": PITCH_FROM_NADIR_DEG},
         "sensor": dict(SENSOR),
         "reward": dict(REWARD),
         "planner": {**PLANNER, "time_limit_s": float(time_limit_s), "seed": int(seed)},
     }
-    header = (f"# {NAME} benchmark scenario, seed {seed}: {n} Gaussian centroid(s).\n"
+    header = (f"# {protocol} benchmark scenario, seed {seed}: {n} Gaussian centroid(s).\n"
               "# Written by `tigris-companion scenario`; every parameter is explained in docs/benchmark.md.\n")
     text = header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
     return Scenario(seed, n, text)
 
 
-def group_of(n_centroids: int) -> str:
-    """The Table I column of a centroid count, e.g. '1-3'."""
-    for lo, hi in GROUPS:
+def group_in(groups: tuple[tuple[int, int], ...], n_centroids: int) -> str:
+    """The column of `groups` (inclusive ranges) holding a centroid count, e.g. '1-3'."""
+    for lo, hi in groups:
         if lo <= n_centroids <= hi:
             return f"{lo}-{hi}"
-    raise ValueError(f"{n_centroids} centroids is outside {CENTROIDS}")
+    raise ValueError(f"{n_centroids} centroids is outside {groups[0][0]}-{groups[-1][1]}")
+
+
+def group_of(n_centroids: int) -> str:
+    """The Table I column of a centroid count, e.g. '1-3'."""
+    return group_in(GROUPS, n_centroids)

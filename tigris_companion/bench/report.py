@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from tigris_companion.bench.iros2022 import GROUPS
+from tigris_companion.bench import iros2022
 
 NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower"}
 PAPER = {  # the paper's Table I at 5 s, for reference (mean, SD)
@@ -32,12 +32,17 @@ def complete_rows(rows: list[dict], planners: list[str]) -> list[dict]:
     return [by_seed[s][p] for s in seeds for p in planners]
 
 
-def _columns() -> list[str]:
-    return [f"{lo}-{hi}" for lo, hi in GROUPS] + ["all"]
+EVALUATOR_COLUMNS = (("reward_pieces", "piece evaluator (the paper's model: sliding footprint at r_min per piece, "
+                                        "plus the piece's end frame)"),
+                     ("reward_frames", "frame evaluator (frames at 2 per second of flight, one update each)"))
 
 
-def _rewards(rows: list[dict], planner: str, column: str) -> np.ndarray:
-    return np.array([r["reward"] for r in rows if r["planner"] == planner and (column == "all" or r["group"] == column)])
+def _columns(groups) -> list[str]:
+    return [f"{lo}-{hi}" for lo, hi in groups] + ["all"]
+
+
+def _rewards(rows: list[dict], planner: str, column: str, key: str) -> np.ndarray:
+    return np.array([r[key] for r in rows if r["planner"] == planner and (column == "all" or r["group"] == column)])
 
 
 def _mean_sd(x: np.ndarray) -> str:
@@ -64,22 +69,32 @@ def _fmt_p(p: float) -> str:
     return "-" if math.isnan(p) else (f"{p:.2e}" if p < 1e-3 else f"{p:.4f}")
 
 
-def table_md(rows: list[dict], planners: list[str], title: str, anytime: list[dict] | None = None) -> str:
+def table_md(rows: list[dict], planners: list[str], title: str, anytime: list[dict] | None = None,
+             groups=iros2022.GROUPS, evaluator: str = "pieces") -> str:
+    """Table I under each evaluator, the speed table, and the anytime fractions (under `evaluator`)."""
     rows = complete_rows(rows, planners)
-    cols = _columns()
-    n_by = {c: len(_rewards(rows, planners[0], c)) for c in cols} if planners else {}
+    cols = _columns(groups)
+    n_by = {c: len(_rewards(rows, planners[0], c, "seed")) for c in cols} if planners else {}
     out = [f"# {title}", "",
-           f"{n_by.get('all', 0)} scenarios, every planner on each; reward = the common evaluator's (mean ± SD).", "",
+           f"{n_by.get('all', 0)} scenarios, every planner on each; reward mean ± SD under each evaluator "
+           "(planning/evaluate.py).", ""]
+    for key, label in EVALUATOR_COLUMNS:
+        out += _reward_table(rows, planners, cols, n_by, key, label)
+    return _rest(out, rows, planners, anytime, evaluator)
+
+
+def _reward_table(rows, planners, cols, n_by, key, label) -> list[str]:
+    out = [f"## Reward under the {label}", "",
            "| planner | " + " | ".join(f"n = {c}" if c != "all" else "overall" for c in cols) + " |",
            "|---|" + "---|" * len(cols),
            "| scenarios | " + " | ".join(str(n_by[c]) for c in cols) + " |"]
     for p in planners:
-        out.append(f"| {NAMES.get(p, p)} | " + " | ".join(_mean_sd(_rewards(rows, p, c)) for c in cols) + " |")
+        out.append(f"| {NAMES.get(p, p)} | " + " | ".join(_mean_sd(_rewards(rows, p, c, key)) for c in cols) + " |")
     if "tigris" in planners:
         for base in (b for b in planners if b != "tigris"):
             diff, pct, pv, paired, wins = [], [], [], [], []
             for c in cols:
-                a, b = _rewards(rows, "tigris", c), _rewards(rows, base, c)  # aligned by seed
+                a, b = _rewards(rows, "tigris", c, key), _rewards(rows, base, c, key)  # aligned by seed
                 if len(a) and len(b):
                     d = float(np.mean(a) - np.mean(b))
                     diff.append(f"{d:.2f}")
@@ -97,6 +112,10 @@ def table_md(rows: list[dict], planners: list[str], title: str, anytime: list[di
                     f"| p (one-sided Welch t, TIGRIS > {name}) | " + " | ".join(pv) + " |",
                     f"| p (one-sided paired t on the same scenarios) | " + " | ".join(paired) + " |",
                     f"| scenarios where TIGRIS > {name} | " + " | ".join(wins) + " |"]
+    return out + [""]
+
+
+def _rest(out: list[str], rows, planners, anytime, evaluator) -> str:
     out += ["", "The paper's Table I at 5 s, for reference: "
             + "; ".join(f"{NAMES[p]} " + ", ".join(f"{c}: {m} ± {s}" for c, (m, s) in PAPER[p].items()) for p in PAPER), ""]
     out += ["## Speed and memory (mean over trials)", "",
@@ -116,7 +135,7 @@ def table_md(rows: list[dict], planners: list[str], title: str, anytime: list[di
         out.append(f"| {NAMES.get(p, p)} | {mean('iterations')} | {mean('tree_size')} | {mean('iterations_per_s')} | "
                    f"{mean('nodes_per_s')} | {mean('planning_time_s')} | {mean('wall_time_s')} | {mean('cpu_time_s')} | {peak:.0f} |")
     if anytime:
-        out += _anytime_section(anytime, rows, planners)
+        out += _anytime_section(anytime, rows, planners, evaluator)
     return "\n".join(out) + "\n"
 
 
@@ -135,11 +154,11 @@ def anytime_means(anytime: list[dict], rows: list[dict], planners: list[str]) ->
     return out
 
 
-def _anytime_section(anytime, rows, planners) -> list[str]:
+def _anytime_section(anytime, rows, planners, evaluator) -> list[str]:
     means = anytime_means(anytime, rows, planners)
     if not means:
         return []
-    out = ["", "## Anytime: mean best reward at a checkpoint, as a fraction of the final mean", "",
+    out = ["", f"## Anytime: mean best reward ({evaluator} evaluator) at a checkpoint, as a fraction of the final mean", "",
            "| planner | " + " | ".join(["checkpoint", "mean reward", "fraction of final"]) + " |", "|---|---|---|---|"]
     for p, (at, mean) in means.items():
         final = mean[-1]

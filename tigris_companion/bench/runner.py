@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from tigris_companion.bench import execute, report
 from tigris_companion.bench.store import BenchStore, load_anytime, load_results
-from tigris_companion.bench.trial import TrialResult, TrialSpec, spec_key
+from tigris_companion.bench.trial import PROTOCOLS, TrialResult, TrialSpec, spec_key
 
 ANYTIME_POINTS_PER_LIMIT = 20  # checkpoints in iteration mode: every iterations/20
 
@@ -31,6 +31,8 @@ class BenchConfig:
     cluster: str | None = None
     cluster_timeout_s: float = 30.0
     clock: str = "wall"  # "wall" or "cpu" (see trial.py)
+    near_loop: str = "paper"  # the tree searches' near loop (planning/tigris.py)
+    evaluator: str = "pieces"  # what `reward` and the anytime curve are (planning/evaluate.py)
 
     def checkpoints(self) -> tuple[float, ...]:
         if self.iterations is not None:
@@ -44,12 +46,14 @@ class BenchConfig:
 
     def manifest(self) -> dict:
         return {"protocol": self.protocol, "time_limit_s": self.time_limit_s, "iterations": self.iterations,
-                "checkpoints": list(self.checkpoints()), "clock": self.clock, "first_seed": self.first_seed, "trials": self.trials,
+                "checkpoints": list(self.checkpoints()), "clock": self.clock, "near_loop": self.near_loop,
+                "evaluator": self.evaluator, "first_seed": self.first_seed, "trials": self.trials,
                 "planners": list(self.planners)}
 
     def specs(self) -> list[TrialSpec]:
         cps = self.checkpoints()
-        return [TrialSpec(self.protocol, seed, planner, self.time_limit_s, self.iterations, cps, self.clock)
+        return [TrialSpec(self.protocol, seed, planner, self.time_limit_s, self.iterations, cps, self.clock, self.near_loop,
+                          self.evaluator)
                 for seed in range(self.first_seed, self.first_seed + self.trials) for planner in self.planners]
 
 
@@ -101,9 +105,10 @@ def write_report(cfg: BenchConfig, ran: int = 0, skipped: int = 0) -> BenchSumma
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     anytime = load_anytime(cfg.out)
     limit = f"{cfg.time_limit_s:g} s ({cfg.clock} clock)" if cfg.iterations is None else f"{cfg.iterations} iterations"
-    title = f"{cfg.protocol}: reward at {limit} of planning"
+    title = f"{cfg.protocol}: reward at {limit} of planning, near loop {cfg.near_loop}"
     table = cfg.out / "table.md"
-    table.write_text(report.table_md(rows, planners, title, anytime), encoding="utf-8")
+    groups = PROTOCOLS[cfg.protocol].GROUPS
+    table.write_text(report.table_md(rows, planners, title, anytime, groups, cfg.evaluator), encoding="utf-8")
     plot = cfg.out / "anytime.png"
     report.anytime_png(plot, anytime, rows, planners, "s" if cfg.iterations is None else "iterations", title)
     return BenchSummary(ran, skipped, table, plot)

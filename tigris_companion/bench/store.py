@@ -17,7 +17,7 @@ from tigris_companion.bench.trial import RESULT_FIELDS, TrialResult
 from tigris_companion.errors import ExitCode, TigrisError
 
 ANYTIME_FIELDS = ("seed", "planner", "at", "reward")
-MANIFEST_KEYS = ("protocol", "time_limit_s", "iterations", "checkpoints", "clock")  # must match to resume
+MANIFEST_KEYS = ("protocol", "time_limit_s", "iterations", "checkpoints", "clock", "near_loop", "evaluator")  # must match to resume
 
 
 class BenchStoreError(TigrisError):
@@ -95,7 +95,7 @@ def load_results(folder: Path) -> list[dict]:
     for r in rows:
         parsed = {}
         for k, v in r.items():
-            if k in ("planner", "group", "clock"):
+            if k in ("planner", "group", "clock", "near_loop", "evaluator"):
                 parsed[k] = v
             elif k in ("seed", "n_centroids", "iterations", "tree_size"):
                 parsed[k] = int(v)

@@ -16,13 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tigris_companion.bench import iros2022, memory
-from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
+from tigris_companion.bench import ia_tigris, iros2022, memory
+from tigris_companion.planning.evaluate import arc_length_m, evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
-PROTOCOLS = {iros2022.NAME: iros2022}
+PROTOCOLS = {iros2022.NAME: iros2022, ia_tigris.NAME: ia_tigris}
 CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 WARM_UP_ITERATIONS = 2  # compiles (or loads) the numba kernels before the clock starts
 # (informed sampling, edge rewards) of each tree search: TIGRIS, RIG-tree, and the two halves between
@@ -30,7 +30,8 @@ SEARCH_FLAGS = {"rig-tree": (False, False), "uniform+edge": (False, True), "info
                 "tigris": (True, True)}
 
 RESULT_FIELDS = (
-    "seed", "n_centroids", "group", "planner", "time_limit_s", "iterations_limit", "reward", "internal_reward",
+    "seed", "n_centroids", "group", "planner", "near_loop", "evaluator", "time_limit_s", "iterations_limit", "reward",
+    "reward_pieces", "reward_frames", "internal_reward",
     "length_m", "iterations", "tree_size", "clock", "planning_time_s", "wall_time_s", "cpu_time_s", "iterations_per_s",
     "nodes_per_s", "peak_memory_mb",
 )
@@ -45,12 +46,14 @@ class TrialSpec:
     iterations: int | None  # when given, the search stops after this many iterations instead
     checkpoints: tuple[float, ...]  # anytime checkpoints, in seconds (or iterations when `iterations` is given)
     clock: str = "wall"  # the clock of the time limit and the checkpoints: "wall" or "cpu"
+    near_loop: str = "paper"  # the tree searches' planner.near_loop (planning/tigris.py)
+    evaluator: str = "pieces"  # what `reward` and the anytime rewards are: "pieces" or "frames" (planning/evaluate.py)
 
 
 @dataclass(frozen=True)
 class TrialResult:
-    row: dict  # one results.csv row (RESULT_FIELDS)
-    anytime: tuple[tuple[float, float], ...]  # (checkpoint, best path's common reward then)
+    row: dict  # one results.csv row (RESULT_FIELDS); reward_pieces and reward_frames hold both evaluators
+    anytime: tuple[tuple[float, float], ...]  # (checkpoint, best path's reward then, under spec.evaluator)
 
 
 def run_trial(spec: TrialSpec) -> TrialResult:
@@ -65,20 +68,19 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     wall0, cpu0 = time.monotonic(), time.process_time()
     if tree_based:
         informed, edge_reward = SEARCH_FLAGS[spec.planner]
-        warm = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed + 1))
+        warm = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed + 1), near_loop=spec.near_loop)
         warm.run(None, WARM_UP_ITERATIONS)
-        search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed))
+        search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed), near_loop=spec.near_loop)
         wall0, cpu0 = time.monotonic(), time.process_time()
         result = search.run(spec.time_limit_s, spec.iterations, clock=clock, checkpoints=spec.checkpoints)
         wall_s, cpu_s = time.monotonic() - wall0, time.process_time() - cpu0
         tree = result.tree
         poses = tree.dense_path(result.best_node)
-        reward = evaluate_path(problem, poses)
-        scored = {result.best_node: reward}
+        scored = {result.best_node: evaluate(problem, poses, spec.evaluator)}
         anytime = []
         for at, node in result.best_at:
             if node not in scored:
-                scored[node] = evaluate_path(problem, tree.dense_path(node))
+                scored[node] = evaluate(problem, tree.dense_path(node), spec.evaluator)
             anytime.append((float(at), scored[node]))
         iterations, tree_size, planning_s = result.iterations, tree.size, result.elapsed_s
         internal = float(tree.reward[result.best_node])
@@ -87,17 +89,24 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         poses, _ = lawnmower_path(problem)
         planning_s = clock() - t0
         wall_s, cpu_s = time.monotonic() - wall0, time.process_time() - cpu0
-        reward = internal = evaluate_path(problem, poses)
-        anytime = [(float(at), reward) for at in spec.checkpoints]
         iterations = tree_size = 0
+    pieces, frames = evaluate_path(problem, poses), evaluate_frames(problem, poses)
+    reward = pieces if spec.evaluator == "pieces" else frames
+    if not tree_based:
+        internal = pieces  # the lawnmower has no estimate of its own
+        anytime = [(float(at), reward) for at in spec.checkpoints]
     row = {
         "seed": spec.seed,
         "n_centroids": scenario.n_centroids,
-        "group": iros2022.group_of(scenario.n_centroids),
+        "group": PROTOCOLS[spec.protocol].group_of(scenario.n_centroids),
         "planner": spec.planner,
+        "near_loop": spec.near_loop if tree_based else "",
+        "evaluator": spec.evaluator,
         "time_limit_s": "" if spec.iterations is not None else spec.time_limit_s,
         "iterations_limit": "" if spec.iterations is None else spec.iterations,
         "reward": reward,
+        "reward_pieces": pieces,
+        "reward_frames": frames,
         "internal_reward": internal,
         "length_m": float(arc_length_m(poses)[-1]),
         "iterations": iterations,
@@ -121,8 +130,10 @@ def warm_up(spec: TrialSpec) -> None:
     would show in the trials' peak-memory figures.
     """
     problem = Problem.from_mission(PROTOCOLS[spec.protocol].scenario(spec.seed).mission())
-    TreeSearch(problem, True, True, np.random.default_rng(spec.seed)).run(None, WARM_UP_ITERATIONS)
-    evaluate_path(problem, lawnmower_path(problem)[0])
+    TreeSearch(problem, True, True, np.random.default_rng(spec.seed), near_loop=spec.near_loop).run(None, WARM_UP_ITERATIONS)
+    poses = lawnmower_path(problem)[0]
+    evaluate_path(problem, poses)
+    evaluate_frames(problem, poses)
 
 
 def spec_key(spec: TrialSpec) -> tuple[int, str]:

@@ -8,7 +8,9 @@ from pathlib import Path
 from tigris_companion.argtypes import non_negative, positive
 from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import PROTOCOLS
+from tigris_companion.planning.evaluate import EVALUATORS
 from tigris_companion.planning.plan import PLANNERS
+from tigris_companion.planning.tigris import NEAR_LOOPS
 
 HELP = "run planners on seeded benchmark scenarios (resumable); write results.csv, anytime.csv, table.md, anytime.png"
 
@@ -39,6 +41,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                         help="clock of --time-limit: wall (default; what a flight gets) or cpu (the trial process's CPU "
                              "time: one dedicated core's worth on a shared machine)")
+    parser.add_argument("--near-loop", choices=NEAR_LOOPS, default="paper",
+                        help="the tree searches' Near loop: paper (Algorithm 1, default) or fast (docs/planning.md)")
+    parser.add_argument("--evaluator", choices=EVALUATORS, default="pieces",
+                        help="what `reward` and the anytime curve are: pieces (default) or frames; table.md shows both")
     parser.add_argument("--anytime-step", type=positive(float), default=0.25, metavar="S",
                         help="anytime checkpoint spacing [s] (default 0.25)")
 
@@ -47,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     time_limit = None if args.iterations is not None else (args.time_limit or 5.0)
     cfg = BenchConfig(args.protocol, args.trials, args.seed, args.planners, time_limit, args.iterations,
                       args.anytime_step, args.out, args.jobs, args.cluster, args.cluster_timeout,
-                      args.clock)
+                      args.clock, args.near_loop, args.evaluator)
     summary = run_bench(cfg)
     print(f"{summary.ran} planner run(s) now, {summary.skipped} already done; wrote {cfg.out / 'results.csv'}, "
           f"{cfg.out / 'anytime.csv'}, {summary.table_path}, {summary.plot_path}")
