@@ -192,3 +192,21 @@ def test_edges_ending_in_turns_update_every_covered_cell_exactly_once():
         cells, times = np.unique(updates, return_counts=True)
         np.testing.assert_array_equal(cells, covered)  # none skipped
         assert times.max() == 1  # none twice
+
+
+def test_arc_steps_are_split_on_their_own_circle():
+    """A 10 m step of a 100 m-radius arc, cut for 5 m chords: the new poses lie on that circle, heading along it."""
+    from tigris_companion.belief.coverage import _refine_arcs
+
+    radius = 100.0
+    ang = np.linspace(0.0, -1.0, 11)  # a right turn, steps of 0.1 rad (9.996 m)
+    centre = np.array([0.0, -radius])
+    poses = np.column_stack([radius * np.sin(-ang), centre[1] + radius * np.cos(ang), np.linspace(100, 110, 11), ang])
+    fine = _refine_arcs(poses, 5.0)
+    assert len(fine) == 21
+    np.testing.assert_allclose(fine[::2], poses, atol=1e-12)  # the original poses are kept
+    np.testing.assert_allclose(np.hypot(fine[:, 0] - centre[0], fine[:, 1] - centre[1]), radius, atol=1e-9)
+    np.testing.assert_allclose(fine[:, 3], np.linspace(0.0, -1.0, 21), atol=1e-12)
+    np.testing.assert_allclose(fine[:, 2], np.linspace(100, 110, 21), atol=1e-12)
+    straight = np.array([[0.0, 0.0, 100.0, 0.3], [10.0 * np.cos(0.3), 10.0 * np.sin(0.3), 100.0, 0.3]])
+    np.testing.assert_array_equal(_refine_arcs(straight, 5.0), straight)  # straights are one piece anyway
