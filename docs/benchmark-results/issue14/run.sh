@@ -1,6 +1,7 @@
 #!/bin/sh
-# The issue-14 runs, one after another, two workers each, on the CPU clock (the machine is shared,
-# load about 9 on 2 cores, so each worker got about an eighth of a core and the runs were cut short).
+# The issue-14 runs as they ran, on the code of f508102 (later commits change only docs and tests),
+# one after another, two workers each, on the CPU clock, the machine shared (load 4-9 on 2 cores).
+# A bench resumes in its folder, so a second command with a larger --trials added seeds.
 set -x
 B="nice -n 10 .venv/bin/tigris-companion bench --clock cpu --jobs 2"
 R=docs/benchmark-results/issue14
@@ -8,3 +9,7 @@ $B --protocol iros2022 --trials 40 --time-limit 5 --near-loop paper --out $R/iro
 $B --protocol ia-tigris --trials 20 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
 $B --protocol iros2022 --trials 20 --time-limit 5 --near-loop fast --planners tigris,rig-tree --out $R/iros2022-5s-fast
 $B --protocol iros2022 --trials 4 --time-limit 30 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-30s-paper
+$B --protocol iros2022 --trials 40 --time-limit 5 --near-loop fast --planners tigris,rig-tree --out $R/iros2022-5s-fast
+$B --protocol iros2022 --trials 10 --time-limit 30 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-30s-paper
+$B --protocol iros2022 --trials 100 --time-limit 5 --near-loop paper --out $R/iros2022-5s-paper
+$B --protocol ia-tigris --trials 50 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
