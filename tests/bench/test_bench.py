@@ -91,6 +91,30 @@ def test_bench_reward_is_the_plan_commands_reward(serial_bench):
         assert int(r["tree_size"]) == plan.tree_size
 
 
+def test_frame_evaluator_and_near_loop_reach_the_trial():
+    """--evaluator frames makes `reward` (and the anytime curve) the frame evaluator's; --near-loop reaches
+    the search: with `fast` the trial is run_planner's plan on a mission that says `near_loop: fast`."""
+    from tigris_companion.planning.evaluate import evaluate_frames
+
+    mission = scenario(3).mission()
+    fast_mission = mission.model_copy(update={"planner": mission.planner.model_copy(update={"near_loop": "fast"})})
+    rows = {}
+    for planner in ("tigris", "lawnmower"):
+        res = run_trial(TrialSpec("iros2022", 3, planner, None, 8, (4.0, 8.0), near_loop="fast", evaluator="frames"))
+        row = rows[planner] = res.row
+        assert row["reward"] == row["reward_frames"] != row["reward_pieces"]
+        assert row["evaluator"] == "frames" and row["near_loop"] == ("fast" if planner == "tigris" else "")
+        problem = Problem.from_mission(fast_mission)
+        plan = run_planner(problem, planner, seed=3, iterations=8)
+        assert row["reward_frames"] == pytest.approx(evaluate_frames(problem, plan.poses_enu), rel=1e-12)
+        assert row["reward_frames"] == pytest.approx(plan.frame_reward, rel=1e-12)
+        assert row["reward_pieces"] == plan.reward
+        assert res.anytime[-1] == (8.0, row["reward_frames"])
+    paper = run_trial(TrialSpec("iros2022", 3, "tigris", None, 8, (8.0,), near_loop="paper")).row
+    assert paper["tree_size"] == run_planner(Problem.from_mission(mission), "tigris", seed=3, iterations=8).tree_size
+    assert paper["tree_size"] != rows["tigris"]["tree_size"]
+
+
 def test_anytime_checkpoints_are_the_best_path_at_those_iterations(serial_bench):
     """In iteration mode the checkpoint at k iterations is the best path of a k-iteration run."""
     at_k = {(int(s), p, at): float(rew) for s, p, at, rew in _anytime(serial_bench)}
