@@ -13,3 +13,4 @@ $B --protocol iros2022 --trials 40 --time-limit 5 --near-loop fast --planners ti
 $B --protocol iros2022 --trials 10 --time-limit 30 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-30s-paper
 $B --protocol iros2022 --trials 100 --time-limit 5 --near-loop paper --out $R/iros2022-5s-paper
 $B --protocol ia-tigris --trials 50 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
+$B --protocol ia-tigris --trials 100 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
