@@ -91,6 +91,30 @@ def test_bench_reward_is_the_plan_commands_reward(serial_bench):
         assert int(r["tree_size"]) == plan.tree_size
 
 
+def test_frame_evaluator_and_near_loop_reach_the_trial():
+    """--evaluator frames makes `reward` (and the anytime curve) the frame evaluator's; --near-loop reaches
+    the search: with `fast` the trial is run_planner's plan on a mission that says `near_loop: fast`."""
+    from tigris_companion.planning.evaluate import evaluate_frames
+
+    mission = scenario(3).mission()
+    fast_mission = mission.model_copy(update={"planner": mission.planner.model_copy(update={"near_loop": "fast"})})
+    rows = {}
+    for planner in ("tigris", "lawnmower"):
+        res = run_trial(TrialSpec("iros2022", 3, planner, None, 8, (4.0, 8.0), near_loop="fast", evaluator="frames"))
+        row = rows[planner] = res.row
+        assert row["reward"] == row["reward_frames"] != row["reward_pieces"]
+        assert row["evaluator"] == "frames" and row["near_loop"] == ("fast" if planner == "tigris" else "")
+        problem = Problem.from_mission(fast_mission)
+        plan = run_planner(problem, planner, seed=3, iterations=8)
+        assert row["reward_frames"] == pytest.approx(evaluate_frames(problem, plan.poses_enu), rel=1e-12)
+        assert row["reward_frames"] == pytest.approx(plan.frame_reward, rel=1e-12)
+        assert row["reward_pieces"] == plan.reward
+        assert res.anytime[-1] == (8.0, row["reward_frames"])
+    paper = run_trial(TrialSpec("iros2022", 3, "tigris", None, 8, (8.0,), near_loop="paper")).row
+    assert paper["tree_size"] == run_planner(Problem.from_mission(mission), "tigris", seed=3, iterations=8).tree_size
+    assert paper["tree_size"] != rows["tigris"]["tree_size"]
+
+
 def test_anytime_checkpoints_are_the_best_path_at_those_iterations(serial_bench):
     """In iteration mode the checkpoint at k iterations is the best path of a k-iteration run."""
     at_k = {(int(s), p, at): float(rew) for s, p, at, rew in _anytime(serial_bench)}
@@ -165,25 +189,31 @@ def test_unknown_planner_is_a_usage_error(capsys):
 
 
 def test_table_statistics_match_scipy():
-    """Means, SDs, percent difference and the one-sided Welch p of table.md, on made-up rewards."""
+    """Means, SDs, percent difference and the one-sided Welch p of table.md, on made-up rewards, per evaluator."""
     rng = np.random.default_rng(0)
-    a, b = rng.normal(430, 120, 30), rng.normal(360, 130, 30)
-    rows = ([{"seed": k, "planner": "tigris", "group": "1-3" if k < 10 else "4-6", "reward": float(x)} for k, x in enumerate(a)]
-            + [{"seed": k, "planner": "rig-tree", "group": "1-3" if k < 10 else "4-6", "reward": float(x)} for k, x in enumerate(b)])
-    for r in rows:
-        r.update(iterations=1, tree_size=1, iterations_per_s=1.0, nodes_per_s=1.0, planning_time_s=1.0, wall_time_s=1.0,
-                 cpu_time_s=1.0, peak_memory_mb=1.0)
+    by_key = {"reward_pieces": (rng.normal(430, 120, 30), rng.normal(360, 130, 30)),
+              "reward_frames": (rng.normal(330, 90, 30), rng.normal(300, 100, 30))}
+    rows = []
+    for planner, col in (("tigris", 0), ("rig-tree", 1)):
+        for k in range(30):
+            rows.append({"seed": k, "planner": planner, "group": "1-3" if k < 10 else "4-6", "iterations": 1,
+                         "tree_size": 1, "iterations_per_s": 1.0, "nodes_per_s": 1.0, "planning_time_s": 1.0,
+                         "wall_time_s": 1.0, "cpu_time_s": 1.0, "peak_memory_mb": 1.0,
+                         **{key: float(v[col][k]) for key, v in by_key.items()}})
     table = report.table_md(rows, ["tigris", "rig-tree"], "t")
-    p = stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue
-    table_one = table.split("## Speed")[0]
-    overall = {line.split("|")[1].strip(): line.split("|")[-2].strip() for line in table_one.splitlines() if line.startswith("| ")}
-    assert overall["TIGRIS"] == f"{a.mean():.2f} ± {a.std(ddof=1):.2f}"
-    assert overall["percent difference vs RIG-tree"] == f"{100 * (a.mean() - b.mean()) / b.mean():.1f} %"
-    assert overall["p (one-sided Welch t, TIGRIS > RIG-tree)"] == (f"{p:.2e}" if p < 1e-3 else f"{p:.4f}")
-    assert overall["scenarios"] == "30"
-    paired = stats.ttest_rel(a, b, alternative="greater").pvalue
-    assert overall["p (one-sided paired t on the same scenarios)"] == (f"{paired:.2e}" if paired < 1e-3 else f"{paired:.4f}")
-    assert overall["scenarios where TIGRIS > RIG-tree"] == f"{int(np.sum(a > b))} / 30"
+    sections = table.split("## Speed")[0].split("## Reward under the ")[1:]
+    assert [s.split()[0] for s in sections] == ["piece", "frame"]
+    for section, (a, b) in zip(sections, by_key.values()):
+        p = stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue
+        overall = {line.split("|")[1].strip(): line.split("|")[-2].strip() for line in section.splitlines()
+                   if line.startswith("| ")}
+        assert overall["TIGRIS"] == f"{a.mean():.2f} ± {a.std(ddof=1):.2f}"
+        assert overall["percent difference vs RIG-tree"] == f"{100 * (a.mean() - b.mean()) / b.mean():.1f} %"
+        assert overall["p (one-sided Welch t, TIGRIS > RIG-tree)"] == (f"{p:.2e}" if p < 1e-3 else f"{p:.4f}")
+        assert overall["scenarios"] == "30"
+        paired = stats.ttest_rel(a, b, alternative="greater").pvalue
+        assert overall["p (one-sided paired t on the same scenarios)"] == (f"{paired:.2e}" if paired < 1e-3 else f"{paired:.4f}")
+        assert overall["scenarios where TIGRIS > RIG-tree"] == f"{int(np.sum(a > b))} / 30"
 
 
 def test_trial_rejects_an_unknown_planner():
