@@ -10,7 +10,6 @@ import pytest
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.errors import ConfigError
-from tigris_companion.geo import Origin
 from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.statustext import MAX_TEXT, PREFIX
