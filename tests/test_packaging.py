@@ -224,8 +224,10 @@ def test_the_startup_bench_sums_a_process_and_its_children():
     """`_tree` finds a child process, `_status_kb` reads its VmRSS, and a finished one reads 0."""
     from tigris_companion.bench.startup_bench import _status_kb, _tree
 
-    child = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    child = subprocess.Popen([sys.executable, "-c", "import sys; print('up', flush=True); sys.stdin.read()"],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
+        assert child.stdout.readline() == b"up\n"  # the interpreter runs (right after fork its RSS is a few kB)
         assert {os.getpid(), child.pid} <= set(_tree(os.getpid()))
         assert _status_kb(child.pid, "VmRSS") > 1000  # a Python interpreter: several MB
     finally:

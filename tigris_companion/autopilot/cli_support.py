@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
-
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
