@@ -240,3 +240,23 @@ def test_frames_before_any_vehicle_clock_are_dropped(feed, sender):
     sender.sendto(frame_bytes(1, T0), feed.address)
     poll_until(feed, empty, 1)
     assert feed.counters.dropped[DropReason.NO_POSE] == 1
+
+
+def test_damaged_run_store_records_are_skipped_on_restore_not_fatal():
+    """A restart replays the acknowledged frames; a record a damaged disk garbled (a missing key,
+    a wrong type, a non-finite pose, a 400-digit number) is counted and skipped, the rest replayed."""
+    from tigris_companion.service.observations import replayable
+    from tigris_companion.service.pose_history import Pose
+
+    pose = Pose(1.7e9, 10.0, 20.0, 120.0, 0.5, 0.0, 0.0)
+    good = PosedFrame(parse_frame(raw(doc_example())), pose)
+    record = {"seq": 3, **good.to_json()}
+    damaged = [
+        {"seq": 4},
+        {"seq": 5, "frame": "x", "pose": record["pose"]},
+        {"seq": 6, "frame": record["frame"], "pose": {**record["pose"], "east_m": float("nan")}},
+        {"seq": 7, "frame": {**record["frame"], "capture_time_unix_s": int("9" * 400)}, "pose": record["pose"]},
+    ]
+    frames, skipped = replayable([record, *damaged, {**record, "seq": 8}])
+    assert [seq for seq, _ in frames] == [3, 8] and skipped == 4
+    assert frames[0][1] == good

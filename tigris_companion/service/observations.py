@@ -110,6 +110,22 @@ class PosedFrame:
         return cls(Frame.from_json(doc["frame"]), Pose.from_json(doc["pose"]))
 
 
+def replayable(records: list[dict]) -> tuple[list[tuple[int, PosedFrame]], int]:
+    """The run store's acknowledged records as (seq, frame) to re-apply after a restart, and how many
+    were skipped because they no longer parse (a damaged file must not stop the service starting)."""
+    frames, skipped = [], 0
+    for record in records:
+        try:
+            pf = PosedFrame.from_json(record)
+            if not all(math.isfinite(v) for v in (pf.frame.capture_time_unix_s, *pf.pose.to_json().values())
+                       if isinstance(v, float)):
+                raise ValueError("not finite")
+            frames.append((int(record["seq"]), pf))
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
+            skipped += 1
+    return frames, skipped
+
+
 @dataclass(frozen=True)
 class Rejected:
     reason: DropReason

@@ -516,7 +516,8 @@ class RunStore:
             items_file = self.run_dir / "missions" / pointer["plan"]
         except (OSError, ValueError, KeyError, TypeError):
             pass
-        observations = [r for r in _read_lines(self.run_dir / "observations.jsonl") if r["seq"] > applied]
+        observations = [r for r in _read_lines(self.run_dir / "observations.jsonl")
+                        if isinstance(r, dict) and isinstance(r.get("seq"), int) and r["seq"] > applied]
         return Restored(
             run_dir=self.run_dir,
             belief_prob=snap["prob"] if snap else None,

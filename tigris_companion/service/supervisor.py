@@ -58,7 +58,7 @@ from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.plan import Plan, plan_json
 from tigris_companion.service.belief_update import apply_frame
 from tigris_companion.service.notify import Notifier
-from tigris_companion.service.observations import DropReason, ObservationFeed, PosedFrame
+from tigris_companion.service.observations import DropReason, ObservationFeed, replayable
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.replan import (
@@ -805,21 +805,23 @@ class Supervisor:
             return
         r.apply_to(self.belief)
         self._applied_seq = r.applied_through_seq
-        for record in r.observations:
-            pf = PosedFrame.from_json(record)
+        frames, skipped = replayable(r.observations)
+        if skipped:
+            log.warning("restore: %d damaged observation records in %s skipped", skipped, r.run_dir)
+        for seq, pf in frames:
             apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
                         min_score=self.settings.observations.min_score)
-            self._applied_seq = record["seq"]
-        self._dirty = bool(r.observations)
+            self._applied_seq = seq
+        self._dirty = bool(frames)
         self.odometer.flown_m = r.budget_used_m
         if r.verified_mission is not None:
             self.active = ActiveMission(r.verified_mission, poses_along_items(r.verified_mission, self.mission.origin.geo()))
             self.last_mission_plan = r.verified_mission_file
             self.odometer.counting = True
-        self._event("restored", flown_m=r.budget_used_m, frames_replayed=len(r.observations),
+        self._event("restored", flown_m=r.budget_used_m, frames_replayed=len(frames), frames_skipped=skipped,
                     mission_items=0 if r.verified_mission is None else len(r.verified_mission))
         log.info("restored the interrupted run %s: %.0f m flown, %d frames replayed", r.run_dir, r.budget_used_m,
-                 len(r.observations))
+                 len(frames))
 
     # --- summary ------------------------------------------------------------------------------
 
