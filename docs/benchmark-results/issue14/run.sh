@@ -14,3 +14,7 @@ $B --protocol iros2022 --trials 10 --time-limit 30 --near-loop paper --planners 
 $B --protocol iros2022 --trials 100 --time-limit 5 --near-loop paper --out $R/iros2022-5s-paper
 $B --protocol ia-tigris --trials 50 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
 $B --protocol ia-tigris --trials 100 --time-limit 10 --near-loop paper --out $R/ia-tigris-10s-paper
+# at the integration of this session (main after the merges; the planner code of f508102 plus the
+# detector's optional false-alarm argument, which the paper's sensor form leaves unchanged), with the
+# survey planner now among the defaults:
+$B --protocol iros2022 --trials 200 --time-limit 5 --near-loop paper --out $R/iros2022-5s-paper
