@@ -9,7 +9,7 @@ import pytest
 from tigris_companion.autopilot.command_protocol import CommandTimeouts, CommandTransaction
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavResult
 from tigris_companion.autopilot.messages import Message
-from tigris_companion.autopilot.modes import auto_mode, px4_custom_mode, rtl_mode
+from tigris_companion.autopilot.dialect import dialect, px4_custom_mode
 from tigris_companion.autopilot.vehicle_state import VehicleState, mode_name
 
 
@@ -37,11 +37,12 @@ def test_state_tracks_groups_with_ages_and_ignores_nan():
 def test_px4_mode_names_and_auto_request():
     assert mode_name("px4", px4_custom_mode(4, 4)) == "AUTO.MISSION"
     assert mode_name("px4", px4_custom_mode(3, 0)) == "POSCTL"
-    assert auto_mode("ardupilot").params == (1, 10, 0) and auto_mode("ardupilot").custom_mode == 10
-    assert auto_mode("px4").params == (1, 4, 4) and auto_mode("px4").custom_mode == (4 << 16) | (4 << 24)
-    assert rtl_mode("ardupilot").custom_mode == 11 and mode_name("px4", rtl_mode("px4").custom_mode) == "AUTO.RTL"
+    ardupilot, px4 = dialect("ardupilot"), dialect("px4")
+    assert ardupilot.auto_mode.params == (1, 10, 0) and ardupilot.auto_mode.custom_mode == 10
+    assert px4.auto_mode.params == (1, 4, 4) and px4.auto_mode.custom_mode == (4 << 16) | (4 << 24)
+    assert ardupilot.rtl_mode.custom_mode == 11 and mode_name("px4", px4.rtl_mode.custom_mode) == "AUTO.RTL"
     with pytest.raises(ValueError):
-        auto_mode("other")
+        dialect("other")
 
 
 def _txn(**kw):

@@ -13,29 +13,30 @@ import pytest
 
 from test_deploy import unit
 from tigris_companion.errors import ConfigError, ExitCode, Problem
+from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
-from tigris_companion.service.statustext import Announcer
 from tigris_companion.service.supervisor import ServiceFailure, Supervisor
 
-SETTINGS = "link: {url: 'udpout:127.0.0.1:9'}\nmission_file: m.yaml\ndata_dir: runs\n"
+SETTINGS = "link: {url: 'udpout:127.0.0.1:9'}\nobservations: {url: 'udp:127.0.0.1:0'}\nmission_file: m.yaml\ndata_dir: runs\n"
 
 
 @pytest.mark.parametrize("error", [KeyError("seq"), ConfigError("plan", [Problem("path.poses_enu", "too short")])])
 def test_an_error_in_the_loop_is_logged_with_its_traceback_and_exits_1(tmp_path, default_mission, caplog, error):
     store = RunStore.create(tmp_path / "runs", {"mission": default_mission.name})
-    sup = Supervisor(parse_settings(SETTINGS), default_mission, store=store)
-    sup.link = object()  # already "open": run() goes straight to the loop
-    sup.announcer = Announcer(lambda *a, **k: True, sup.clock)
+    sup = Supervisor(parse_settings(SETTINGS), default_mission, store=store, worker=PlannerWorker())  # no warm-up
+    sup.open()  # the real sockets on loopback
 
     def step():
         raise error
 
     sup.step = step
-    with caplog.at_level(logging.ERROR, logger="tigris_companion.service"):
-        with pytest.raises(ServiceFailure) as info:
-            sup.run()
-    store.close()
+    try:
+        with caplog.at_level(logging.ERROR, logger="tigris_companion.service"):
+            with pytest.raises(ServiceFailure) as info:
+                sup.run()
+    finally:
+        sup.close()
     assert info.value.exit_code == ExitCode.FAILURE and info.value.__cause__ is error
     assert "WAITING_FOR_VEHICLE" in str(info.value)
     assert any(r.exc_info is not None and r.exc_info[1] is error for r in caplog.records)  # the traceback

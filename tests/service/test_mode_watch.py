@@ -1,4 +1,4 @@
-"""Who holds the vehicle: the supervisor's mode rule, heartbeat by heartbeat.
+"""Who holds the vehicle: `VehicleWatch`'s mode rule, heartbeat by heartbeat.
 
 The race it guards: the service sets AUTO as an upload ends, and the operator switches to LOITER
 at once, perhaps before the service's loop has looked at a heartbeat showing AUTO. That switch
@@ -9,57 +9,50 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from tigris_companion.service.supervisor import State, Supervisor
+from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.states import Counters
+from tigris_companion.service.vehicle_watch import VehicleWatch
 
 AUTO, LOITER, RTL = 10, 12, 11  # ArduPlane custom modes
+SETTINGS = "link: {url: 'udpout:127.0.0.1:9', autopilot: ardupilot}\nmission_file: m.yaml\ndata_dir: runs\n"
 
 
-class _Sup(SimpleNamespace):
-    """Just the state `_watch_mode` reads and writes, with the real methods bound to it."""
-
-    _watch_mode = Supervisor._watch_mode
-    _in_search = Supervisor._in_search
-    _auto_custom_mode = Supervisor._auto_custom_mode
-
-
-def _supervisor(mode=AUTO, state=State.SEARCHING):
+def _watch(default_mission, mode=AUTO):
+    """The real VehicleWatch; the session is just the HEARTBEAT state it reads, the journal a recorder."""
     events = []
-    sup = _Sup(session=SimpleNamespace(state=SimpleNamespace(custom_mode=mode, mode=str(mode))), kind="ardupilot",
-               active=object(), operator_has_control=False, state=state,
-               counters=SimpleNamespace(operator_takeovers=0), announcer=SimpleNamespace(say=lambda *a: None),
-               _start_plan=lambda *a: events.append("replan"))
-    sup._event = lambda kind, **kw: events.append(kind)
-    return sup, events
+    journal = SimpleNamespace(event=lambda name, **kw: events.append(name), say=lambda *a: None)
+    watch = VehicleWatch(parse_settings(SETTINGS).link, default_mission, journal, Counters(), lambda: 0.0)
+    session = SimpleNamespace(state=SimpleNamespace(custom_mode=mode, mode=str(mode)))
+    return watch, session, events
 
 
-def _beat(sup, mode):
-    sup.session.state.custom_mode = mode
-    sup._watch_mode()
+def _beat(watch, session, mode, in_search=True, verified=True):
+    session.state.custom_mode = mode
+    return watch.operator_released(session, in_search=in_search, verified=verified)
 
 
-def test_a_switch_right_after_the_upload_set_auto_is_the_operators():
-    sup, events = _supervisor(mode=LOITER)  # the upload confirmed AUTO; the loop's first look shows LOITER
-    sup._watch_mode()
-    assert sup.operator_has_control and sup.counters.operator_takeovers == 1 and events == ["operator_took_control"]
-    _beat(sup, LOITER)  # the same switch is counted once
-    assert sup.counters.operator_takeovers == 1
-    _beat(sup, AUTO)
-    assert not sup.operator_has_control and events == ["operator_took_control", "operator_released", "replan"]
+def test_a_switch_right_after_the_upload_set_auto_is_the_operators(default_mission):
+    watch, session, events = _watch(default_mission, mode=LOITER)  # the upload confirmed AUTO; the first look shows LOITER
+    assert not watch.operator_released(session, in_search=True, verified=True)
+    assert watch.operator_has_control and watch.counters.operator_takeovers == 1 and events == ["operator_took_control"]
+    assert not _beat(watch, session, LOITER)  # the same switch is counted once
+    assert watch.counters.operator_takeovers == 1
+    assert _beat(watch, session, AUTO)  # released: the supervisor replans
+    assert not watch.operator_has_control and events == ["operator_took_control", "operator_released"]
 
 
-def test_a_switch_while_replanning_counts_too():
-    sup, events = _supervisor(state=State.REPLANNING)
-    _beat(sup, AUTO)
+def test_a_switch_while_replanning_counts_too(default_mission):
+    watch, session, events = _watch(default_mission)  # REPLANNING is in the search, as SEARCHING is
+    assert not _beat(watch, session, AUTO)
     assert events == []
-    _beat(sup, LOITER)
-    assert sup.operator_has_control
+    _beat(watch, session, LOITER)
+    assert watch.operator_has_control
 
 
-def test_modes_outside_the_search_are_not_a_takeover():
-    sup, events = _supervisor(state=State.DONE)  # after the service's own RTL
-    _beat(sup, RTL)
-    assert not sup.operator_has_control and events == []
-    sup, events = _supervisor(mode=LOITER)
-    sup.active = None  # nothing uploaded yet: the vehicle's mode is not ours to read
-    sup._watch_mode()
-    assert not sup.operator_has_control and events == []
+def test_modes_outside_the_search_are_not_a_takeover(default_mission):
+    watch, session, events = _watch(default_mission)  # after the service's own RTL: DONE is not in the search
+    assert not _beat(watch, session, RTL, in_search=False)
+    assert not watch.operator_has_control and events == []
+    watch, session, events = _watch(default_mission, mode=LOITER)
+    assert not _beat(watch, session, LOITER, verified=False)  # nothing uploaded yet: the vehicle's mode is not ours to read
+    assert not watch.operator_has_control and events == []

@@ -19,7 +19,7 @@ from sitl_flight import events
 from tigris_companion import geometry
 from tigris_companion.autopilot.limits import default_params
 from tigris_companion.autopilot.mavlink_ids import MavCmd
-from tigris_companion.service import supervisor
+from tigris_companion.service import limits_check
 from tigris_companion.service.supervisor import State
 
 pytestmark = pytest.mark.slow
@@ -126,7 +126,7 @@ def test_a_mission_the_roll_limit_cannot_fly_is_not_uploaded_until_the_limit_all
     limits, says so, uploads nothing and keeps checking; once the parameter is 45 it plans and flies.
     NAVL1_PERIOD does not answer: its default (17 s, libraries/AP_L1_Control/AP_L1_Control.cpp
     `AP_GROUPINFO("PERIOD", 0, AP_L1_Control, _L1_period, 17)`) is used and the warning names it."""
-    monkeypatch.setattr(supervisor, "LIMITS_RECHECK_S", 1.0)
+    monkeypatch.setattr(limits_check, "LIMITS_RECHECK_S", 1.0)
     east, north = _inside(default_mission)
     params = {**default_params("ardupilot"), "ROLL_LIMIT_DEG": 25.0}
     del params["NAVL1_PERIOD"]  # does not answer: named in a warning, its default used

@@ -3,7 +3,8 @@
 Callers never compare autopilot names; they ask the dialect::
 
     d = dialect("ardupilot")          # or dialect_for_heartbeat(autopilot_id); DialectError if unknown
-    d.home_at_seq0, d.first_new_item, d.flown(items), d.auto_mode, d.rtl_mode, d.mode_name(custom_mode)
+    d.home_at_seq0, d.first_new_item, d.flown(items), d.auto_mode, d.rtl_mode, d.loiter_mode,
+    d.end_action_mode("rtl"), d.mode_names(custom_mode)
     d.read_back(item)                 # the item as this autopilot stores it and sends it back
     d.rerequest_s, d.unsolicited_resends   # the vehicle's upload cadence, as the uploader must expect it
 
@@ -240,6 +241,10 @@ class Dialect:
     def flown(self, items: Sequence[MissionItem]) -> list[MissionItem]:
         """The items without the home placeholder."""
         return list(items[1:]) if self.home_at_seq0 else list(items)
+
+    def end_action_mode(self, end_action: str) -> ModeRequest:
+        """The mode of the service's ``control.end_action`` (``loiter`` or ``rtl``)."""
+        return self.rtl_mode if end_action == "rtl" else self.loiter_mode
 
 
 ARDUPLANE_MODE_NAMES = {

@@ -1,0 +1,112 @@
+"""Keeping the belief: camera frames folded in and logged, confirmed targets, snapshots, the entropy track."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from tigris_companion.belief.camera import Camera
+from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
+from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.config import Mission
+from tigris_companion.service.belief_update import apply_frame
+from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
+from tigris_companion.service.journal import Journal
+from tigris_companion.service.observations import DropReason, ObservationFeed, replayable
+from tigris_companion.service.pose_history import PoseHistory
+from tigris_companion.service.run_store import Restored
+from tigris_companion.service.settings import ObservationSettings
+from tigris_companion.service.states import Counters
+
+log = logging.getLogger("tigris_companion.service")
+
+BELIEF_SNAPSHOT_S = 1.0  # at most one belief snapshot per wall second (the observation log covers the rest)
+ENTROPY_TRACK_S = 1.0  # one entropy sample per this much vehicle time [s]
+
+
+class BeliefKeeper:
+    """The belief map and what it has been told: every acknowledged frame is on disk before it counts."""
+
+    def __init__(self, mission: Mission, observations: ObservationSettings, journal: Journal, counters: Counters):
+        self.mission = mission
+        self.observations = observations
+        self.journal = journal
+        self.counters = counters
+        self.sensor = SensorModel.from_config(mission.sensor)
+        self.belief = BeliefGrid.from_mission(mission)
+        self.coverage = Coverage(Camera.from_config(mission.camera), self.belief.geometry, self.belief.inside,
+                                 self.sensor.cutoff_m, 10.0)
+        self.prior_entropy_bits = self.belief.entropy_bits()
+        self.detections_en_m: list[tuple[float, float]] = []
+        self.entropy_track: list[tuple[float, float]] = []  # (vehicle Unix time [s], belief entropy [bit])
+        self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each
+        self.applied_seq = -1  # the last acknowledged observation folded into the belief
+        self._dirty = False  # the belief changed since the last snapshot
+        self._next_snapshot_s = 0.0
+
+    def restore(self, restored: Restored) -> tuple[int, int]:
+        """The snapshot, then every acknowledged frame after it; returns (frames replayed, damaged records skipped)."""
+        restored.apply_to(self.belief)
+        self.applied_seq = restored.applied_through_seq
+        frames, skipped = replayable(restored.observations)
+        if skipped:
+            log.warning("restore: %d damaged observation records in %s skipped", skipped, restored.run_dir)
+        for seq, pf in frames:
+            apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
+                        min_score=self.observations.min_score)
+            self.applied_seq = seq
+        self._dirty = bool(frames)
+        return len(frames), skipped
+
+    def fold(self, feed: ObservationFeed, history: PoseHistory) -> None:
+        """Fold the posed frames into the belief, then log them in one fsynced batch before they count."""
+        records, points = [], []
+        for pf in feed.poll(history):
+            summary = apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
+                                  min_score=self.observations.min_score)
+            if summary.outside_area:
+                feed.drop(DropReason.OUTSIDE_AREA, "footprint outside the search area", pf.frame)
+                continue
+            records.append(pf.to_json())
+            points += [[round(d.east_m, 1), round(d.north_m, 1)] for d in summary.placed]
+        if not records:
+            return
+        self.applied_seq = self.journal.store.append_observations(records)[-1]  # acknowledged: on disk
+        self.counters.frames_applied += len(records)
+        if points:
+            self.counters.detections += len(points)
+            self.detections_en_m.extend((e, n) for e, n in points)
+            self.journal.event("detections", frames=len(records), points_en_m=points)
+        self._dirty = True
+        if points:
+            self._announce_confirmed()
+        newest = history.newest_unix_s
+        if newest is not None and (not self.entropy_track or newest - self.entropy_track[-1][0] >= ENTROPY_TRACK_S):
+            self.entropy_track.append((newest, self.belief.entropy_bits()))
+
+    def confirmed_targets(self) -> list[ConfirmedTarget]:
+        return confirmed_targets(self.belief, self.mission.origin.geo(), self.observations.confirm_threshold)
+
+    def _announce_confirmed(self) -> None:
+        """Each newly confirmed target once, to the ground station and the event log."""
+        for target in self.confirmed_targets():
+            if target.cell not in self.confirmed:
+                self.confirmed[target.cell] = target
+                self.journal.event("target_confirmed", **target.to_json())
+                self.journal.say(target.status_line(), "notice")
+
+    def likely_targets(self) -> int:
+        """Cells whose belief is at or above the confidence threshold (0.5): confirmed detections."""
+        return int(np.count_nonzero(self.belief.prob[self.belief.inside] >= CONFIDENCE_THRESHOLD))
+
+    def snapshot(self, now_s: float, flown_m: float, force: bool = False) -> None:
+        """Save the belief (and the budget used) when it changed, at most every BELIEF_SNAPSHOT_S; `force`: now."""
+        if (self._dirty or force) and (force or now_s >= self._next_snapshot_s):
+            store = self.journal.store
+            store.save_belief(self.belief, applied_through_seq=self.applied_seq, budget_used_m=flown_m)
+            store.record_budget(flown_m)
+            self._dirty = False
+            self._next_snapshot_s = now_s + BELIEF_SNAPSHOT_S

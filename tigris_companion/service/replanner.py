@@ -1,0 +1,223 @@
+"""Deciding and running replans: when (the triggers), from where (the lookahead), the plan in its worker, retries.
+
+A plan is in one of three places (`Replanner.job`): none is being made (None), one waits for
+its retry time (`RetryAt`), or one is being made (`PendingPlan`, with the mission it starts from).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+
+import numpy as np
+
+from tigris_companion.config import Mission
+from tigris_companion.planning.plan import Plan, plan_json
+from tigris_companion.service.belief_keeper import BeliefKeeper
+from tigris_companion.service.journal import Journal
+from tigris_companion.service.mission_keeper import ActiveMission, MissionKeeper
+from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
+from tigris_companion.service.replan import ReplanPolicy, join_paths, lookahead_m
+from tigris_companion.service.settings import Settings
+from tigris_companion.service.states import Counters, State
+from tigris_companion.service.telemetry import Telemetry
+
+log = logging.getLogger("tigris_companion.service")
+
+FIRST_PLAN_RETRY_S = 5.0  # after a failed first plan or upload, plan again after this long
+
+
+@dataclass(frozen=True)
+class RetryAt:
+    """No plan is being made; the next one starts at `at_s` [clock s] (the aircraft will have moved)."""
+
+    at_s: float
+
+
+@dataclass(frozen=True)
+class PendingPlan:
+    """A plan being made, and the mission (and the pose along it) it will start from."""
+
+    future: Future
+    request: PlanRequest
+    from_mission: ActiveMission | None
+    start_index: int | None  # index of the plan's start pose on from_mission's path
+
+    def committed_prefix(self, pose, flown_m: float) -> np.ndarray:
+        """The old path from where the aircraft is now to the new plan's start (empty for a first plan)."""
+        if self.from_mission is None or self.start_index is None:
+            return np.empty((0, 4))
+        index = self.from_mission.track(pose, flown_m)
+        return self.from_mission.progress.poses[min(index, self.start_index) : self.start_index + 1]
+
+
+@dataclass(frozen=True)
+class PlanMark:
+    """The vehicle's time and the belief when the last plan started: what the triggers compare with."""
+
+    vehicle_unix_s: float | None
+    entropy_bits: float
+    likely_targets: int
+
+
+@dataclass(frozen=True)
+class ReadyPlan:
+    """A plan back from the worker, as the plan document and the dense path to upload (committed prefix first)."""
+
+    doc: dict
+    path: np.ndarray
+
+
+class Replanner:
+    """Plans in the worker process, so that the loop never waits for one."""
+
+    def __init__(self, settings: Settings, mission: Mission, journal: Journal, counters: Counters,
+                 telemetry: Telemetry, beliefs: BeliefKeeper, keeper: MissionKeeper, worker: PlannerWorker,
+                 seed: int, clock: Callable[[], float], to: Callable[[State, str], None]):
+        self.settings = settings
+        self.mission = mission
+        self.journal = journal
+        self.counters = counters
+        self.telemetry = telemetry
+        self.beliefs = beliefs
+        self.keeper = keeper
+        self.worker = worker
+        self.seed = seed
+        self.clock = clock
+        self.to = to
+        self.job: PendingPlan | RetryAt | None = None
+        self.mark = PlanMark(None, beliefs.prior_entropy_bits, 0)
+        self.final_leg = False  # the budget left is the current mission's: no more replans
+        self.plans: list[np.ndarray] = []  # every plan's dense path, for the report
+
+    @property
+    def remaining_budget_m(self) -> float:
+        return self.mission.vehicle.budget_m - self.telemetry.odometer.flown_m
+
+    def warm(self) -> bool:
+        """True once the worker's warm-up (the compiled kernels) is done; a failed one is logged, not fatal."""
+        warm = self.worker.warm
+        if warm is None or not warm.done():
+            return warm is None
+        self.worker.warm = None
+        try:
+            w = warm.result()
+            self.journal.event("planner_warm", iterations=w.iterations, elapsed_s=round(w.elapsed_s, 2))
+        except Exception as err:  # the first real plan then compiles; the flight goes on
+            log.error("planner warm-up failed: %s", err)
+            self.journal.event("planner_warm_failed", error=repr(err))
+        return True
+
+    def due(self) -> str | None:
+        """Why a replan is due now (the `replanning` triggers, never within `min_interval_s`), or None."""
+        if self.final_leg:
+            return None
+        newest = self.telemetry.history.newest_unix_s
+        since = 0.0 if newest is None or self.mark.vehicle_unix_s is None else newest - self.mark.vehicle_unix_s
+        if since < self.settings.replanning.min_interval_s:
+            return None
+        rs = self.settings.replanning
+        policy = ReplanPolicy(rs.period_s or 0.0, rs.on_detection, rs.entropy_drop_bits or 0.0)
+        return policy.due(since_last_s=since,
+                               detections_since=self.beliefs.likely_targets() - self.mark.likely_targets,
+                               entropy_drop_bits=self.mark.entropy_bits - self.beliefs.belief.entropy_bits())
+
+    def start(self, state: State, why: str) -> None:
+        """Submit a plan from where the aircraft will be once the new mission takes effect, and go to `state`."""
+        if isinstance(self.job, PendingPlan):
+            return
+        pose = self.telemetry.history.latest()
+        if pose is None:
+            return
+        rs, vehicle, active = self.settings.replanning, self.mission.vehicle, self.keeper.active
+        start = np.array([pose.east_m, pose.north_m, pose.up_m, pose.yaw_rad])
+        ahead, committed_m = None, 0.0
+        if active is not None:
+            active.track(pose, self.telemetry.odometer.flown_m)
+            prog = active.progress
+            ahead = prog.ahead(lookahead_m(vehicle.airspeed_m_s, rs.planning_time_s, rs.upload_time_s,
+                                           self.telemetry.rate.rate))
+            start = prog.poses[ahead].copy()
+            committed_m = float(prog.s_m[ahead] - prog.s_m[prog.index])
+        start[2] = min(max(start[2], vehicle.altitude_agl_m.min_m), vehicle.altitude_agl_m.max_m)
+        budget = self.remaining_budget_m - committed_m
+        if budget < self.mission.planner.extend_distance_m / 5:
+            if active is None:
+                self.to(State.FINISHING, "no budget to plan with")
+            elif not self.final_leg:
+                self.final_leg = True  # too little budget after the committed path: fly the mission out
+                self.to(State.SEARCHING, "final leg: no more replans")
+            return
+        request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
+                              rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
+                              rs.planning_time_s, rs.reuse_tree)
+        try:
+            future = self.worker.submit(request)
+        except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one
+            log.error("the planner worker died; starting a new one")
+            self.journal.event("planner_worker_restarted")
+            self.worker = PlannerWorker(self.mission, rs.planner)  # the plan waits for its warm-up, not on its budget
+            future = self.worker.submit(request)
+        self.job = PendingPlan(future, request, active, ahead)
+        self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.belief.entropy_bits(),
+                             self.beliefs.likely_targets())
+        self.to(state, why)
+
+    def poll(self, state: State) -> ReadyPlan | None:
+        """PLANNING / REPLANNING: the plan once it is back (None meanwhile, or after a failure handled here)."""
+        job = self.job
+        if not isinstance(job, PendingPlan):
+            if job is None or self.clock() >= job.at_s:
+                self.start(state, "retry")
+            return None
+        if self.remaining_budget_m <= 0:  # spent while the plan was being made: it has nothing left to fly
+            self.job = None
+            self.journal.event("plan_dropped", why="budget spent while planning")
+            self.to(State.FINISHING, "budget spent")
+            return None
+        if not job.future.done():
+            return None
+        self.job = None
+        try:
+            plan: Plan = job.future.result()
+        except Exception as err:  # the worker died or the planner failed: keep flying what we have
+            log.error("planning failed: %s", err)
+            self.journal.event("plan_failed", error=repr(err))
+            self._after_failed_plan()
+            return None
+        if len(plan.poses_enu) < 2:  # no edge: no budget for one, or a start the tree cannot extend
+            start = [round(v, 1) for v in job.request.start]
+            log.warning("the plan has no edge (budget %.0f m from %s)", job.request.budget_m, start)
+            self.journal.event("plan_empty", budget_m=round(job.request.budget_m, 1), start=list(job.request.start))
+            self._after_failed_plan()
+            return None
+        self.counters.plans += 1
+        if state is State.REPLANNING:
+            self.counters.replans += 1
+        self.plans.append(plan.poses_enu)
+        doc = plan_json(plan, problem_for(job.request), "prior.npy", str(self.settings.mission_path))
+        self.journal.store.save_plan(doc)
+        committed = job.committed_prefix(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
+        self.journal.event("planned", planner=plan.planner, seed=plan.seed, reward=plan.frame_reward,
+                           length_m=plan.length_m, iterations=plan.iterations, tree_size=plan.tree_size,
+                           reused_nodes=plan.reused_nodes, committed_poses=len(committed))
+        return ReadyPlan(doc, join_paths(committed, plan.poses_enu))
+
+    def _after_failed_plan(self) -> None:
+        """Keep flying the verified mission, or plan again in a while (the aircraft will have moved)."""
+        self.counters.plan_failures += 1
+        if self.keeper.active is None:
+            self.job = RetryAt(self.clock() + FIRST_PLAN_RETRY_S)
+        else:
+            self.to(State.SEARCHING, "keeping the last verified mission")
+
+    def after_failed_upload(self) -> None:
+        """Keep flying the verified mission, or plan again in a while."""
+        if self.keeper.active is None:
+            self.to(State.PLANNING, "retrying")
+            self.job = RetryAt(self.clock() + FIRST_PLAN_RETRY_S)
+        else:
+            self.to(State.SEARCHING, "keeping the last verified mission")

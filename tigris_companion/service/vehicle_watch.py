@@ -1,0 +1,112 @@
+"""Watching the vehicle: who it is, the link, who holds it (the service or the operator), its limits."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+from tigris_companion.autopilot.dialect import DIALECTS, Dialect, dialect
+from tigris_companion.autopilot.errors import LinkError
+from tigris_companion.autopilot.mavlink_ids import MavCmd, MsgId
+from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.config import Mission
+from tigris_companion.service.journal import Journal
+from tigris_companion.service.limits_check import LimitsCheck
+from tigris_companion.service.settings import LinkSettings
+from tigris_companion.service.states import Counters
+
+log = logging.getLogger("tigris_companion.service")
+
+HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
+
+
+class VehicleWatch:
+    """The vehicle's dialect (forced by `link.autopilot` or from its HEARTBEAT), link edges, operator control."""
+
+    def __init__(self, link: LinkSettings, mission: Mission, journal: Journal, counters: Counters,
+                 clock: Callable[[], float]):
+        self.settings = link
+        self.journal = journal
+        self.counters = counters
+        self.clock = clock
+        self.dialect: Dialect | None = None if link.autopilot == "auto" else dialect(link.autopilot)
+        self.limits = LimitsCheck(mission, journal, clock)  # the autopilot's limits, read once it is known
+        self.operator_has_control = False
+        self.streams_how: str | None = None  # how the telemetry streams were asked for, once they were
+        self._link_was_lost = False
+        self._next_home_request_s = 0.0
+
+    def link_back(self, session: VehicleSession) -> bool:
+        """Count a link loss once; True on the pass the link comes back."""
+        lost = session.link_lost()
+        back = self._link_was_lost and not lost
+        if lost and not self._link_was_lost:
+            self.counters.link_losses += 1
+            log.warning("link lost: nothing heard for %.1f s", self.settings.link_timeout_s)
+            self.journal.event("link_lost")
+        elif back:
+            log.info("link back")
+            self.journal.event("link_restored")
+        self._link_was_lost = lost
+        return back
+
+    def in_auto(self, session: VehicleSession) -> bool:
+        """The vehicle flies its mission on its own (AUTO, by its last HEARTBEAT)."""
+        custom_mode = session.state.custom_mode
+        return self.dialect is not None and custom_mode is not None and custom_mode == self.dialect.auto_mode.custom_mode
+
+    def operator_released(self, session: VehicleSession, *, in_search: bool, verified: bool) -> bool:
+        """During the search AUTO is the service's mode and any other is the operator's; True when AUTO comes back.
+
+        No grace is needed after the service's own switch: an upload that sets AUTO returns only
+        once a HEARTBEAT shows AUTO, and heartbeats come in order, so a later one showing another
+        mode is a later switch. The service's RTL comes after the search. Until the vehicle holds
+        a mission the service `verified`, its mode is not ours to read.
+        """
+        st = session.state
+        if st.custom_mode is None or self.dialect is None or not verified:
+            return False
+        if self.in_auto(session):
+            if self.operator_has_control:
+                self.operator_has_control = False
+                self.journal.event("operator_released", mode=st.mode)
+                self.journal.say("AUTO again: resuming")
+                return True
+        elif not self.operator_has_control and in_search:
+            self.operator_has_control = True
+            self.counters.operator_takeovers += 1
+            log.warning("operator switched to %s: no more commands or uploads until AUTO", st.mode)
+            self.journal.event("operator_took_control", mode=st.mode)
+            self.journal.say(f"operator in {st.mode}: standing by", "warning")
+        return False
+
+    def known(self, session: VehicleSession, has_pose: bool) -> bool:
+        """Wait for the vehicle's kind, position and home; ask for the streams and for home. True once known."""
+        st = session.state
+        if st.kind is None:
+            return False
+        if self.dialect is None:
+            if st.kind not in DIALECTS:
+                log.error("unsupported autopilot kind %s", st.kind)
+                return False
+            self.dialect = DIALECTS[st.kind]
+        if self.streams_how is None:
+            try:
+                self.streams_how = session.request_streams(self._stream_rates())
+            except LinkError as err:
+                log.warning("stream request failed: %s", err)
+                return False
+        if st.home_alt_amsl_m is None:
+            now = self.clock()
+            if now >= self._next_home_request_s:
+                self._next_home_request_s = now + HOME_REQUEST_PERIOD_S
+                session.link.send("COMMAND_LONG", target_system=session.target_system,
+                                  target_component=session.target_component, command=int(MavCmd.REQUEST_MESSAGE),
+                                  param1=float(MsgId.HOME_POSITION))
+            return False
+        return st.lat_deg is not None and has_pose
+
+    def _stream_rates(self) -> dict[int, float]:
+        hz = self.settings.telemetry_rate_hz
+        return {MsgId.GLOBAL_POSITION_INT: hz, MsgId.ATTITUDE: hz, MsgId.SYSTEM_TIME: 1.0, MsgId.VFR_HUD: 2.0,
+                MsgId.MISSION_CURRENT: 1.0, MsgId.HOME_POSITION: 0.2}
