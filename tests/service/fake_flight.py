@@ -66,7 +66,7 @@ class FakeFlight:
 
     def __init__(self, tmp_path: Path, *, east_m: float, north_m: float, budget_m: float = 3000.0,
                  faults=None, params: dict[str, float] | None = None, start_mode: int = ARDUPLANE_AUTO,
-                 wall_limit_s: float = 120.0, **settings_over):
+                 wall_limit_s: float = 120.0, worker=None, **settings_over):
         self.mission_path = short_mission(tmp_path, budget_m)
         self.mission = load_mission(self.mission_path)
         self.vehicle = PlacedVehicle(self.mission.origin.geo(), east_m, north_m, profile="ardupilot", faults=faults,
@@ -85,7 +85,7 @@ class FakeFlight:
         self.modes: list[int] = []  # the vehicle's mode, once per loop pass
         self.store = RunStore.create(self.data_dir, {"mission": self.mission.name})
         self.wall_limit_s = wall_limit_s
-        self.sup = Supervisor(self.settings, self.mission, store=self.store, seed=1,
+        self.sup = Supervisor(self.settings, self.mission, store=self.store, seed=1, worker=worker,
                               notifier=Notifier(self.notify_path, WATCHDOG_USEC), stop_requested=self._stop)
         self._until = lambda sup: False
 

@@ -15,7 +15,7 @@ from tigris_companion.autopilot.cli_support import (
     open_session,
     protocol_timeouts,
 )
-from tigris_companion.autopilot.dialect import DIALECTS
+from tigris_companion.autopilot.dialect import ARDUPILOT, DIALECTS
 from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     operator = resolve(load_plan(args.plan), args)  # the limits come from the operator's files
     plan = operator.plan
     # a first safety pass before touching the link (home = the plan origin)
-    pre_kind = "ardupilot" if args.autopilot == "auto" else args.autopilot
+    pre_kind = ARDUPILOT.name if args.autopilot == "auto" else args.autopilot
     safety.enforce(plan_to_items(plan, mission_options(args, pre_kind, plan)), operator.safety_limits(pre_kind))
 
     print(f"link: connecting to {args.connect}")
