@@ -69,7 +69,7 @@ class Supervisor:
         worker = worker or PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
         self.planner = Replanner(settings, mission, self.journal, self.counters, self.telemetry, self.beliefs,
                                  self.keeper, worker, mission.planner.seed if seed is None else seed, clock, self._to)
-        if restored is not None:
+        if restored is not None:  # an interrupted run carries on (re-verified once the vehicle is known)
             self._restore(restored)
 
     # What other code reads, from the part that keeps it.
