@@ -178,12 +178,17 @@ def test_edges_ending_in_turns_update_every_covered_cell_exactly_once():
     The last chord of an arc flies the chord's heading, the end frame the end pose's yaw and
     height. A rule that leaves to the frame only the cells whose r_min falls at the last chord's
     end (case 4) skips cells the chord saw but the frame does not, and updates twice cells the
-    frame sees but whose r_min came from the chord's near edge.
+    frame sees but whose r_min came from the chord's near edge. An edge that starts in a turn
+    also covers its start pose's own footprint (its first chord flies a heading ahead of it).
     """
     cov = _coverage(PAPER_CAMERA)
+    starts_turning = 0
     for poses in _edges_ending_in_turns(12, seed=3):
         breaks = _piece_breaks(poses, cov.arc_chord_m)
         swept, _ = sweep_pieces(poses[breaks[:-1]].copy(), poses[breaks[1:]].copy(), cov.kernel_args)
+        if abs(np.angle(np.exp(1j * (poses[1, 3] - poses[0, 3])))) > 1e-3:
+            swept = np.union1d(swept, cov.frame(poses[0]).cells)
+            starts_turning += 1
         frame = cov.frame(poses[-1])
         edge = cov.edge(poses)
         assert len(frame.cells) > 0
@@ -192,6 +197,7 @@ def test_edges_ending_in_turns_update_every_covered_cell_exactly_once():
         cells, times = np.unique(updates, return_counts=True)
         np.testing.assert_array_equal(cells, covered)  # none skipped
         assert times.max() == 1  # none twice
+    assert starts_turning > 0
 
 
 def test_arc_steps_are_split_on_their_own_circle():

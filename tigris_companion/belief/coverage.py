@@ -27,7 +27,9 @@ chord saw and update twice some the frame sees.
 A Dubins edge is a chain of such pieces: its straight is one piece and its arcs are cut into
 chords at most `arc_chord_m` long; a cell's r_min is the minimum over the pieces. A chord flies
 one heading, so a chord turning d_psi misplaces the footprint's far edge, D metres ahead, by up
-to D * d_psi / 2 sideways: the chords are kept short in angle, not only in sagitta.
+to D * d_psi / 2 sideways: the chords are kept short in angle, not only in sagitta. An edge that
+starts in a turn also sweeps its start pose's own footprint (a zero-length piece at the start's
+yaw): a straight's footprint covers it otherwise, and the end frame covers the end pose's.
 """
 
 from __future__ import annotations
@@ -381,11 +383,18 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
     poses = _refine_arcs(poses, cov[2])
     breaks = _piece_breaks(poses, cov[2])
     n = breaks.shape[0] - 1
-    starts = np.empty((n, 4))
-    ends = np.empty((n, 4))
+    # An edge that starts in a turn also gets its start pose's own footprint (a zero-length piece at
+    # the true yaw): the first chord flies a heading half a chord's turn ahead of it.
+    d = poses[1, 3] - poses[0, 3]
+    first = 1 if abs(np.arctan2(np.sin(d), np.cos(d))) > STRAIGHT_TOL_RAD else 0
+    starts = np.empty((n + first, 4))
+    ends = np.empty((n + first, 4))
+    if first:
+        starts[0] = poses[0]
+        ends[0] = poses[0]
     for p in range(n):
-        starts[p] = poses[breaks[p]]
-        ends[p] = poses[breaks[p + 1]]
+        starts[p + first] = poses[breaks[p]]
+        ends[p + first] = poses[breaks[p + 1]]
     cells, ranges = sweep_pieces(starts, ends, cov)
     return _without(cells, ranges, frame_cells)
 
