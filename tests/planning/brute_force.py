@@ -57,16 +57,19 @@ def look(problem: Problem, belief: np.ndarray, seen: dict[int, float]) -> float:
     return float(reward.sum())
 
 
-def brute_force_reward(problem: Problem, poses: np.ndarray, piece_m: float) -> float:
+def brute_force_reward(problem: Problem, poses: np.ndarray, piece_m: float, step_m: float = 1.0) -> float:
     """The piece model, evaluated from frames every metre (module docstring).
 
     The path is cut where the evaluator cuts it (`pieces`: the cut is part of the model's
     definition, and the reward depends on it), then each piece is resampled every metre.
+    Sampled frames see a cell up to `step_m` after the continuous footprint's near edge left it, so
+    ranges come out a little long and the reward low: by about 0.1 % at 1 m on iros2022 plans
+    (the error halves with the step; docs/planning.md).
     """
     belief = problem.belief.prob.ravel().astype(float).copy()
     total = look(problem, belief, frame(problem, poses[0]))
     for piece in pieces(poses, piece_m):
-        fine = resample(piece)
+        fine = resample(piece, step_m)
         end_frame = frame(problem, fine[-1])
         swept: dict[int, float] = {}
         for pose in fine:
