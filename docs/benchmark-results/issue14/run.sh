@@ -18,3 +18,6 @@ $B --protocol ia-tigris --trials 100 --time-limit 10 --near-loop paper --out $R/
 # detector's optional false-alarm argument, which the paper's sensor form leaves unchanged), with the
 # survey planner now among the defaults:
 $B --protocol iros2022 --trials 200 --time-limit 5 --near-loop paper --out $R/iros2022-5s-paper
+# branch anytime, after the start-footprint fix (90088d8), one worker, nice 0 (at nice 10 the machine's
+# load starved it), for the 5 s / 30 s ratio (docs/performance.md):
+.venv/bin/tigris-companion bench --clock cpu --jobs 1 --protocol iros2022 --trials 10 --time-limit 30 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-30s-start-footprint
