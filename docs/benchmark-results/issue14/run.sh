@@ -21,3 +21,4 @@ $B --protocol iros2022 --trials 200 --time-limit 5 --near-loop paper --out $R/ir
 # branch anytime, after the start-footprint fix (90088d8), one worker, nice 0 (at nice 10 the machine's
 # load starved it), for the 5 s / 30 s ratio (docs/performance.md):
 .venv/bin/tigris-companion bench --clock cpu --jobs 1 --protocol iros2022 --trials 10 --time-limit 30 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-30s-start-footprint
+.venv/bin/tigris-companion bench --clock cpu --jobs 1 --protocol iros2022 --trials 10 --time-limit 5 --near-loop paper --planners tigris --anytime-step 1 --out $R/iros2022-5s-start-footprint
