@@ -23,19 +23,16 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from tigris_companion import geometry
+from tigris_companion.autopilot.plan_file import load_plan
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.cli import main as cli_main
+from tigris_companion.config import DEFAULT_MISSION, MAX_POLYGON_VERTICES, load_mission, parse_mission
+from tigris_companion.errors import ConfigError, ExitCode
+from tigris_companion.service.settings import load_settings
+from tigris_companion.testing.plan_builders import plan_dict, write_plan_and_mission
+
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE / "autopilot"))
-
-from plan_builders import plan_dict, write_plan_and_mission  # noqa: E402
-
-from tigris_companion import geometry  # noqa: E402
-from tigris_companion.autopilot.plan_file import load_plan  # noqa: E402
-from tigris_companion.belief.grid import BeliefGrid  # noqa: E402
-from tigris_companion.cli import main as cli_main  # noqa: E402
-from tigris_companion.config import DEFAULT_MISSION, MAX_POLYGON_VERTICES, load_mission, parse_mission  # noqa: E402
-from tigris_companion.errors import ConfigError, ExitCode  # noqa: E402
-from tigris_companion.service.settings import load_settings  # noqa: E402
-
 LIMIT_S = 10.0
 rows: list[tuple[str, str, float, bool]] = []
 

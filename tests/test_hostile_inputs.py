@@ -13,7 +13,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +26,8 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import DEFAULT_MISSION, MAX_GRID_CELLS, Mission, load_mission, parse_mission
 from tigris_companion.errors import ConfigError
 from tigris_companion.service.settings import Settings, load_settings, parse_settings
+from tigris_companion.testing.plan_builders import plan_dict
 from tigris_companion.yaml_validation import MAX_FILE_BYTES
-
-sys.path.insert(0, str(Path(__file__).parent / "autopilot"))
-from plan_builders import plan_dict  # noqa: E402
 
 CORPUS = Path(__file__).parent / "data" / "hostile"
 FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 
 import pytest
-from fake_vehicle import FakeVehicle, Faults
-from plan_builders import plan_dict, write_plan_and_mission
 
 from tigris_companion.autopilot.export import parse_wpl
 from tigris_companion.cli import main
 from tigris_companion.errors import ExitCode
+from tigris_companion.testing.fake_vehicle import FakeVehicle, Faults
+from tigris_companion.testing.plan_builders import plan_dict, write_plan_and_mission
 
 
 @pytest.fixture

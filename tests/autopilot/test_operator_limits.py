@@ -7,7 +7,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from plan_builders import ORIGIN, plan_dict, straight_arc_poses, write_plan_and_mission
 
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
@@ -15,6 +14,7 @@ from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, violations
 from tigris_companion.cli import main
 from tigris_companion.errors import ExitCode
+from tigris_companion.testing.plan_builders import ORIGIN, plan_dict, straight_arc_poses, write_plan_and_mission
 
 
 def _edit(path, change) -> None:

@@ -7,8 +7,6 @@ the test vehicle, which answers with the project's ParamServer.
 from __future__ import annotations
 
 import pytest
-import vehicle_contract
-from fake_vehicle import FakeVehicle
 
 from tigris_companion.autopilot.limits import default_params, read_limits
 from tigris_companion.autopilot.messages import Message, msg
@@ -20,6 +18,8 @@ from tigris_companion.autopilot.param_protocol import (
     ParamTimeouts,
     param_name,
 )
+from tigris_companion.testing import vehicle_contract
+from tigris_companion.testing.fake_vehicle import FakeVehicle
 
 
 def _exchange(reader: ParamReader, server: ParamServer, out: list[Message], now_s: float) -> None:
@@ -118,7 +118,7 @@ def test_status_shows_the_limits_and_names_a_parameter_that_did_not_answer(capsy
 
 def test_upload_refuses_a_plan_the_autopilots_roll_limit_cannot_fly(tmp_path, capsys):
     """The plan's 100 m turns at 20 m/s need 1.5 x 20^2 / (g tan 25 deg) = 131 m at a 25 deg roll limit."""
-    from plan_builders import plan_dict, write_plan_and_mission
+    from tigris_companion.testing.plan_builders import plan_dict, write_plan_and_mission
 
     from tigris_companion.cli import main
     from tigris_companion.errors import ExitCode

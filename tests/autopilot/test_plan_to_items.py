@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from plan_builders import ORIGIN, plan_dict, straight_arc_poses
 
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame
 from tigris_companion.autopilot.mission_items import MissionOptions, chord_indices, effective_tolerance_m, plan_to_items
 from tigris_companion.autopilot.plan_file import load_plan, plan_from_dict
 from tigris_companion.errors import ConfigError
+from tigris_companion.testing.plan_builders import ORIGIN, plan_dict, straight_arc_poses
 
 
 def _arc_distance_from_chords(chords_en: np.ndarray, centre, radius_m, a0, a1, left=True) -> float:

@@ -8,13 +8,13 @@ import pytest
 
 from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.loopback import LossyUdpProxy, ReceiverEndpoint
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionUploader, ReceiverOptions, Timeouts
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.testing.loopback import LossyUdpProxy, ReceiverEndpoint
 
 
 def _items(n):

@@ -6,7 +6,6 @@ import json
 from dataclasses import replace
 
 import pytest
-from plan_builders import ORIGIN, plan_dict
 
 from tigris_companion.autopilot.dialect import dialect
 from tigris_companion.autopilot.errors import SafetyError
@@ -16,6 +15,7 @@ from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_ite
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, enforce, violations
 from tigris_companion.errors import ExitCode
+from tigris_companion.testing.plan_builders import ORIGIN, plan_dict
 
 
 def _setup(kind="ardupilot", **plan_kw):

@@ -7,17 +7,17 @@ vehicle now holds.
 from __future__ import annotations
 
 import pytest
-import vehicle_contract
-from fake_vehicle import FakeVehicle, Faults
 
 from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, dialect, dialect_for_heartbeat
 from tigris_companion.autopilot.errors import MissionTransferError, VehicleMission
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.loopback import LossyUdpProxy
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.errors import ExitCode
+from tigris_companion.testing import vehicle_contract
+from tigris_companion.testing.fake_vehicle import FakeVehicle, Faults
+from tigris_companion.testing.loopback import LossyUdpProxy
 
 RADIO = Timeouts(retries=10)  # spec timeouts, more retries: the radio-link setting
 

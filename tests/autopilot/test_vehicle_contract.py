@@ -6,8 +6,9 @@ from __future__ import annotations
 import time
 
 import pytest
-import vehicle_contract
-from fake_vehicle import FakeVehicle, Faults
+
+from tigris_companion.testing import vehicle_contract
+from tigris_companion.testing.fake_vehicle import FakeVehicle, Faults
 
 CASES = [("ardupilot", "udpin"), ("ardupilot", "tcpin"), ("px4", "udpin"), ("px4", "tcpin"),
          ("mavsdk", "udpin"), ("mavsdk", "tcpin")]

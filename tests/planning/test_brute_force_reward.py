@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from brute_force import brute_force_reward
 
+from tests.planning.brute_force import brute_force_reward
 from tigris_companion.bench import iros2022
 from tigris_companion.planning.evaluate import evaluate_path
 from tigris_companion.planning.plan import run_planner

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from brute_force import brute_force_frames, resample
 
+from tests.planning.brute_force import brute_force_frames, resample
 from tigris_companion.bench import iros2022
 from tigris_companion.planning.evaluate import FRAME_RATE_HZ, evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.plan import run_planner

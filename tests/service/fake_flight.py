@@ -1,6 +1,6 @@
 """Test helpers: the service in-process against the independent test vehicle, placed about the mission.
 
-`PlacedVehicle` is the test vehicle (tests/autopilot/fake_vehicle.py) reporting a position in the
+`PlacedVehicle` is the test vehicle (tigris_companion/testing/fake_vehicle.py) reporting a position in the
 mission's own frame, SYSTEM_TIME, and moving at a velocity the test sets. `FakeFlight` runs the
 Supervisor against it with a real sd_notify socket, and records the watchdog pings and the
 companion heartbeats the vehicle heard.
@@ -10,20 +10,16 @@ from __future__ import annotations
 
 import math
 import socket
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "autopilot"))
-
-from fake_vehicle import FakeVehicle  # noqa: E402
-
-from sitl_flight import free_udp_port, settings_yaml, short_mission  # noqa: E402
-from tigris_companion.config import load_mission  # noqa: E402
-from tigris_companion.service.notify import Notifier  # noqa: E402
-from tigris_companion.service.run_store import RunStore  # noqa: E402
-from tigris_companion.service.settings import parse_settings  # noqa: E402
-from tigris_companion.service.supervisor import Supervisor  # noqa: E402
+from tests.service.sitl_flight import free_udp_port, settings_yaml, short_mission
+from tigris_companion.config import load_mission
+from tigris_companion.service.notify import Notifier
+from tigris_companion.service.run_store import RunStore
+from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.supervisor import Supervisor
+from tigris_companion.testing.fake_vehicle import FakeVehicle
 
 ARDUPLANE_AUTO, ARDUPLANE_LOITER = 10, 12
 WATCHDOG_USEC = 1_000_000  # WATCHDOG=1 every 0.5 s

@@ -23,7 +23,7 @@ from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
-from sitl_flight import REPO, Relay, Sitl, events, free_udp_port, settings_yaml, short_mission
+from tests.service.sitl_flight import REPO, Relay, Sitl, events, free_udp_port, settings_yaml, short_mission
 
 pytestmark = pytest.mark.slow
 WALL_LIMIT_S = 150.0

@@ -6,9 +6,9 @@ import json
 import os
 
 import pytest
-from test_end_to_end import Flight
-from test_run_store_full_disk import _fill, _no_debris, tmpfs
 
+from tests.service.test_end_to_end import Flight
+from tests.service.test_run_store_full_disk import _fill, _no_debris, tmpfs
 from tigris_companion.service.supervisor import State
 
 pytestmark = pytest.mark.slow

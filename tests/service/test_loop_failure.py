@@ -11,7 +11,7 @@ import logging
 
 import pytest
 
-from test_deploy import unit
+from tests.service.test_deploy import unit
 from tigris_companion.errors import ConfigError, ExitCode, Problem
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings

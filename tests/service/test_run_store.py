@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from run_store_child import ITEMS, SHAPE, fill
 
+from tests.service.run_store_child import ITEMS, SHAPE, fill
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.belief.grid import BeliefGrid, GridGeometry
 from tigris_companion.service.run_store import RunStore, RunStoreError

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_run_store import HOME, Wall, small_grid
 
+from tests.service.test_run_store import HOME, Wall, small_grid
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.service import run_store as run_store_module
 from tigris_companion.service.run_store import STATUSTEXT_CHARS, RunStore

@@ -13,14 +13,14 @@ import json
 import numpy as np
 import pytest
 
-from fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, UNIT_WATCHDOG_S, FakeFlight
-from fake_vehicle import Faults
-from sitl_flight import events
+from tests.service.fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, UNIT_WATCHDOG_S, FakeFlight
+from tests.service.sitl_flight import events
 from tigris_companion import geometry
 from tigris_companion.autopilot.limits import default_params
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.service import supervisor
 from tigris_companion.service.supervisor import State
+from tigris_companion.testing.fake_vehicle import Faults
 
 pytestmark = pytest.mark.slow
 

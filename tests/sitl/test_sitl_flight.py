@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from flying import airborne, along_m, crosstrack_m, fly, start_auto, waypoint
+from tests.sitl.flying import airborne, along_m, crosstrack_m, fly, start_auto, waypoint
 from tigris_companion.sitl.autopilot import AutopilotParams, MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError

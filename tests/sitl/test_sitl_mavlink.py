@@ -4,7 +4,6 @@ plain pymavlink client doing upload, download, set-current and mode changes by h
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -12,11 +11,9 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from sitl_fixture import RunningSitl
+from tests.sitl.sitl_fixture import RunningSitl
 from tigris_companion.sitl.autopilot import Mode
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "autopilot"))
-import vehicle_contract  # noqa: E402
+from tigris_companion.testing import vehicle_contract
 
 pytestmark = pytest.mark.slow
 
@@ -268,7 +265,7 @@ def test_upload_of_a_tigris_plan_through_a_lossy_link():
     items at 10 % loss each way). Here 0.5 s x 8 covers three re-requests."""
     import json
 
-    from tigris_companion.autopilot.loopback import LossyUdpProxy
+    from tigris_companion.testing.loopback import LossyUdpProxy
     from tigris_companion.autopilot.messages import MissionItem
     from tigris_companion.autopilot.mission_protocol import Timeouts
     from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission

@@ -26,7 +26,6 @@ from pathlib import Path
 from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, Dialect, dialect_for_heartbeat
 from tigris_companion.autopilot.errors import LinkError, MissionTransferError
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.loopback import LossyUdpProxy, ReceiverEndpoint
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER, MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
@@ -34,6 +33,7 @@ from tigris_companion.autopilot.mission_protocol import ReceiverOptions, Timeout
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.plan_file import load_plan
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.testing.loopback import LossyUdpProxy, ReceiverEndpoint
 
 
 def companion_dialect(flavour: Dialect) -> Dialect:

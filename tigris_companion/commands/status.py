@@ -7,11 +7,11 @@ import math
 import sys
 
 from tigris_companion.argtypes import positive
-from tigris_companion.autopilot.cli_support import add_link_arguments, open_session
 from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.limits import AutopilotLimits, read_limits
 from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.commands.vehicle_args import add_link_arguments, open_session
 
 HELP = "show a live one-screen view of the vehicle (mode, position, attitude, airspeed, mission, limits, link)"
 PARAM_TIMEOUTS = ParamTimeouts(timeout_s=0.5, retries=2)  # the limits are read once, at the start

@@ -7,7 +7,13 @@ from pathlib import Path
 
 from tigris_companion.argtypes import positive
 from tigris_companion.autopilot import safety
-from tigris_companion.autopilot.cli_support import (
+from tigris_companion.autopilot.dialect import DIALECTS
+from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
+from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
+from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
+from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
+from tigris_companion.autopilot.plan_file import load_plan
+from tigris_companion.commands.vehicle_args import (
     add_link_arguments,
     add_mission_arguments,
     add_protocol_arguments,
@@ -15,12 +21,6 @@ from tigris_companion.autopilot.cli_support import (
     open_session,
     protocol_timeouts,
 )
-from tigris_companion.autopilot.dialect import DIALECTS
-from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
-from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
-from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
-from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
-from tigris_companion.autopilot.plan_file import load_plan
 from tigris_companion.errors import ExitCode, TigrisError
 
 HELP = "upload plan.json to the autopilot (MAVLink mission protocol), verify it by download, set it current"

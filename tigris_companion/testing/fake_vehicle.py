@@ -40,9 +40,6 @@ from tigris_companion.autopilot.limits import default_params
 from tigris_companion.autopilot.messages import Message, MissionItem
 from tigris_companion.autopilot.param_protocol import PARAM_MESSAGES, DictStore, ParamServer
 
-# mavutil starts in MAVLink 1 unless told otherwise; ArduPilot and PX4 speak MAVLink 2.
-os.environ.setdefault("MAVLINK20", "1")
-
 HOME = (47.397742, 8.545594, 488.0)
 
 
@@ -97,6 +94,8 @@ class FakeVehicle:
 
     # -- lifecycle -----------------------------------------------------------------------
     def _open(self, url: str) -> None:
+        # mavutil speaks MAVLink 1 unless told otherwise; ArduPilot and PX4 speak MAVLink 2.
+        os.environ.setdefault("MAVLINK20", "1")
         self.conn = mavutil.mavlink_connection(url, source_system=self.sysid, source_component=self.compid,
                                                dialect="ardupilotmega")
         sock = self.conn.port if self._scheme == "udpin" else self.conn.listen

@@ -2,20 +2,15 @@
 
 Every check takes the companion-side connection URL of a running vehicle endpoint (the test
 vehicle in fake_vehicle.py, the JSBSim SITL, a real ArduPlane) and raises AssertionError or a
-TigrisError when the endpoint breaks the contract. Use from another test directory with::
+TigrisError when the endpoint breaks the contract::
 
-    sys.path.insert(0, str(Path(__file__).parents[1] / "autopilot"))
-    import vehicle_contract
+    from tigris_companion.testing import vehicle_contract
     vehicle_contract.check_all("udpout:127.0.0.1:14550")
-
-It depends only on ``tigris_companion`` and ``plan_builders`` (next to this file).
 """
 
 from __future__ import annotations
 
 import math
-
-from plan_builders import plan_dict
 
 from tigris_companion.autopilot.dialect import DIALECTS
 from tigris_companion.autopilot.link import Link
@@ -25,6 +20,7 @@ from tigris_companion.autopilot.mission_items import MissionOptions, first_new_i
 from tigris_companion.autopilot.mission_upload import UploadConfig, download_mission, upload_mission
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.testing.plan_builders import plan_dict
 
 
 def connect(url: str, *, sysid: int = 1, compid: int = 1, heartbeat_timeout_s: float = 10.0) -> VehicleSession:
