@@ -1,4 +1,5 @@
-"""The MAVLink link: the ONLY module that imports pymavlink. Role-neutral.
+"""The MAVLink link: the ONLY module that imports pymavlink (but for the independent test vehicle,
+``testing/fake_vehicle.py``). Role-neutral.
 
 One ``Link`` serves both ends:
 
