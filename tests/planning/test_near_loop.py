@@ -12,11 +12,6 @@ from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import MIN_STEP_M, TreeSearch
 
 
-@pytest.fixture(scope="module")
-def problem(default_mission):
-    return Problem.from_mission(default_mission)
-
-
 class _Spy(TreeSearch):
     """Records each call of the extension step: (from ids, goal), and the tree state before it."""
 

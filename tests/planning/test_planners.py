@@ -16,11 +16,6 @@ from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
 
 
-@pytest.fixture(scope="module")
-def problem(default_mission):
-    return Problem.from_mission(default_mission)
-
-
 def _check_path(problem: Problem, poses: np.ndarray):
     assert len(poses) > 2
     np.testing.assert_allclose(poses[0], problem.start, atol=1e-9)

@@ -29,11 +29,6 @@ from tigris_companion.planning.survey import survey_path, survey_segment, view_e
 from tigris_companion.service.settings import ReplanSettings
 
 
-@pytest.fixture(scope="module")
-def problem(default_mission):
-    return Problem.from_mission(default_mission)
-
-
 def _peaked_problem(east_m: float, north_m: float) -> Problem:
     """An iros2022 square (5 km, centred on the origin, start at the centre) with one Gaussian peak."""
     doc = yaml.safe_load(iros2022.scenario(0).text)

@@ -22,6 +22,9 @@ from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.testing.plan_builders import plan_dict
 
+if not __debug__:  # the checks are assert statements: under `python -O` every one would pass
+    raise ImportError("the vehicle contract's checks are assert statements: run it without python -O")
+
 
 def connect(url: str, *, sysid: int = 1, compid: int = 1, heartbeat_timeout_s: float = 10.0) -> VehicleSession:
     """A companion session (sysid = vehicle's, compid 191) that has heard the HEARTBEAT."""
