@@ -11,8 +11,8 @@ from concurrent.futures import Future
 
 import pytest
 
-from fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, FakeFlight
-from sitl_flight import events
+from tests.service.fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, FakeFlight
+from tests.service.sitl_flight import events
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.supervisor import State
