@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage, Trapezoid, _piece_breaks, sweep_pieces
+from tigris_companion.belief.camera import CORNERS_UV, Camera, body_to_enu
+from tigris_companion.belief.coverage import Coverage, Trapezoid, _level_corners, _piece_breaks, sweep_pieces
 from tigris_companion.planning import dubins_closed_form
 from tigris_companion.belief.grid import GridGeometry
 
@@ -36,6 +38,20 @@ def test_trapezoid_matches_pinhole_geometry():
     assert t.near_m == pytest.approx(UP_M * math.tan(math.radians(65 - 36.9 / 2)))
     assert t.far_m == pytest.approx(UP_M * math.tan(math.radians(65 + 36.9 / 2)))
     assert t.near_half_width_m < t.far_half_width_m
+
+
+@settings(max_examples=60, deadline=None)
+@given(east=st.floats(-3000, 3000), north=st.floats(-3000, 3000), up=st.floats(1, 800), yaw=st.floats(-7, 7),
+       max_ground_m=st.floats(1, 5000), camera=st.sampled_from([PAPER_CAMERA, Camera(0.7, 0.7, 0.17),
+                                                                 Camera(0.7, 0.7, math.radians(75.0))]))
+def test_level_corners_equal_camera_ground_points(east, north, up, yaw, max_ground_m, camera):
+    """The compiled level-frame corners against their reference, Camera.ground_points (the last camera's
+    far corners look above the horizon, so they are cut at the maximum ground range)."""
+    u, v = np.array(CORNERS_UV).T
+    rays = np.ascontiguousarray(camera.rays_body(u, v))
+    got = _level_corners(rays, east, north, up, yaw, max_ground_m)
+    expected = camera.ground_points((east, north, up), body_to_enu(yaw), u, v, max_ground_m)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
 
 
 def test_r_min_cases_one_two_four_on_a_straight():

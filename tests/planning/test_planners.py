@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tigris_companion.belief.reward import RewardWeights, optimistic_look
-from tigris_companion.planning.evaluate import arc_length_m, evaluate_path, pieces
+from tigris_companion.planning.evaluate import arc_length_m, pieces
 from tigris_companion.planning.plan import PLANNERS, min_turn_radius_m, run_planner
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
@@ -67,18 +67,39 @@ def test_short_budget_is_respected(default_mission):
         assert plan.length_m <= 700.0 + 1e-6, planner
 
 
-def test_tree_reward_equals_common_evaluator_on_its_own_edges(problem):
-    """The evaluator, cutting a TIGRIS path at its own nodes, reproduces the tree's reward."""
-    plan = run_planner(problem, "tigris", seed=3, iterations=3)
-    nodes = plan.nodes_enu
-    # Cut points: the dense poses that are tree nodes.
-    idx = [int(np.argmin(np.hypot(*(plan.poses_enu[:, :2] - n[:2]).T))) for n in nodes]
-    tree = Tree(problem)
-    k = 0
-    for a, b in zip(idx[:-1], idx[1:]):
-        reward, cells, probs = tree.expand(k, plan.poses_enu[a : b + 1], edge_reward=True)
-        k = tree.add(k, plan.poses_enu[a : b + 1], 0.0, reward, cells, probs, False)
-    assert tree.reward[k] == pytest.approx(plan.internal_reward, rel=1e-9)
+def reward_with_a_dense_belief(problem: Problem, edges: list[np.ndarray], edge_reward: bool) -> float:
+    """The reward of flying `edges` one after the other, recomputed without the tree or the compiled look.
+
+    One dense belief array updated in flight order, and the numpy look (`Problem.look`), on the
+    cells `Coverage` gives: the first pose's frame, then each edge's sweep (when `edge_reward`;
+    the end frame's cells excluded) and its end frame. The tree instead reads path beliefs from
+    its per-node updates and looks with `reward.look_kernel`.
+    """
+    belief = problem.belief.prob.ravel().astype(float).copy()
+    coverage = problem.coverage
+
+    def look(seen) -> float:
+        after, reward = problem.look(belief[seen.cells], seen)
+        belief[seen.cells] = after
+        return reward
+
+    total = look(coverage.frame(edges[0][0]))
+    for edge in edges:
+        if edge_reward:
+            total += look(coverage.edge(edge))
+        total += look(coverage.frame(edge[-1]))
+    return total
+
+
+@pytest.mark.parametrize("planner", ["tigris", "rig-tree"])
+def test_tree_reward_equals_a_dense_belief_recomputation_on_its_own_edges(problem, planner):
+    """The best node's cumulative reward, recomputed along its own edges outside the tree."""
+    plan = run_planner(problem, planner, seed=3, iterations=3)
+    tree = plan.search.tree
+    edges = [tree.edges[k] for k in tree.path_nodes(plan.search.best_node)[1:]]
+    assert len(edges) >= 2
+    reference = reward_with_a_dense_belief(problem, edges, edge_reward=planner == "tigris")
+    assert plan.internal_reward == pytest.approx(reference, rel=1e-9)
 
 
 def test_revisiting_gives_less(problem):
@@ -86,9 +107,9 @@ def test_revisiting_gives_less(problem):
     start = problem.start
     edge = problem.dubins.sample(start, start + np.array([400 * math.cos(start[3]), 400 * math.sin(start[3]), 0, 0]), 10.0)
     tree = Tree(problem)
-    r1, cells, probs = tree.expand(0, edge, edge_reward=True)
-    k = tree.add(0, edge, 400.0, r1, cells, probs, False)
-    r2, _, _ = tree.expand(k, edge, edge_reward=True)
+    k = tree.add_edge(0, edge, 400.0, edge_reward=True)
+    r1 = tree.reward[k]
+    r2 = tree.score_edge(k, edge, edge_reward=True).reward
     assert 0 < r2 - r1 < r1 - tree.reward[0]
 
 
@@ -104,7 +125,9 @@ def test_tigris_beats_baselines_on_the_default_mission(problem):
     tigris = run_planner(problem, "tigris", seed=0, iterations=25)
     lawnmower = run_planner(problem, "lawnmower", seed=0)
     assert tigris.reward > lawnmower.reward
-    assert evaluate_path(problem, tigris.poses_enu) == tigris.reward
+    # the piece evaluator's figure, recomputed outside the tree on the same pieces
+    cut = pieces(tigris.poses_enu, problem.mission.eval_piece_m)
+    assert tigris.reward == pytest.approx(reward_with_a_dense_belief(problem, cut, edge_reward=True), rel=1e-9)
 
 
 @given(p=st.floats(0, 1), tpr=st.floats(0.5, 1), rp=st.floats(0, 10), rn=st.floats(0, 10))

@@ -33,10 +33,11 @@ to D * d_psi / 2 sideways: the chords are kept short in angle, not only in sagit
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from tigris_companion.belief.camera import Camera, body_to_enu
+from tigris_companion.belief.camera import CORNERS_UV, Camera, body_to_enu
 from tigris_companion.belief.grid import GridGeometry
 from tigris_companion.jit import njit
 
@@ -72,22 +73,40 @@ class Seen:
         return Seen(np.empty(0, dtype=np.int64), np.empty(0))
 
 
+class CoverageArgs(NamedTuple):
+    """What the compiled kernels know of one `Coverage`: its camera, sensor cutoff, grid and scratch arrays."""
+
+    corner_rays: np.ndarray  # (4, 3) the image corners' rays (CORNERS_UV), body frame
+    unit_trapezoid: np.ndarray  # (4,) n0, far, L, W of the level footprint at 1 m height
+    arc_chord_m: float
+    cutoff_m: float
+    south_west_e_m: float  # the grid's south-west corner
+    south_west_n_m: float
+    cell_m: float
+    rows: int
+    cols: int
+    inside: np.ndarray  # (rows * cols,) bool, cells of the search area
+    best: np.ndarray  # (rows * cols,) scratch for the sweep, holding UNSEEN between calls
+    touched: np.ndarray  # (rows * cols,) int64 scratch for the sweep
+
+
 @njit
-def _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols):
+def _box(lo_e, lo_n, hi_e, hi_n, cov):
     """Row and column ranges (i0, i1, j0, j1) of the cells whose centres may lie in a box."""
-    j0 = max(int(np.floor((lo_e - sw_e) / s - 0.5)), 0)
-    j1 = min(int(np.ceil((hi_e - sw_e) / s - 0.5)), cols - 1)
-    i0 = max(int(np.floor((lo_n - sw_n) / s - 0.5)), 0)
-    i1 = min(int(np.ceil((hi_n - sw_n) / s - 0.5)), rows - 1)
+    s = cov.cell_m
+    j0 = max(int(np.floor((lo_e - cov.south_west_e_m) / s - 0.5)), 0)
+    j1 = min(int(np.ceil((hi_e - cov.south_west_e_m) / s - 0.5)), cov.cols - 1)
+    i0 = max(int(np.floor((lo_n - cov.south_west_n_m) / s - 0.5)), 0)
+    i1 = min(int(np.ceil((hi_n - cov.south_west_n_m) / s - 0.5)), cov.rows - 1)
     return i0, i1, j0, j1
-
-
-FRAME_CORNERS_UV = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))  # a frame's corners, in polygon order
 
 
 @njit
 def _level_corners(rays, east0, north0, up, yaw, max_ground_m):
-    """Camera.ground_points for a level body (pitch = roll = 0): the rays' ground points (4, 2)."""
+    """Camera.ground_points (the reference) for a level body (pitch = roll = 0): the rays' ground points (4, 2).
+
+    tests/planning/test_coverage.py::test_level_corners_equal_camera_ground_points holds the two equal.
+    """
     cy, sy = np.cos(yaw), np.sin(yaw)
     out = np.empty((rays.shape[0], 2))
     for k in range(rays.shape[0]):
@@ -104,13 +123,15 @@ def _level_corners(rays, east0, north0, up, yaw, max_ground_m):
 
 
 @njit
-def _frame_kernel(corners, east0, north0, up, reach, cutoff_m, sw_e, sw_n, s, rows, cols, inside):
+def _frame_kernel(corners, east0, north0, up, reach, cov):
     """Inside cells whose centres lie in the convex `corners` and within the cutoff: (cells, ranges)."""
+    cutoff_m, sw_e, sw_n, s, cols, inside = (cov.cutoff_m, cov.south_west_e_m, cov.south_west_n_m, cov.cell_m,
+                                             cov.cols, cov.inside)
     lo_e = max(min(corners[0, 0], corners[1, 0], corners[2, 0], corners[3, 0]), east0 - reach)
     lo_n = max(min(corners[0, 1], corners[1, 1], corners[2, 1], corners[3, 1]), north0 - reach)
     hi_e = min(max(corners[0, 0], corners[1, 0], corners[2, 0], corners[3, 0]), east0 + reach)
     hi_n = min(max(corners[0, 1], corners[1, 1], corners[2, 1], corners[3, 1]), north0 + reach)
-    i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols)
+    i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, cov)
     n_max = max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0)
     cells = np.empty(n_max, dtype=np.int64)
     ranges = np.empty(n_max)
@@ -191,104 +212,167 @@ def _row_span(planes, dn, lo_e, hi_e):
 # Only the flags that keep IEEE results for finite numbers: contraction and reassociation would make
 # the results depend on how a caller inlines the kernel, so code compiled in one process and loaded
 # from the cache in another gave different last bits. Every value in the sweep is finite.
-@njit(fastmath={"nnan", "ninf", "nsz"})
-def _sweep_kernel(starts, ends, traps, cutoff_m, sw_e, sw_n, s, rows, cols, inside, best, touched):
+SWEEP_FASTMATH = {"nnan", "ninf", "nsz"}
+# (alpha, beta) of the sweep's six half-planes alpha x + beta c <= gamma (see _fill_half_planes)
+_PLANE_AB = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]])
+
+
+class Piece(NamedTuple):
+    """One straight piece of an edge flown level, in the terms of the module docstring."""
+
+    e0: float  # the start's nadir point [m]
+    n0: float
+    de: float  # the end's offset from the start [m]
+    dn: float
+    cy: float  # cos and sin of the heading flown
+    sy: float
+    length_m: float
+    up_m: float  # the mean height
+    reach_m: float  # the ground distance a cell within the cutoff can lie from a nadir point
+    near_m: float  # n0 of the trapezoid at that height
+    far_m: float
+    near_half_width_m: float  # L
+    far_half_width_m: float  # W
+    slope: float  # of the slanted sides, (far - n0) / (W - L); 0 for a rectangle
+    ahead_lo_m: float  # the along-distances [max(n0, -reach), min(far, reach)] a cell within the cutoff can have
+    ahead_hi_m: float
+    half_width_m: float  # min(W, reach): the largest |c| within the cutoff
+
+
+@njit(fastmath=SWEEP_FASTMATH)
+def _piece(start, end, trap, cutoff_m):
+    """The `Piece` flown from pose `start` to pose `end` with trapezoid `trap` = (n0, far, L, W)."""
+    e0, n0 = start[0], start[1]
+    de, dn = end[0] - e0, end[1] - n0
+    length = np.hypot(de, dn)
+    up = 0.5 * (start[2] + end[2])
+    yaw = start[3] if length < 1e-9 else np.arctan2(dn, de)
+    reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
+    near_m, far_m, near_w, far_w = trap[0], trap[1], trap[2], trap[3]
+    # a rectangle (a nadir camera, or a very short image) has parallel sides: no slanted edge
+    slope = (far_m - near_m) / (far_w - near_w) if far_w - near_w > 1e-9 * far_w else 0.0
+    return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w, slope,
+                 max(near_m, -reach), min(far_m, reach), min(far_w, reach))
+
+
+@njit(fastmath=SWEEP_FASTMATH)
+def _swept_box(pc, cov):
+    """(i0, i1, j0, j1, lo_e, hi_e): the cells and east bounds a piece's footprint can see within the cutoff.
+
+    A cell seen within the cutoff lies at a in [ahead_lo, ahead_hi] ahead of some nadir point of
+    the piece and |c| <= half_width aside: the box of that swept rectangle (plus a metre for
+    rounding), within `reach_m` of the piece.
+    """
+    e0, n0, reach = pc.e0, pc.n0, pc.reach_m
+    lo_e, hi_e = min(e0, e0 + pc.de) - reach, max(e0, e0 + pc.de) + reach
+    lo_n, hi_n = min(n0, n0 + pc.dn) - reach, max(n0, n0 + pc.dn) + reach
+    r_lo_e = r_lo_n = UNSEEN
+    r_hi_e = r_hi_n = -UNSEEN
+    w = pc.half_width_m
+    for a in (pc.ahead_lo_m, pc.ahead_hi_m):
+        for c in (-w, w):
+            for t in (0.0, pc.length_m):
+                pe = e0 + (t + a) * pc.cy - c * pc.sy
+                pn = n0 + (t + a) * pc.sy + c * pc.cy
+                r_lo_e, r_hi_e = min(r_lo_e, pe), max(r_hi_e, pe)
+                r_lo_n, r_hi_n = min(r_lo_n, pn), max(r_hi_n, pn)
+    lo_e, hi_e = max(lo_e, r_lo_e - 1.0), min(hi_e, r_hi_e + 1.0)
+    lo_n, hi_n = max(lo_n, r_lo_n - 1.0), min(hi_n, r_hi_n + 1.0)
+    i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, cov)
+    return i0, i1, j0, j1, lo_e, hi_e
+
+
+@njit(fastmath=SWEEP_FASTMATH)
+def _fill_half_planes(planes, pc):
+    """Fill `planes` (6, 3) with a piece's half-planes in `_row_span`'s form.
+
+    Necessary conditions on a cell the sweep keeps, as half-planes in (x, c): |c| <= half_width,
+    x >= near(|c|) (three planes), x <= length + ahead_hi. With x = de cy + dn sy and
+    c = -de sy + dn cy, alpha x + beta c <= gamma reads
+    (alpha cy - beta sy) de + (alpha sy + beta cy) dn <= gamma.
+    """
+    cy, sy = pc.cy, pc.sy
+    for k in range(6):
+        alpha, beta, gamma = _PLANE_AB[k, 0], _PLANE_AB[k, 1], 0.0
+        if k == 0 or k == 1:
+            gamma = pc.half_width_m
+        elif k == 2:
+            gamma = -pc.near_m
+        elif k == 3:
+            gamma = pc.length_m + pc.ahead_hi_m
+        else:
+            beta = beta * pc.slope
+            gamma = -pc.near_m + pc.slope * pc.near_half_width_m
+        k_e = alpha * cy - beta * sy
+        planes[k, 0] = 1.0 / k_e if abs(k_e) > 1e-12 else 0.0
+        planes[k, 1] = alpha * sy + beta * cy
+        planes[k, 2] = gamma
+
+
+@njit(fastmath=SWEEP_FASTMATH)
+def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
+    """Lower `cov.best` (squared r_min) of every cell the piece sees in the box; returns the new `n_touched`.
+
+    Each row visits only the east interval the half-planes leave (widened by a metre for rounding).
+    """
+    e0, n0, cy, sy, length, up = pc.e0, pc.n0, pc.cy, pc.sy, pc.length_m, pc.up_m
+    sw_e, sw_n, s, cols, inside, best, touched = (cov.south_west_e_m, cov.south_west_n_m, cov.cell_m, cov.cols,
+                                                  cov.inside, cov.best, cov.touched)
+    cutoff2 = cov.cutoff_m**2
+    for i in range(i0, i1 + 1):
+        span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
+        span_lo, span_hi = span_lo + e0, span_hi + e0
+        if span_lo > span_hi:
+            continue
+        ja = max(j0, int(np.floor((span_lo - 1.0 - sw_e) / s - 0.5)))
+        jb = min(j1, int(np.ceil((span_hi + 1.0 - sw_e) / s - 0.5)))
+        for j in range(ja, jb + 1):
+            idx = i * cols + j
+            if not inside[idx]:
+                continue
+            east = sw_e + (j + 0.5) * s
+            north = sw_n + (i + 0.5) * s
+            x = (east - e0) * cy + (north - n0) * sy  # ahead of the start's nadir point
+            c_abs = abs(-(east - e0) * sy + (north - n0) * cy)
+            if c_abs > pc.far_half_width_m:
+                continue
+            near = pc.near_m + max(c_abs - pc.near_half_width_m, 0.0) * pc.slope
+            low = max(near, x - length)
+            high = min(pc.far_m, x)
+            if low > high:
+                continue
+            a_best = min(max(0.0, low), high)
+            r2 = a_best**2 + c_abs**2 + up**2  # squared range: one sqrt per kept cell, at the end
+            if r2 > cutoff2:
+                continue
+            if r2 < best[idx]:
+                if best[idx] == UNSEEN:
+                    touched[n_touched] = idx
+                    n_touched += 1
+                best[idx] = r2
+    return n_touched
+
+
+@njit(fastmath=SWEEP_FASTMATH)
+def _sweep_kernel(starts, ends, traps, cov):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
     Piece p flies from starts[p] to ends[p] with the trapezoid traps[p] = (n0, far, L, W).
-    Returns (cells sorted, r_min over the pieces). `best` is a scratch array of the grid's size
-    holding UNSEEN (it holds squared ranges while it runs), and `touched` one of its size; `best`
-    is restored.
+    Returns (cells sorted, r_min over the pieces). `cov.best` holds UNSEEN between calls (squared
+    ranges while it runs) and is restored; `cov.touched` lists the cells it lowered.
+    The numpy reference is tests/planning/test_coverage.py::_sweep_reference (the rule on every cell).
     """
     n_touched = 0
     planes = np.empty((6, 3))
-    plane_ab = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]])  # (alpha, beta)
-    cutoff2 = cutoff_m**2
     for p in range(starts.shape[0]):
-        e0, n0 = starts[p, 0], starts[p, 1]
-        de, dn = ends[p, 0] - e0, ends[p, 1] - n0
-        length = np.hypot(de, dn)
-        up = 0.5 * (starts[p, 2] + ends[p, 2])
-        yaw = starts[p, 3] if length < 1e-9 else np.arctan2(dn, de)
-        reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
-        if reach <= 0:
+        pc = _piece(starts[p], ends[p], traps[p], cov.cutoff_m)
+        if pc.reach_m <= 0 or pc.ahead_lo_m > pc.ahead_hi_m:
             continue
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        lo_e, hi_e = min(e0, e0 + de) - reach, max(e0, e0 + de) + reach
-        lo_n, hi_n = min(n0, n0 + dn) - reach, max(n0, n0 + dn) + reach
-        near_m, far_m, near_w, far_w = traps[p, 0], traps[p, 1], traps[p, 2], traps[p, 3]
-        # A cell seen within the cutoff lies at a in [max(n0, -reach), min(far, reach)] ahead of some
-        # nadir point of the piece and |c| <= min(W, reach) aside: shrink the box to that swept
-        # rectangle (plus a metre for rounding); no cell outside it can pass the tests below.
-        a_lo, a_hi, w = max(near_m, -reach), min(far_m, reach), min(far_w, reach)
-        if a_lo > a_hi:
-            continue
-        r_lo_e = r_lo_n = UNSEEN
-        r_hi_e = r_hi_n = -UNSEEN
-        for a in (a_lo, a_hi):
-            for c in (-w, w):
-                for t in (0.0, length):
-                    pe = e0 + (t + a) * cy - c * sy
-                    pn = n0 + (t + a) * sy + c * cy
-                    r_lo_e, r_hi_e = min(r_lo_e, pe), max(r_hi_e, pe)
-                    r_lo_n, r_hi_n = min(r_lo_n, pn), max(r_hi_n, pn)
-        lo_e, hi_e = max(lo_e, r_lo_e - 1.0), min(hi_e, r_hi_e + 1.0)
-        lo_n, hi_n = max(lo_n, r_lo_n - 1.0), min(hi_n, r_hi_n + 1.0)
-        i0, i1, j0, j1 = _box(lo_e, lo_n, hi_e, hi_n, sw_e, sw_n, s, rows, cols)
-        # a rectangle (a nadir camera, or a very short image) has parallel sides: no slanted edge
-        slope = (far_m - near_m) / (far_w - near_w) if far_w - near_w > 1e-9 * far_w else 0.0
-        # Necessary conditions on a cell that passes the tests below, as half-planes in (x, c):
-        # |c| <= min(W, reach), x >= near(|c|) (three planes), x <= length + min(far, reach); each
-        # row then visits only the east interval they leave (widened by a metre for rounding).
-        # With x = de cy + dn sy and c = -de sy + dn cy, alpha x + beta c <= gamma reads
-        # (alpha cy - beta sy) de + (alpha sy + beta cy) dn <= gamma.
-        for k in range(6):
-            alpha, beta, gamma = plane_ab[k, 0], plane_ab[k, 1], 0.0
-            if k == 0 or k == 1:
-                gamma = w
-            elif k == 2:
-                gamma = -near_m
-            elif k == 3:
-                gamma = length + a_hi
-            else:
-                beta = beta * slope
-                gamma = -near_m + slope * near_w
-            k_e = alpha * cy - beta * sy
-            planes[k, 0] = 1.0 / k_e if abs(k_e) > 1e-12 else 0.0
-            planes[k, 1] = alpha * sy + beta * cy
-            planes[k, 2] = gamma
-        for i in range(i0, i1 + 1):
-            span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
-            span_lo, span_hi = span_lo + e0, span_hi + e0
-            if span_lo > span_hi:
-                continue
-            ja = max(j0, int(np.floor((span_lo - 1.0 - sw_e) / s - 0.5)))
-            jb = min(j1, int(np.ceil((span_hi + 1.0 - sw_e) / s - 0.5)))
-            for j in range(ja, jb + 1):
-                idx = i * cols + j
-                if not inside[idx]:
-                    continue
-                east = sw_e + (j + 0.5) * s
-                north = sw_n + (i + 0.5) * s
-                x = (east - e0) * cy + (north - n0) * sy  # ahead of the start's nadir point
-                c_abs = abs(-(east - e0) * sy + (north - n0) * cy)
-                if c_abs > far_w:
-                    continue
-                near = near_m + max(c_abs - near_w, 0.0) * slope
-                low = max(near, x - length)
-                high = min(far_m, x)
-                if low > high:
-                    continue
-                a_best = min(max(0.0, low), high)
-                r2 = a_best**2 + c_abs**2 + up**2  # squared range: one sqrt per kept cell, at the end
-                if r2 > cutoff2:
-                    continue
-                if r2 < best[idx]:
-                    if best[idx] == UNSEEN:
-                        touched[n_touched] = idx
-                        n_touched += 1
-                    best[idx] = r2
-    cells = np.sort(touched[:n_touched])
+        i0, i1, j0, j1, lo_e, hi_e = _swept_box(pc, cov)
+        _fill_half_planes(planes, pc)
+        n_touched = _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched)
+    best = cov.best
+    cells = np.sort(cov.touched[:n_touched])
     ranges = np.empty(n_touched)
     for k in range(n_touched):
         idx = cells[k]
@@ -304,14 +388,13 @@ def sweep_pieces(starts, ends, cov):
     Each piece's trapezoid is the unit-height one scaled by the piece's mean height (the footprint
     of a level camera grows linearly with height).
     """
-    unit_trap = cov[1]
+    unit_trap = cov.unit_trapezoid
     traps = np.empty((starts.shape[0], 4))
     for p in range(starts.shape[0]):
         up = 0.5 * (starts[p, 2] + ends[p, 2])
         for q in range(4):
             traps[p, q] = up * unit_trap[q]
-    return _sweep_kernel(starts, ends, traps, cov[3], cov[4], cov[5], cov[6], cov[7], cov[8], cov[9], cov[10],
-                         cov[11])
+    return _sweep_kernel(starts, ends, traps, cov)
 
 
 @njit
@@ -378,8 +461,8 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
     """
     if poses.shape[0] < 2:
         return np.empty(0, dtype=np.int64), np.empty(0)
-    poses = _refine_arcs(poses, cov[2])
-    breaks = _piece_breaks(poses, cov[2])
+    poses = _refine_arcs(poses, cov.arc_chord_m)
+    breaks = _piece_breaks(poses, cov.arc_chord_m)
     n = breaks.shape[0] - 1
     starts = np.empty((n, 4))
     ends = np.empty((n, 4))
@@ -394,12 +477,12 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
 def level_frame_kernel(pose, cov):
     """Coverage.frame compiled for a level body: (cells sorted, slant ranges) one frame at `pose` sees."""
     east0, north0, up, yaw = pose[0], pose[1], pose[2], pose[3]
-    cutoff_m = cov[3]
+    cutoff_m = cov.cutoff_m
     reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
     if reach <= 0:
         return np.empty(0, dtype=np.int64), np.empty(0)
-    corners = _level_corners(cov[0], east0, north0, up, yaw, 4 * reach)
-    return _frame_kernel(corners, east0, north0, up, reach, cutoff_m, cov[4], cov[5], cov[6], cov[7], cov[8], cov[9])
+    corners = _level_corners(cov.corner_rays, east0, north0, up, yaw, 4 * reach)
+    return _frame_kernel(corners, east0, north0, up, reach, cov)
 
 
 class Coverage:
@@ -419,15 +502,14 @@ class Coverage:
         unit = Trapezoid.of(camera, 1.0)
         if not np.isfinite(unit.far_m):
             raise ValueError("the camera's far image edge is at or above the horizon; mission validation rejects this")
-        u, v = np.array(FRAME_CORNERS_UV).T
-        self.kernel_args = (
-            np.ascontiguousarray(camera.rays_body(u, v)),  # 0: the frame's corner rays, body frame
-            np.array([unit.near_m, unit.far_m, unit.near_half_width_m, unit.far_half_width_m]),  # 1: trapezoid at 1 m
-            self.arc_chord_m,  # 2
-            self.cutoff_m,  # 3
-            float(grid.south_west_en_m[0]), float(grid.south_west_en_m[1]), float(grid.cell_size_m),  # 4-6
-            int(grid.shape[0]), int(grid.shape[1]), self.inside,  # 7-9
-            np.full(grid.size, UNSEEN), np.empty(grid.size, dtype=np.int64),  # 10-11: scratch
+        u, v = np.array(CORNERS_UV).T
+        self.kernel_args = CoverageArgs(
+            corner_rays=np.ascontiguousarray(camera.rays_body(u, v)),
+            unit_trapezoid=np.array([unit.near_m, unit.far_m, unit.near_half_width_m, unit.far_half_width_m]),
+            arc_chord_m=self.arc_chord_m, cutoff_m=self.cutoff_m,
+            south_west_e_m=float(grid.south_west_en_m[0]), south_west_n_m=float(grid.south_west_en_m[1]),
+            cell_m=float(grid.cell_size_m), rows=int(grid.shape[0]), cols=int(grid.shape[1]), inside=self.inside,
+            best=np.full(grid.size, UNSEEN), touched=np.empty(grid.size, dtype=np.int64),
         )
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:
@@ -439,12 +521,10 @@ class Coverage:
         reach = np.sqrt(max(self.cutoff_m**2 - up**2, 0.0))
         if reach <= 0:
             return Seen.empty()
-        u, v = np.array(FRAME_CORNERS_UV).T
+        u, v = np.array(CORNERS_UV).T
         rot = body_to_enu(yaw, pitch_rad, roll_rad)
         corners = np.ascontiguousarray(self.camera.ground_points((east0, north0, up), rot, u, v, 4 * reach))
-        cov = self.kernel_args
-        cells, ranges = _frame_kernel(corners, east0, north0, up, float(reach), self.cutoff_m, *cov[4:10])
-        return Seen(cells, ranges)
+        return Seen(*_frame_kernel(corners, east0, north0, up, float(reach), self.kernel_args))
 
     def straight(self, start, end) -> Seen:
         """r_min of every cell swept by the level footprint from `start` to `end` (one heading)."""

@@ -11,6 +11,7 @@ Because TPR >= 0.5 the update moves P(X) away from 0.5, so every reward is >= 0.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,29 +44,45 @@ def optimistic_look(p, tpr, weights: RewardWeights, fpr=None) -> tuple[np.ndarra
     return after, np.where(expect_target, weights.positive, weights.negative) * gain
 
 
-def look_args(sensor: SensorModel, weights: RewardWeights) -> tuple:
-    """`look_kernel`'s sensor and weights: (a, b, c, cutoff, table ranges, table TPRs, R_p, R_n, false alarms per frame).
+class LookArgs(NamedTuple):
+    """`look_kernel`'s sensor and weights. A logistic sensor has empty tables; a table sensor NaN a, b, c."""
 
-    A logistic sensor has empty tables; a table sensor has NaN a, b, c; the paper's FPR = 1 - TPR a NaN rate.
-    """
+    a: float
+    b_per_m: float
+    c_m: float
+    cutoff_m: float
+    table_range_m: np.ndarray
+    table_tpr: np.ndarray
+    positive_weight: float  # R_p
+    negative_weight: float  # R_n
+    false_alarms_per_frame: float  # NaN: the paper's FPR = 1 - TPR
+
+
+def look_args(sensor: SensorModel, weights: RewardWeights) -> LookArgs:
+    """The `LookArgs` of a sensor model and reward weights."""
     nan = float("nan")
     logistic = sensor.a is not None
-    return (float(sensor.a) if logistic else nan, float(sensor.b_per_m) if logistic else nan,
-            float(sensor.c_m) if logistic else nan, float(sensor.cutoff_m),
-            np.array(sensor.table_range_m, dtype=float), np.array(sensor.table_tpr, dtype=float),
-            float(weights.positive), float(weights.negative),
-            nan if sensor.false_alarms_per_frame is None else float(sensor.false_alarms_per_frame))
+    return LookArgs(a=float(sensor.a) if logistic else nan, b_per_m=float(sensor.b_per_m) if logistic else nan,
+                    c_m=float(sensor.c_m) if logistic else nan, cutoff_m=float(sensor.cutoff_m),
+                    table_range_m=np.array(sensor.table_range_m, dtype=float),
+                    table_tpr=np.array(sensor.table_tpr, dtype=float),
+                    positive_weight=float(weights.positive), negative_weight=float(weights.negative),
+                    false_alarms_per_frame=nan if sensor.false_alarms_per_frame is None
+                    else float(sensor.false_alarms_per_frame))
 
 
 @njit
 def look_kernel(prior_p, range_m, args):
     """`optimistic_look` with `SensorModel.tpr` fused into one compiled loop: (posteriors, summed reward).
 
-    `args` is `look_args(...)`. The same steps as sensor.tpr, sensor.posterior, sensor.entropy_bits
-    and optimistic_look; tests/planning/test_compiled_look.py holds the two equal. With a per-frame
-    false-alarm rate, the n cells of one look share FPR = rate / n (sensor.SensorModel.fpr).
+    `args` is a `LookArgs`. The same steps as the reference, Problem.look (sensor.tpr,
+    sensor.posterior, sensor.entropy_bits and optimistic_look); tests/planning/test_compiled_look.py
+    holds the two equal. With a per-frame false-alarm rate, the n cells of one look share
+    FPR = rate / n (sensor.SensorModel.fpr).
     """
-    a, b_per_m, c_m, cutoff_m, table_r, table_tpr, positive_weight, negative_weight, false_alarms = args
+    a, b_per_m, c_m, cutoff_m = args.a, args.b_per_m, args.c_m, args.cutoff_m
+    table_r, table_tpr, false_alarms = args.table_range_m, args.table_tpr, args.false_alarms_per_frame
+    positive_weight, negative_weight = args.positive_weight, args.negative_weight
     table = table_r.shape[0] > 0
     n = prior_p.shape[0]
     paper = np.isnan(false_alarms)

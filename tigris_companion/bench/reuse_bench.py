@@ -24,8 +24,7 @@ def belief_after(problem: Problem, flown: np.ndarray):
     tree = Tree(problem)
     node = 0
     for piece in pieces(flown, problem.mission.eval_piece_m):
-        reward, cells, probs = tree.expand(node, piece, edge_reward=True)
-        node = tree.add(node, piece, 0.0, reward, cells, probs, False)
+        node = tree.add_edge(node, piece, 0.0, edge_reward=True)
     belief = problem.belief.copy()
     cells = np.flatnonzero(belief.inside)
     belief.prob[cells] = tree.belief(node, cells)

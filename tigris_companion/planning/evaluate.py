@@ -51,8 +51,7 @@ def evaluate_path(problem: Problem, poses: np.ndarray, piece_m: float | None = N
     tree = Tree(problem)
     node = 0
     for piece in pieces(np.asarray(poses, dtype=float), piece_m):
-        reward, cells, probs = tree.expand(node, piece, edge_reward=True)
-        node = tree.add(node, piece, 0.0, reward, cells, probs, False)
+        node = tree.add_edge(node, piece, 0.0, edge_reward=True)
     return float(tree.reward[node])
 
 

@@ -14,7 +14,7 @@ from tigris_companion import geometry
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage, Seen
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.reward import RewardWeights, look_args, optimistic_look
+from tigris_companion.belief.reward import LookArgs, RewardWeights, look_args, optimistic_look
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
 from tigris_companion.planning.dubins import DubinsCurves
@@ -33,7 +33,7 @@ class Problem:
     weights: RewardWeights = field(init=False)
     coverage: Coverage = field(init=False)
     dubins: DubinsCurves = field(init=False)
-    look_args: tuple = field(init=False)
+    look_args: LookArgs = field(init=False)
 
     def __post_init__(self):
         m = self.mission

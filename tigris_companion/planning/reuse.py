@@ -56,8 +56,7 @@ def reroot(old: Tree, best: int, problem: Problem, edge_reward: bool) -> tuple[T
         cost = tree.cost_m[parent] + length
         if cost > problem.budget_m + 1e-6:
             continue
-        reward, cells, probs = tree.expand(parent, edge, edge_reward)
-        new_id = tree.add(parent, edge, length, reward, cells, probs, closed=cost >= problem.budget_m - 1e-6)
+        new_id = tree.add_edge(parent, edge, length, edge_reward, closed=cost >= problem.budget_m - 1e-6)
         kept += 1
         queue.extend((c, new_id, old.edges[c]) for c in children.get(old_id, ()))
     return tree, kept

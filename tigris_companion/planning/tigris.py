@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -29,11 +29,49 @@ from tigris_companion.jit import njit
 from tigris_companion.planning import dubins_closed_form
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler
-from tigris_companion.planning.tree import Tree, expand_kernel
+from tigris_companion.planning.tree import EdgeScore, Tree, score_edge_kernel
 
 NEAR_LOOPS = ("paper", "fast")
 MIN_STEP_M = 1.0  # an extension shorter than this adds nothing
 ADDED, TOO_SHORT, OUTSIDE, DOMINATED = 0, 1, 2, 3  # what became of one extension
+
+
+class SteerArgs(NamedTuple):
+    """How an extension is steered: the Steer limits and the Dubins-airplane model."""
+
+    extend_m: float
+    budget_m: float
+    spacing_m: float  # of the dense poses
+    turn_radius_m: float
+    climb_slope: float  # rise over horizontal run
+
+
+class Extension(NamedTuple):
+    """One extension from a node; only an ADDED status carries a usable edge and cells."""
+
+    status: int  # ADDED, TOO_SHORT, OUTSIDE or DOMINATED
+    edge: np.ndarray  # (N, 4) dense poses
+    length_m: float
+    closes: bool  # it reaches the budget
+    reward: float  # cumulative
+    cells: np.ndarray  # updated cells, sorted
+    probs: np.ndarray  # their posteriors
+
+
+class Extensions(NamedTuple):
+    """The kept extensions of one near loop, packed: extension q has poses[edge_off[q]:edge_off[q + 1]]
+    and cells[cell_off[q]:cell_off[q + 1]]."""
+
+    count: int
+    from_ids: np.ndarray
+    length_m: np.ndarray
+    closes: np.ndarray
+    reward: np.ndarray  # cumulative
+    edge_off: np.ndarray
+    poses: np.ndarray
+    cell_off: np.ndarray
+    cells: np.ndarray
+    probs: np.ndarray
 
 
 @njit
@@ -106,24 +144,21 @@ def _within_margin(polygon, poses, margin_m):
 def _extend_kernel(from_id, goal, pos, cost_m, reward, n, steer, area, margin_m, prune_m, edge_reward, cov, look, state):
     """Steer from node `from_id` towards `goal`, keep to the area, score and prune, in one compiled call.
 
-    `steer` is (extend_m, budget_m, spacing_m, turn radius_m, climb slope). Returns (status, edge
-    poses, length_m, closes (reaches the budget), cumulative reward, updated cells, posteriors);
-    only an ADDED status carries a usable edge.
+    `steer` is a `SteerArgs`; returns an `Extension`.
     """
-    extend_m, budget_m, spacing_m, radius_m, climb_slope = steer
-    remaining_m = budget_m - cost_m[from_id]
-    edge, length = dubins_closed_form.steer(pos[from_id], goal, min(extend_m, remaining_m), spacing_m, radius_m,
-                                            climb_slope, MIN_STEP_M)
+    remaining_m = steer.budget_m - cost_m[from_id]
+    edge, length = dubins_closed_form.steer(pos[from_id], goal, min(steer.extend_m, remaining_m), steer.spacing_m,
+                                            steer.turn_radius_m, steer.climb_slope, MIN_STEP_M)
     closes = length >= remaining_m - 1e-6
     no_cells, no_probs = np.empty(0, dtype=np.int64), np.empty(0)
     if edge.shape[0] == 0:
-        return TOO_SHORT, edge, length, closes, 0.0, no_cells, no_probs
+        return Extension(TOO_SHORT, edge, length, closes, 0.0, no_cells, no_probs)
     if not _within_margin(area, edge, margin_m):
-        return OUTSIDE, edge, length, closes, 0.0, no_cells, no_probs
-    total, cells, probs = expand_kernel(from_id, reward[from_id], edge, edge_reward, cov, look, state)
+        return Extension(OUTSIDE, edge, length, closes, 0.0, no_cells, no_probs)
+    total, cells, probs = score_edge_kernel(from_id, reward[from_id], edge, edge_reward, cov, look, state)
     if _dominated(pos, cost_m, reward, n, edge[edge.shape[0] - 1], prune_m, cost_m[from_id] + length, total):
-        return DOMINATED, edge, length, closes, total, no_cells, no_probs
-    return ADDED, edge, length, closes, total, cells, probs
+        return Extension(DOMINATED, edge, length, closes, total, no_cells, no_probs)
+    return Extension(ADDED, edge, length, closes, total, cells, probs)
 
 
 @njit
@@ -143,9 +178,7 @@ def _extend_many(from_ids, goal, pos, cost_m, reward, n, steer, area, margin_m, 
     """`_extend_kernel` from each node of `from_ids` in turn towards one `goal`, in one compiled call.
 
     An extension kept earlier in the call counts for the prune of the later ones, as if it had
-    been added to the tree already. Returns the kept extensions in order: (count, from ids,
-    lengths_m, closes, cumulative rewards, edge offsets, edge poses, cell offsets, cells, posteriors);
-    extension q has poses[edge_off[q]:edge_off[q + 1]] and cells[cell_off[q]:cell_off[q + 1]].
+    been added to the tree already. Returns the kept extensions in order, as `Extensions`.
     """
     m_max = from_ids.shape[0]
     kept_from = np.empty(m_max, dtype=np.int64)
@@ -179,7 +212,7 @@ def _extend_many(from_ids, goal, pos, cost_m, reward, n, steer, area, margin_m, 
         probs_out[c0 : c0 + cells.shape[0]] = probs
         edge_off[m + 1], cell_off[m + 1] = e0 + edge.shape[0], c0 + cells.shape[0]
         m += 1
-    return m, kept_from, kept_len, kept_closes, kept_reward, edge_off, poses, cell_off, cells_out, probs_out
+    return Extensions(m, kept_from, kept_len, kept_closes, kept_reward, edge_off, poses, cell_off, cells_out, probs_out)
 
 
 @dataclass
@@ -214,8 +247,8 @@ class TreeSearch:
         self._area = np.ascontiguousarray(problem.area_en_m, dtype=float)
         self._margin_m = float(problem.mission.area.margin_m)
         d = problem.dubins
-        self._steer = (float(self.extend_m), float(problem.budget_m), float(problem.spacing_m), d.turn_radius_m,
-                       d.max_climb_slope)
+        self._steer = SteerArgs(float(self.extend_m), float(problem.budget_m), float(problem.spacing_m),
+                                d.turn_radius_m, d.max_climb_slope)
 
     def run(self, time_limit_s: float | None, iterations: int | None, clock: Callable[[], float] = time.monotonic,
             progress: Callable[[float], None] | None = None, checkpoints: Sequence[float] = ()) -> SearchResult:
@@ -280,9 +313,9 @@ class TreeSearch:
     def _near_loop_paper(self, best: int, near_id: int, sample: np.ndarray) -> int:
         """Algorithm 1, lines 7-17: x_feas from the nearest node, then the Near loop towards it."""
         tree = self.tree
-        extend_m, budget_m, spacing_m, radius_m, climb_slope = self._steer
-        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, min(extend_m, budget_m - tree.cost_m[near_id]),
-                                           spacing_m, radius_m, climb_slope, MIN_STEP_M)
+        st = self._steer
+        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, min(st.extend_m, st.budget_m - tree.cost_m[near_id]),
+                                           st.spacing_m, st.turn_radius_m, st.climb_slope, MIN_STEP_M)
         if edge.shape[0] == 0:  # x_feas = x_near: nothing to extend towards
             return best
         feasible = edge[-1].copy()
@@ -302,10 +335,13 @@ class TreeSearch:
     def _extend_from(self, from_ids: np.ndarray, goal: np.ndarray) -> list[int]:
         """Extend from each of `from_ids` in turn towards `goal`; the ids of the nodes added."""
         t = self.tree
-        m, from_, length_m, closes, reward, edge_off, poses, cell_off, cells, probs = _extend_many(
-            from_ids, goal, t.pose, t.cost_m, t.reward, t.size, self._steer, self._area, self._margin_m,
-            float(self.prune_m), self.edge_reward, self.problem.coverage.kernel_args, self.problem.look_args,
-            t.kernel_state)
-        return [t.add(int(from_[q]), poses[edge_off[q] : edge_off[q + 1]], float(length_m[q]), float(reward[q]),
-                      cells[cell_off[q] : cell_off[q + 1]], probs[cell_off[q] : cell_off[q + 1]], bool(closes[q]))
-                for q in range(m)]
+        x = _extend_many(from_ids, goal, t.pose, t.cost_m, t.reward, t.size, self._steer, self._area, self._margin_m,
+                         float(self.prune_m), self.edge_reward, self.problem.coverage.kernel_args,
+                         self.problem.look_args, t.kernel_state)
+        added = []
+        for q in range(x.count):
+            cut = slice(x.cell_off[q], x.cell_off[q + 1])
+            score = EdgeScore(float(x.reward[q]), x.cells[cut], x.probs[cut])
+            added.append(t.add_child(int(x.from_ids[q]), x.poses[x.edge_off[q] : x.edge_off[q + 1]],
+                                     float(x.length_m[q]), score, bool(x.closes[q])))
+        return added

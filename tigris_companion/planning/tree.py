@@ -8,6 +8,8 @@ the rest. No node copies the grid: the dense scratch arrays are one per tree, no
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from tigris_companion.belief.coverage import edge_minus_frame_kernel, level_frame_kernel
@@ -16,14 +18,33 @@ from tigris_companion.jit import njit
 from tigris_companion.planning.problem import Problem
 
 
+class TreeState(NamedTuple):
+    """The tree's arrays the compiled path belief reads (`Tree.kernel_state`)."""
+
+    parent: np.ndarray  # (capacity,) parent node, -1 for the root
+    start: np.ndarray  # node k updated cell_buf[start[k]:stop[k]] to prob_buf[start[k]:stop[k]]
+    stop: np.ndarray
+    cell_buf: np.ndarray  # int32 cell indices
+    prob_buf: np.ndarray  # their posteriors
+    prior: np.ndarray  # (cells,) P(target) before any node
+    value: np.ndarray  # (cells,) scratch: the path's posteriors, valid where mark == stamp[0]
+    mark: np.ndarray  # (cells,) int64 scratch
+    stamp: np.ndarray  # (1,) int64, bumped per call so `mark` never needs clearing
+
+
+class EdgeScore(NamedTuple):
+    """What flying an edge after a node brings: the cumulative reward, the updated cells (sorted), their posteriors."""
+
+    reward: float
+    cells: np.ndarray
+    probs: np.ndarray
+
+
 @njit
 def _path_beliefs(node, cells_a, cells_b, state):
-    """P(target) of two cell lists after the path root -> `node` (node -1: the prior).
-
-    `state` is `Tree.kernel_state`. Its `value` and `mark` are dense scratch arrays; `stamp[0]` is
-    bumped so `mark` never needs clearing.
-    """
-    parent, start, stop, cell_buf, prob_buf, prior, value, mark, stamp = state
+    """P(target) of two cell lists after the path root -> `node` (node -1: the prior); `state` a `TreeState`."""
+    parent, start, stop, cell_buf, prob_buf = state.parent, state.start, state.stop, state.cell_buf, state.prob_buf
+    prior, value, mark, stamp = state.prior, state.value, state.mark, state.stamp
     stamp[0] += 1
     st = stamp[0]
     depth = 0
@@ -74,10 +95,10 @@ def _union(cells_a, probs_a, cells_b, probs_b):
 
 
 @njit
-def expand_kernel(parent, parent_reward, edge, edge_reward, cov, look, state):
-    """Tree.expand compiled: (cumulative reward, updated cells sorted, their posteriors).
+def score_edge_kernel(parent, parent_reward, edge, edge_reward, cov, look, state):
+    """Tree.score_edge compiled: an `EdgeScore`.
 
-    `cov` is `Coverage.kernel_args`, `look` is `reward.look_args(...)`, `state` `Tree.kernel_state`.
+    `cov` is `Coverage.kernel_args`, `look` `Problem.look_args`, `state` `Tree.kernel_state`.
     """
     cells_n, range_n = level_frame_kernel(edge[edge.shape[0] - 1], cov)
     if edge_reward:  # the edge leaves the end frame's cells to the frame: the two sets are disjoint
@@ -88,7 +109,7 @@ def expand_kernel(parent, parent_reward, edge, edge_reward, cov, look, state):
     after_e, r_e = look_kernel(p_e, range_e, look)
     after_n, r_n = look_kernel(p_n, range_n, look)
     cells, probs = _union(cells_e, after_e, cells_n, after_n)
-    return parent_reward + r_e + r_n, cells, probs
+    return EdgeScore(parent_reward + r_e + r_n, cells, probs)
 
 
 class Tree:
@@ -115,13 +136,13 @@ class Tree:
         self._stamp = np.zeros(1, dtype=np.int64)
         self._refresh_state()
         root = np.asarray(problem.start, dtype=float)
-        reward, cells, probs = self.expand(-1, root[None, :], edge_reward=False)
+        reward, cells, probs = self.score_edge(-1, root[None, :], edge_reward=False)
         self._append(root, 0.0, reward, -1, False, root[None, :], cells, probs)
 
     def _refresh_state(self) -> None:
         """`kernel_state`: the arrays `_path_beliefs` reads, rebuilt whenever a buffer grows."""
-        self.kernel_state = (self.parent, self._start, self._stop, self._cell_buf, self._prob_buf, self._prior,
-                             self._value, self._mark, self._stamp)
+        self.kernel_state = TreeState(self.parent, self._start, self._stop, self._cell_buf, self._prob_buf, self._prior,
+                                      self._value, self._mark, self._stamp)
 
     def _append(self, pose, cost_m, reward, parent, closed, edge, cells, probs) -> int:
         if self.size == len(self.cost_m):
@@ -161,22 +182,28 @@ class Tree:
         cells = np.ascontiguousarray(cells, dtype=np.int64)
         return _path_beliefs(node, cells, cells[:0], self.kernel_state)[0]
 
-    def expand(self, parent: int, edge: np.ndarray, edge_reward: bool) -> tuple[float, np.ndarray, np.ndarray]:
-        """Reward of flying `edge` (dense poses) after `parent` (-1: from the prior), and the cells it updates.
+    def score_edge(self, parent: int, edge: np.ndarray, edge_reward: bool) -> EdgeScore:
+        """What flying `edge` (dense poses) after `parent` (-1: from the prior) brings; the tree is unchanged.
 
         The edge's swept cells get one update each at r_min (when `edge_reward`), except those the
         end pose's frame sees: the frame updates those, at their Euclidean ranges. Each cell is
         updated once.
-        Returns (cumulative reward, updated cells, their posteriors).
         """
         problem = self.problem
         parent_reward = float(self.reward[parent]) if parent >= 0 else 0.0
-        reward, cells, probs = expand_kernel(parent, parent_reward, np.ascontiguousarray(edge, dtype=float), edge_reward,
-                                             problem.coverage.kernel_args, problem.look_args, self.kernel_state)
-        return float(reward), cells, probs
+        reward, cells, probs = score_edge_kernel(parent, parent_reward, np.ascontiguousarray(edge, dtype=float),
+                                                 edge_reward, problem.coverage.kernel_args, problem.look_args,
+                                                 self.kernel_state)
+        return EdgeScore(float(reward), cells, probs)
 
-    def add(self, parent: int, edge: np.ndarray, length_m: float, reward: float, cells, probs, closed: bool) -> int:
-        return self._append(edge[-1], self.cost_m[parent] + length_m, reward, parent, closed, edge, cells, probs)
+    def add_child(self, parent: int, edge: np.ndarray, length_m: float, score: EdgeScore, closed: bool) -> int:
+        """Add the node at the end of `edge` below `parent`, with the edge's `score`; its id."""
+        return self._append(edge[-1], self.cost_m[parent] + length_m, score.reward, parent, closed, edge, score.cells,
+                            score.probs)
+
+    def add_edge(self, parent: int, edge: np.ndarray, length_m: float, edge_reward: bool, closed: bool = False) -> int:
+        """Score `edge` after `parent` and add its end node (`score_edge`, then `add_child`); its id."""
+        return self.add_child(parent, edge, length_m, self.score_edge(parent, edge, edge_reward), closed)
 
     def path_nodes(self, node: int) -> list[int]:
         """Node ids from the root to `node`."""
