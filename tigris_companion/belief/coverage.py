@@ -213,6 +213,8 @@ def _row_span(planes, dn, lo_e, hi_e):
 # the results depend on how a caller inlines the kernel, so code compiled in one process and loaded
 # from the cache in another gave different last bits. Every value in the sweep is finite.
 SWEEP_FASTMATH = {"nnan", "ninf", "nsz"}
+# The sweep's pieces below are inlined into `_sweep_kernel` by numba (inline="always"): called, they
+# made Coverage.edge about 15 % slower (docs/planning.md, "Compiled kernels and their references").
 # (alpha, beta) of the sweep's six half-planes alpha x + beta c <= gamma (see _fill_half_planes)
 _PLANE_AB = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1.0], [-1.0, -1.0]])
 
@@ -239,7 +241,7 @@ class Piece(NamedTuple):
     half_width_m: float  # min(W, reach): the largest |c| within the cutoff
 
 
-@njit(fastmath=SWEEP_FASTMATH)
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _piece(start, end, trap, cutoff_m):
     """The `Piece` flown from pose `start` to pose `end` with trapezoid `trap` = (n0, far, L, W)."""
     e0, n0 = start[0], start[1]
@@ -255,7 +257,7 @@ def _piece(start, end, trap, cutoff_m):
                  max(near_m, -reach), min(far_m, reach), min(far_w, reach))
 
 
-@njit(fastmath=SWEEP_FASTMATH)
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _swept_box(pc, cov):
     """(i0, i1, j0, j1, lo_e, hi_e): the cells and east bounds a piece's footprint can see within the cutoff.
 
@@ -282,7 +284,7 @@ def _swept_box(pc, cov):
     return i0, i1, j0, j1, lo_e, hi_e
 
 
-@njit(fastmath=SWEEP_FASTMATH)
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _fill_half_planes(planes, pc):
     """Fill `planes` (6, 3) with a piece's half-planes in `_row_span`'s form.
 
@@ -309,7 +311,7 @@ def _fill_half_planes(planes, pc):
         planes[k, 2] = gamma
 
 
-@njit(fastmath=SWEEP_FASTMATH)
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
     """Lower `cov.best` (squared r_min) of every cell the piece sees in the box; returns the new `n_touched`.
 
@@ -474,6 +476,13 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
 
 
 @njit
+def edge_kernel(poses, cov):
+    """Coverage.edge compiled: (cells sorted, r_min) swept along dense poses, the end pose's frame excluded."""
+    frame_cells, _ = level_frame_kernel(poses[poses.shape[0] - 1], cov)
+    return edge_minus_frame_kernel(poses, frame_cells, cov)
+
+
+@njit
 def level_frame_kernel(pose, cov):
     """Coverage.frame compiled for a level body: (cells sorted, slant ranges) one frame at `pose` sees."""
     east0, north0, up, yaw = pose[0], pose[1], pose[2], pose[3]
@@ -541,5 +550,4 @@ class Coverage:
         poses = np.ascontiguousarray(poses, dtype=float)
         if len(poses) < 2:
             return Seen.empty()
-        frame = level_frame_kernel(np.ascontiguousarray(poses[-1]), self.kernel_args)[0]
-        return Seen(*edge_minus_frame_kernel(poses, frame, self.kernel_args))
+        return Seen(*edge_kernel(poses, self.kernel_args))

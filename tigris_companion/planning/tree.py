@@ -180,7 +180,8 @@ class Tree:
     def belief(self, node: int, cells: np.ndarray) -> np.ndarray:
         """P(target) of `cells` after the path from the root to `node`."""
         cells = np.ascontiguousarray(cells, dtype=np.int64)
-        return _path_beliefs(node, cells, cells[:0], self.kernel_state)[0]
+        probs, _ = _path_beliefs(node, cells, cells[:0], self.kernel_state)
+        return probs
 
     def score_edge(self, parent: int, edge: np.ndarray, edge_reward: bool) -> EdgeScore:
         """What flying `edge` (dense poses) after `parent` (-1: from the prior) brings; the tree is unchanged.
