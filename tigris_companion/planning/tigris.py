@@ -314,8 +314,9 @@ class TreeSearch:
         """Algorithm 1, lines 7-17: x_feas from the nearest node, then the Near loop towards it."""
         tree = self.tree
         st = self._steer
-        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, min(st.extend_m, st.budget_m - tree.cost_m[near_id]),
-                                           st.spacing_m, st.turn_radius_m, st.climb_slope, MIN_STEP_M)
+        max_m = min(st.extend_m, st.budget_m - tree.cost_m[near_id])
+        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, max_m, st.spacing_m, st.turn_radius_m,
+                                           st.climb_slope, MIN_STEP_M)
         if edge.shape[0] == 0:  # x_feas = x_near: nothing to extend towards
             return best
         feasible = edge[-1].copy()
