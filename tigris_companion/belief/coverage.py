@@ -222,7 +222,7 @@ _PLANE_AB = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1
 class Piece(NamedTuple):
     """One straight piece of an edge flown level, in the terms of the module docstring."""
 
-    e0: float  # the start's nadir point [m]
+    e0: float  # east and north of the start's nadir point [m]
     n0: float
     de: float  # the end's offset from the start [m]
     dn: float
@@ -231,7 +231,7 @@ class Piece(NamedTuple):
     length_m: float
     up_m: float  # the mean height
     reach_m: float  # the ground distance a cell within the cutoff can lie from a nadir point
-    near_m: float  # n0 of the trapezoid at that height
+    near_m: float  # the trapezoid's near edge at that height (the module docstring's n0)
     far_m: float
     near_half_width_m: float  # L
     far_half_width_m: float  # W
