@@ -16,7 +16,10 @@ Upwards it hands typed ``Message`` objects (name, fields by common.xml names, se
 downwards ``send("MISSION_COUNT", target_system=1, ...)`` fills absent fields with zeros.
 Garbage bytes, bad CRCs, unknown message ids and NaN/inf float fields are counted in
 ``counters``; only the first three are dropped (NaN is a legal "unset" in commands; the
-vehicle state ignores NaN values). Time comes from the injected monotonic ``clock``.
+vehicle state ignores NaN values). Time comes from the injected monotonic ``clock``; waiting
+for traffic goes through the injectable ``wait`` hook (default: ``select``), which a lock-step
+simulation replaces by stepping the simulated vehicle until a socket is readable
+(closed_loop/lockstep.py).
 
 Who is heard (docs/deployment.md, "Who the service hears"): ``udpout`` connects its socket to
 the peer, so the kernel drops datagrams from any other address. ``udpin`` hears only the
@@ -63,6 +66,13 @@ _MAX_BAD_CANDIDATES = 16  # failed frame candidates in one datagram before the r
 _RCVBUF_BYTES = 1 << 21  # asked for; the kernel caps it at net.core.rmem_max
 _SIGNING_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00 UTC: MAVLink signing timestamps count 10 us from here
 _SIGNING_NEW_STREAM_S = 60.0  # a new signed stream may lag our timestamp by this much (MAVLink signing spec)
+
+WaitHook = Callable[[list[int], float], list[int]]  # (file descriptors, at most [s]) -> the readable ones
+
+
+def select_wait(fds: list[int], wait_s: float) -> list[int]:
+    """The default wait: block in ``select`` until one of ``fds`` is readable or ``wait_s`` [s] passed."""
+    return select.select(fds, [], [], wait_s)[0]
 
 
 @dataclass(frozen=True)
@@ -660,13 +670,17 @@ class Link:
         clock: Callable[[], float] = time.monotonic,
         unix_clock: Callable[[], float] = time.time,
     ):
-        """``allow_from`` applies to udpin only; ``signing_key`` (32 bytes) turns MAVLink 2 signing on."""
+        """``allow_from`` applies to udpin only; ``signing_key`` (32 bytes) turns MAVLink 2 signing on.
+
+        ``wait`` (an attribute, may be replaced after opening) is how the link waits for traffic.
+        """
         self.url = url
         self.endpoint = parse_url(url)
         self.source_system = source_system
         self.source_component = source_component
         self.accept = accept
         self.clock = clock
+        self.wait: WaitHook = select_wait
         self.counters = LinkCounters()
         self.last_rx_s: float | None = None
         self._queue: deque[Message] = deque()
@@ -776,8 +790,7 @@ class Link:
         fds = self._transport.fileno_list() + list(self._watched)
         if wait_s > 0:
             if fds:
-                readable, _, _ = select.select(fds, [], [], wait_s)
-                for fd in readable:
+                for fd in self.wait(fds, wait_s):
                     if fd in self._watched:
                         self._watched[fd]()
             else:

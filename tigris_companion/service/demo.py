@@ -1,9 +1,13 @@
 """`tigris-companion demo`: the JSBSim SITL and the service on loopback, one whole search.
 
-The SITL runs as its own process (`tigris-companion sitl`), exactly as an ArduPlane would run
-beside the service; the service runs in this process so its progress can be shown. When the
-search is done the report folder gets the pictures, a GeoJSON, the last mission as a `.plan`
-and `summary.json`, with the ground truth of the SITL's truth log for comparison.
+By default the flight is lock-step (closed_loop/lockstep.py): the SITL and the service share
+one simulated clock in this process, joined by MAVLink on loopback UDP, a plan costs a fixed
+simulated time and iteration budget, and the same options give the same `summary.json` on
+any machine, as fast as the CPU allows. With `realtime` the SITL runs as its own process
+(`tigris-companion sitl --speedup K`), exactly as an ArduPlane would run beside the service,
+and planning takes wall-clock time. When the search is done the report folder gets the
+pictures, a GeoJSON, the last mission as a `.plan` and `summary.json`, with the ground truth
+of the SITL's truth log for comparison; wall-clock figures go under its `wall_clock` key.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +29,7 @@ from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.progress import Progress
-from tigris_companion.service.confirmed import confirmed_targets
+from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
 from tigris_companion.service.report import write_report
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
@@ -45,10 +49,12 @@ class DemoOptions:
     mission_path: Path
     out_dir: Path
     planner: str = "tigris"
-    speedup: str = "10"  # planning runs on the wall clock: at "max" a plan would take minutes of flight
+    realtime: bool = False  # False: lock-step on the simulated clock; True: the SITL as a process at `speedup`
+    speedup: str = "10"  # realtime only; planning runs on the wall clock: at "max" a plan would take minutes of flight
     seed: int = 0
-    planning_time_s: float = 2.0
-    wall_limit_s: float = 900.0  # give up after this long
+    planning_time_s: float = 2.0  # simulated seconds a plan costs (realtime: wall seconds)
+    iterations_per_s: float | None = None  # lock-step planner iterations per simulated second (None: the default)
+    wall_limit_s: float = 900.0  # realtime only: give up after this long
     sim_limit_s: float | None = None  # stop the search after this much simulated time
     replan_period_s: float = 60.0
     targets: int | None = 1  # one missing hiker, drawn from the prior; None: a Bernoulli draw per cell
@@ -60,33 +66,41 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def settings_text(opts: DemoOptions, mavlink_port: int, obs_port: int, data_dir: Path) -> str:
-    """Service settings for flying the local SITL (like deploy/companion-sitl.yaml)."""
-    coverage_only = opts.planner in ("lawnmower", "survey")  # a coverage pattern is flown as planned, never replanned
+PLANNED_ONCE = ("lawnmower", "survey", "tigris-once")  # flown as planned at take-off, never replanned
+
+
+def settings_text(planner: str, planning_time_s: float, replan_period_s: float, mission_file: str, mavlink_url: str,
+                  observations_url: str, data_dir: Path, reuse_tree: bool = True) -> str:
+    """Service settings for flying the local SITL (like deploy/companion-sitl.yaml).
+
+    `tigris-once` is TIGRIS with every replan trigger off (what replanning on observations is worth).
+    """
+    once = planner in PLANNED_ONCE
     return f"""
 link:
-  url: udpout:127.0.0.1:{mavlink_port}
+  url: {mavlink_url}
   autopilot: ardupilot
   link_timeout_s: 5.0
-mission_file: {json.dumps(str(opts.mission_path.resolve()))}
+mission_file: {json.dumps(mission_file)}
 data_dir: {json.dumps(str(data_dir.resolve()))}
 observations:
-  url: udp:127.0.0.1:{obs_port}
+  url: {observations_url}
 replanning:
-  planner: {opts.planner}
-  period_s: {"null" if coverage_only else opts.replan_period_s}
-  min_interval_s: 5.0
-  on_detection: {"false" if coverage_only else "true"}
-  entropy_drop_bits: {"null" if coverage_only else 25.0}
-  planning_time_s: {opts.planning_time_s}
+  planner: {"tigris" if planner == "tigris-once" else planner}
+  period_s: {"null" if once else replan_period_s}
+  min_interval_s: 20.0
+  on_detection: {"false" if once else "true"}
+  entropy_drop_bits: {"null" if once else 25.0}
+  planning_time_s: {planning_time_s}
   upload_time_s: 2.0
+  reuse_tree: {"true" if reuse_tree else "false"}
 control:
   may_set_auto: true
   end_action: loiter
 """
 
 
-def _truth(path: Path) -> tuple[np.ndarray, np.ndarray, list[dict], list[dict]]:
+def read_truth(path: Path) -> tuple[np.ndarray, np.ndarray, list[dict], list[dict]]:
     """(targets (K, 2) east/north, their cells (K,), poses, frames) from the SITL's truth log."""
     targets = np.empty((0, 2))
     cells = np.empty(0, dtype=np.int64)
@@ -163,6 +177,31 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
+    return (_realtime if opts.realtime else _lockstep)(opts, mission)
+
+
+def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
+    from tigris_companion.closed_loop.lockstep import FlightOptions, fly  # imports the SITL: the [sitl] extra
+
+    flight = FlightOptions(planner=opts.planner, seed=opts.seed, targets=opts.targets,
+                           planning_time_s=opts.planning_time_s, replan_period_s=opts.replan_period_s,
+                           sim_limit_s=opts.sim_limit_s, out_dir=opts.out_dir, mission_file=str(opts.mission_path.resolve()))
+    if opts.iterations_per_s is not None:
+        flight = replace(flight, iterations_per_s=opts.iterations_per_s)
+    wall0, cpu0 = time.monotonic(), time.process_time()
+    with Progress(f"demo ({opts.planner}, lock-step)", total=mission.vehicle.budget_m, unit="m") as bar:
+        result = fly(mission, flight, on_progress=bar.fraction)
+    summary = dict(result.summary, wall_clock={"elapsed_s": round(time.monotonic() - wall0, 1),
+                                               "cpu_s": round(time.process_time() - cpu0, 1)})
+    final = BeliefGrid.from_mission(mission)
+    final.prob[:] = result.final_belief
+    _write_outputs(opts, mission, summary, final, result.track_en_m, list(result.plans_en_m), result.detections_en_m,
+                   result.targets_en_m, result.last_mission_plan, list(result.confirmed))
+    return summary
+
+
+def _realtime(opts: DemoOptions, mission: Mission) -> dict:
+    out = opts.out_dir
     mav_port, obs_port = free_udp_port(), free_udp_port()
     truth_log = out / "truth.jsonl"
     sitl_cmd = [sys.executable, "-m", "tigris_companion.cli", "sitl", "--mission", str(opts.mission_path),
@@ -170,7 +209,9 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
                 "--speedup", opts.speedup, "--seed", str(opts.seed), "--truth-log", str(truth_log)]
     if opts.targets is not None:
         sitl_cmd += ["--targets", str(opts.targets)]
-    settings = parse_settings(settings_text(opts, mav_port, obs_port, out / "run"), source="demo settings")
+    settings = parse_settings(settings_text(opts.planner, opts.planning_time_s, opts.replan_period_s,
+                                            str(opts.mission_path.resolve()), f"udpout:127.0.0.1:{mav_port}",
+                                            f"udp:127.0.0.1:{obs_port}", out / "run"), source="demo settings")
     store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": opts.planner, "demo": True})
     with open(out / "sitl.log", "wb") as sitl_log:
         sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
@@ -199,17 +240,28 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
                 sitl.kill()
     if final is not State.DONE:
         raise DemoError(f"the search stopped in {final.value} (see {out / 'sitl.log'} and {store.run_dir / 'events.jsonl'})")
-    targets, target_cells, poses, frames = _truth(truth_log)
+    targets, target_cells, poses, frames = read_truth(truth_log)
     summary = summarize(sup, targets, target_cells, frames, start_unix[0] if start_unix else None)
+    if opts.planner == "tigris-once":
+        summary["planner"] = opts.planner
+    summary["wall_clock"] = {"elapsed_s": round(time.monotonic() - wall0, 1), "speedup": opts.speedup}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]) if poses else np.empty((0, 2))
-    prior = BeliefGrid.from_mission(mission)
     detections = np.array(sup.detections_en_m) if sup.detections_en_m else np.empty((0, 2))
-    write_report(out, mission, prior, sup.belief, track, sup.plans, detections, targets,
+    _write_outputs(opts, mission, summary, sup.belief, track, sup.plans, detections, targets, sup.last_mission_plan,
+                   confirmed_targets(sup.belief, mission.origin.geo(), settings.observations.confirm_threshold))
+    return summary
+
+
+def _write_outputs(opts: DemoOptions, mission: Mission, summary: dict, final: BeliefGrid, track_en_m: np.ndarray,
+                   plans: list[np.ndarray], detections_en_m: np.ndarray, targets_en_m: np.ndarray,
+                   last_mission_plan: Path | None, confirmed: list[ConfirmedTarget]) -> None:
+    """The report folder: report.png, report.geojson, last-mission.plan, summary.json."""
+    out = opts.out_dir
+    write_report(out, mission, BeliefGrid.from_mission(mission), final, track_en_m, plans, detections_en_m, targets_en_m,
                  f"{mission.name}: {opts.planner}, {summary['targets_found']}/{summary['targets_total']} targets found, "
                  f"{len(summary['confirmed_targets'])} confirmed, entropy -{summary['entropy_reduction_bits']:.0f} bit",
-                 detection_true=near_a_target(detections, targets),
-                 confirmed=confirmed_targets(sup.belief, mission.origin.geo(), settings.observations.confirm_threshold))
-    if sup.last_mission_plan is not None:
-        shutil.copy(sup.last_mission_plan, out / "last-mission.plan")
+                 detection_true=near_a_target(detections_en_m, targets_en_m),
+                 confirmed=confirmed)
+    if last_mission_plan is not None:
+        shutil.copy(last_mission_plan, out / "last-mission.plan")
     write_atomic(out / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
-    return summary

@@ -43,6 +43,7 @@ class PlanRequest:
     seed: int
     time_limit_s: float
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
+    iterations: int | None = None  # a fixed budget of planner iterations instead of time_limit_s of the wall clock
 
 
 def problem_for(request: PlanRequest) -> Problem:
@@ -54,11 +55,12 @@ def problem_for(request: PlanRequest) -> Problem:
 _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mission, with its tree
 
 
-def _search(request: PlanRequest) -> Plan:
-    previous = _previous.get(request.mission.name) if request.reuse_tree else None
-    plan = run_planner(problem_for(request), request.planner, seed=request.seed, time_limit_s=request.time_limit_s,
-                       reuse=previous)
-    _previous[request.mission.name] = plan
+def _search(request: PlanRequest, previous: dict[str, Plan]) -> Plan:
+    reuse = previous.get(request.mission.name) if request.reuse_tree else None
+    plan = run_planner(problem_for(request), request.planner, seed=request.seed,
+                       time_limit_s=None if request.iterations is not None else request.time_limit_s,
+                       iterations=request.iterations, reuse=reuse)
+    previous[request.mission.name] = plan
     return plan
 
 
@@ -70,21 +72,25 @@ def _after_transit(request: PlanRequest) -> tuple[np.ndarray, PlanRequest]:
                                         budget_m=max(request.budget_m - float(arc_length_m(transit)[-1]), 0.0))
 
 
-def plan_request(request: PlanRequest) -> Plan:
+def plan_request(request: PlanRequest, previous: dict[str, Plan] | None = None) -> Plan:
     """Run one request (in the worker, or in-process); the returned plan carries no tree.
+
+    `previous` keeps the last plan of each mission with its tree, for `reuse_tree` (default:
+    this process's own store, the worker's; an in-process planner passes its own).
 
     A start outside the area's margin, or one the tree cannot extend (at the edge, heading out),
     gets a Dubins transit to the nearest pose inside first (service/transit.py); the search starts
     there with the budget the transit left, and the returned path is the transit followed by the
     search. A plan whose search still found no edge (no budget left for one) ends where the transit does.
     """
+    previous = _previous if previous is None else previous
     transit = np.empty((0, 4))
     if outside_m(request.mission.area_en_m, request.start) > request.mission.area.margin_m:
         transit, request = _after_transit(request)
-    plan = _search(request)
+    plan = _search(request, previous)
     if len(plan.poses_enu) < 2 and len(transit) == 0:
         transit, request = _after_transit(request)
-        plan = _search(request)
+        plan = _search(request, previous)
     # the tree stays here; only the plan crosses back
     return dataclasses.replace(plan, search=None, poses_enu=join_paths(transit, plan.poses_enu))
 

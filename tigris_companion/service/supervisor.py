@@ -166,7 +166,8 @@ class Supervisor:
 
     def __init__(self, settings: Settings, mission: Mission, *, store: RunStore, restored: Restored | None = None,
                  notifier: Notifier | None = None, stop_requested: Callable[[], bool] = lambda: False,
-                 clock: Callable[[], float] = time.monotonic, seed: int | None = None):
+                 clock: Callable[[], float] = time.monotonic, seed: int | None = None,
+                 worker: PlannerWorker | None = None):
         self.settings = settings
         self.mission = mission
         self.store = store
@@ -211,7 +212,7 @@ class Supervisor:
         self._flyable = False  # the autopilot's limits were read and allow the mission
         self._warned: set[str] = set()  # warnings already logged once
         self.last_mission_plan: Path | None = None
-        self.worker = PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
+        self.worker = worker if worker is not None else PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
         self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each
         self.link: Link | None = None
         self.session: VehicleSession | None = None

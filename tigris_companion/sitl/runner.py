@@ -1,13 +1,15 @@
 """One SITL session: the aircraft, its MAVLink endpoint, the camera feed and the truth log.
 
 Time: the vehicle's clock is simulated time; its Unix time (SYSTEM_TIME, and every frame's
-capture time) is the wall-clock Unix time at start plus the simulated time, so telemetry and
-frames agree at any speed-up (docs/observation-feed.md, "Time").
+capture time) is the injected Unix clock at start (the wall clock's; a fixed epoch in a
+lock-step flight, closed_loop/) plus the simulated time, so telemetry and frames agree at any
+speed-up (docs/observation-feed.md, "Time").
 
 The loop is lock-step: every controller step (1/40 s of simulated time) the airframe
 advances, the endpoint handles what arrived and sends what is due, and the camera captures
 when a frame is due. With a speed-up K the loop sleeps so that simulated time runs K times
-the wall clock; with ``speedup=None`` ("max") it never sleeps.
+the wall clock; with ``speedup=None`` ("max") it never sleeps. A lock-step flight does not
+call ``run``: it calls ``step()`` whenever the service waits (closed_loop/lockstep.py).
 """
 
 from __future__ import annotations
@@ -136,8 +138,7 @@ class SitlSession:
     def _open(self, settings: SitlSettings) -> None:
         try:
             if settings.observations_url:
-                self._obs_addr = parse_udp_url(settings.observations_url)
-                self._obs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self.send_frames_to(settings.observations_url)
             if settings.truth_log is not None:
                 path = Path(settings.truth_log)
                 path.parent.mkdir(parents=True, exist_ok=True)
@@ -154,6 +155,12 @@ class SitlSession:
         self.endpoint = VehicleEndpoint(self.link, self.aircraft,
                                         ReceiverOptions.ardupilot(request_int=settings.request_int),
                                         boot_unix_s=self._unix())
+
+    def send_frames_to(self, url: str) -> None:
+        """Send the camera's frames to ``udp:HOST:PORT`` from now on (SitlError if malformed)."""
+        self._obs_addr = parse_udp_url(url)
+        if self._obs_sock is None:
+            self._obs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
     def close(self) -> None:
         if self.link is not None:

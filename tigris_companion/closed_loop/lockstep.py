@@ -1,0 +1,248 @@
+"""One search flight in lock-step: the SITL and the service in one thread on one simulated clock.
+
+The JSBSim SITL (`sitl.runner.SitlSession`) and the companion service (`Supervisor`) run in
+this process and this thread, joined by real MAVLink bytes on loopback UDP and by the real
+observation-feed socket, so every message goes through the same link and protocol code as in
+the air. The only clock is the SITL aircraft's simulated time (`clock.SimClock`); the service
+waits through the link's wait hook, and in lock-step "wait up to w seconds" means: step the
+SITL (each step does its own non-blocking endpoint I/O) until one of the service's sockets is
+readable or w of simulated time has passed. Blocking work (uploads, command retries) thus
+advances simulated time by the exchanges it makes, and nothing depends on the wall clock.
+
+Planning costs `planning_time_s` of simulated time and a fixed budget of iterations
+(`iterations_per_s` x `planning_time_s`, `planner.LockstepPlanner`), so the same mission,
+options and seed give the same flight on any machine, under any load. Each plan grows a fresh
+tree (`replanning.reuse_tree` off): an iteration's cost grows with the tree (TIGRIS on the
+default mission: 60 iterations 2 s, 100 iterations 11 s of one core), so a fixed iteration
+budget on a re-rooted tree would cost more CPU at every replan, where the wall clock would
+have given it fewer iterations.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.closed_loop.clock import SimClock
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS, LockstepPlanner
+from tigris_companion.config import Mission
+from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
+from tigris_companion.service.demo import TRUE_DETECTION_RADIUS_M, read_truth, settings_text, summarize
+from tigris_companion.service.run_store import RunStore
+from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.supervisor import State, Supervisor
+from tigris_companion.sitl.runner import SitlSession, SitlSettings
+
+__all__ = ["PLANNERS", "FlightOptions", "Confirmation", "FlightResult", "FlightError", "fly"]
+
+STALL_PASSES = 200_000  # service loop passes in a row without simulated time moving: a bug, not a flight
+SIM_LIMIT_SLACK_S = 900.0  # the hard limit: twice the budget's flying time plus this [s of simulated time]
+PROGRESS_STEP = 0.01  # on_progress is called each time this fraction more of the budget is flown
+
+
+class FlightError(TigrisError):
+    """A lock-step flight did not end in DONE (the hard simulated-time limit, a stall, a service failure)."""
+
+    exit_code = ExitCode.FAILURE
+
+
+@dataclass(frozen=True)
+class FlightOptions:
+    planner: str = "tigris"
+    seed: int = 0  # the trial seed: SITL seed (targets, camera noise, wind) and planner seed
+    targets: int | None = 1  # hidden targets drawn from the prior by the SITL's seeded rng (same
+    # seed => same targets for every planner: paired trials); None: a Bernoulli draw per cell
+    planning_time_s: float = 2.0  # simulated seconds a plan costs
+    iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
+    replan_period_s: float = 60.0
+    sim_limit_s: float | None = None  # end the search (end action) after this much simulated time
+    out_dir: Path | None = None  # None: a temporary run folder, removed after
+    mission_file: str | None = None  # recorded in each plan.json; None: the mission's name
+
+    def __post_init__(self):
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+        for name in ("planning_time_s", "iterations_per_s", "replan_period_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be positive and finite, got {value}")
+
+
+@dataclass(frozen=True)
+class Confirmation:
+    """A cell whose belief reached observations.confirm_threshold, when it first did."""
+
+    t_s: float  # simulated time [s]
+    flown_m: float  # distance flown of the budget by then [m]
+    east_m: float  # the cell's centre [m]
+    north_m: float
+    lat_deg: float
+    lon_deg: float
+    prob: float  # its belief then
+    true_target: int  # index into targets_en_m of a true target within TRUE_DETECTION_RADIUS_M, or -1
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    summary: dict  # what demo writes to summary.json (no wall-clock fields)
+    targets_en_m: np.ndarray  # (K, 2) the hidden targets
+    confirmations: tuple[Confirmation, ...]
+    track_en_m: np.ndarray  # (N, 2) true positions at 10 Hz
+    track_s: np.ndarray  # (N,) simulated time [s]
+    flown_m: float
+    sim_s: float
+    replans: int
+    uploads: int
+    frames: int  # camera frames the service folded into the belief
+    entropy_reduction_bits: float
+    prior: np.ndarray  # flat per cell, as BeliefGrid.prob
+    final_belief: np.ndarray
+    plans_en_m: tuple[np.ndarray, ...] = ()  # every plan's dense path (N, 4), for the report
+    detections_en_m: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))  # placed detections
+    iterations: tuple[int, ...] = ()  # each plan's planner iterations
+    run_dir: Path | None = None  # the service's run folder (None once a temporary one is removed)
+    last_mission_plan: Path | None = None  # the last uploaded mission as a QGC .plan (in run_dir)
+    confirmed: tuple[ConfirmedTarget, ...] = ()  # the final belief's cells at or above confirm_threshold
+
+
+def fly(mission: Mission, options: FlightOptions, on_progress: Callable[[float], None] | None = None) -> FlightResult:
+    """Fly one search in lock-step; `on_progress(fraction of the budget flown)` as it goes.
+
+    Bounded: the search ends with the budget, at `sim_limit_s`, or (FlightError) at a hard
+    limit of simulated time. Every socket is closed and a temporary folder removed on return.
+    """
+    if options.out_dir is None:
+        out = Path(tempfile.mkdtemp(prefix="tigris-flight-", dir=_scratch_dir()))
+        try:
+            return _fly(mission, options, out, on_progress, keep=False)
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+    out = Path(options.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return _fly(mission, options, out, on_progress, keep=True)
+
+
+def _scratch_dir() -> str | None:
+    """RAM-backed /dev/shm when there is one (the run store's fsyncs cost nothing there), else the default."""
+    shm = Path("/dev/shm")
+    return str(shm) if shm.is_dir() and shm.stat().st_mode & 0o002 else None
+
+
+class _Lockstep:
+    """Joins the SITL to the service: the link's wait hook, the planner's release, the loop's watch."""
+
+    def __init__(self, sitl: SitlSession, clock: SimClock, planner: LockstepPlanner, mission: Mission,
+                 options: FlightOptions):
+        self.sitl, self.clock, self.planner, self.options = sitl, clock, planner, options
+        self.budget_m = mission.vehicle.budget_m
+        self.hard_limit_s = 2 * self.budget_m / mission.vehicle.airspeed_m_s + SIM_LIMIT_SLACK_S
+        self.confirmations: list[Confirmation] = []
+        self.stall_passes = 0
+        self._last_s = -math.inf
+        self._shown = -math.inf
+        self.why_stopped = ""
+
+    def wait(self, fds: list[int], wait_s: float) -> list[int]:
+        """The link's wait: step the SITL until a socket is readable or `wait_s` of simulated time passed."""
+        end_s = self.clock() + wait_s
+        while True:
+            readable = select.select(fds, [], [], 0.0)[0]
+            if readable or self.clock() >= end_s:
+                return readable
+            self.sitl.step()
+            self.planner.release(self.clock())
+
+    def stop(self) -> bool:
+        if self.clock() > self.hard_limit_s:
+            self.why_stopped = f"the hard limit of {self.hard_limit_s:.0f} s of simulated time"
+        elif self.stall_passes > STALL_PASSES:
+            self.why_stopped = f"{STALL_PASSES} service loop passes without simulated time moving"
+        return bool(self.why_stopped)
+
+    def on_step(self, sup: Supervisor, on_progress: Callable[[float], None] | None) -> None:
+        now = self.clock()
+        self.stall_passes = self.stall_passes + 1 if now == self._last_s else 0
+        self._last_s = now
+        limit = self.options.sim_limit_s
+        if limit is not None and now > limit and sup.state is State.SEARCHING:
+            sup.finish("simulated time limit")
+        if len(sup.confirmed) > len(self.confirmations):
+            for target in list(sup.confirmed.values())[len(self.confirmations):]:
+                self.confirmations.append(self._confirmation(target, now, sup.odometer.flown_m))
+        fraction = sup.odometer.flown_m / self.budget_m
+        if on_progress is not None and fraction >= self._shown + PROGRESS_STEP:
+            self._shown = fraction
+            on_progress(min(fraction, 1.0))
+
+    def _confirmation(self, target: ConfirmedTarget, t_s: float, flown_m: float) -> Confirmation:
+        t = self.sitl.targets
+        d = np.hypot(t.east_m - target.east_m, t.north_m - target.north_m)
+        true = int(np.argmin(d)) if len(d) and d.min() <= TRUE_DETECTION_RADIUS_M else -1
+        return Confirmation(round(t_s, 3), round(flown_m, 1), target.east_m, target.north_m, target.lat_deg,
+                            target.lon_deg, target.prob, true)
+
+
+def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep: bool) -> FlightResult:
+    clock = SimClock()
+    truth_log = out / "truth.jsonl"
+    sitl = SitlSession(mission, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None, seed=options.seed,
+                                             truth_log=truth_log, targets=options.targets),
+                       wall_clock=clock, unix_clock=clock.unix_s)
+    try:
+        clock.follow(sitl.aircraft)
+        settings = parse_settings(settings_text(options.planner, options.planning_time_s, options.replan_period_s,
+                                                options.mission_file or mission.name, sitl.link.local_url(),
+                                                "udp:127.0.0.1:0", out / "run", reuse_tree=False),
+                                  source="lock-step flight settings")
+        planner = LockstepPlanner(mission, settings.replanning.planner, clock, options.iterations_per_s)
+        lock = _Lockstep(sitl, clock, planner, mission, options)
+        store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": options.planner,
+                                                          "lockstep": True, "seed": options.seed}, clock=clock.unix_s)
+        sup = Supervisor(settings, mission, store=store, clock=clock, seed=options.seed, worker=planner,
+                         stop_requested=lock.stop)
+        try:
+            sup.open()
+            sup.link.wait = lock.wait
+            host, port = sup.feed.address
+            sitl.send_frames_to(f"udp:{host}:{port}")
+            try:
+                final = sup.run(on_step=lambda s: lock.on_step(s, on_progress))
+            except TigrisError as err:
+                raise FlightError(f"{options.planner} seed {options.seed}: {err}") from err
+        finally:
+            sup.close()
+    finally:
+        sitl.close()
+    if final is not State.DONE:
+        raise FlightError(f"{options.planner} seed {options.seed}: the flight stopped in {final.value} at "
+                          f"t={clock():.0f} s: {lock.why_stopped} (events: {sup.store.run_dir / 'events.jsonl'})")
+    return _result(sup, lock, mission, options, truth_log, keep)
+
+
+def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightOptions, truth_log: Path,
+            keep: bool) -> FlightResult:
+    targets, cells, poses, frames = read_truth(truth_log)
+    summary = summarize(sup, targets, cells, frames, lock.clock.unix_s())
+    summary["planner"] = options.planner
+    summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.planning_time_s,
+                           "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}
+    track = np.array([[p["east_m"], p["north_m"]] for p in poses]).reshape(-1, 2)
+    return FlightResult(
+        summary=summary, targets_en_m=targets.reshape(-1, 2), confirmations=tuple(lock.confirmations),
+        track_en_m=track, track_s=np.array([p["t_s"] for p in poses], dtype=float), flown_m=sup.odometer.flown_m,
+        sim_s=lock.clock(), replans=sup.counters.replans, uploads=sup.counters.uploads,
+        frames=sup.counters.frames_applied, entropy_reduction_bits=sup.prior_entropy_bits - sup.belief.entropy_bits(),
+        prior=BeliefGrid.from_mission(mission).prob, final_belief=sup.belief.prob.copy(), plans_en_m=tuple(sup.plans),
+        detections_en_m=np.array(sup.detections_en_m, dtype=float).reshape(-1, 2),
+        iterations=tuple(summary["plan_iterations"]), run_dir=sup.store.run_dir if keep else None,
+        last_mission_plan=sup.last_mission_plan if keep else None,
+        confirmed=tuple(confirmed_targets(sup.belief, mission.origin.geo(), sup.settings.observations.confirm_threshold)))
