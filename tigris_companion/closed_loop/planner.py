@@ -20,8 +20,9 @@ from tigris_companion.service.planner_worker import PlanRequest, plan_request, w
 
 PLANNERS = ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once")  # tigris-once: TIGRIS planned
 # once at take-off, never replanned (no period, no on-detection, no entropy trigger)
-DEFAULT_ITERATIONS_PER_S = 25.0  # TIGRIS on the default mission's first plan: 2 s of wall time on the development machine gave
-# 3,000 nodes) took 2.1 s of one core of the development machine (docs/closed-loop.md, "Lock-step")
+DEFAULT_ITERATIONS_PER_S = 25.0  # TIGRIS's first plan on the default mission: 2 s of wall time on the shared
+# development machine gave 49 and 58 iterations; 50 grow a tree of about 2,000 nodes in about 1.2 s of one core
+# (docs/closed-loop.md, "Lock-step")
 
 
 def plan_iterations(iterations_per_s: float, planning_time_s: float) -> int:
