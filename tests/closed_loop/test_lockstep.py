@@ -1,0 +1,183 @@
+"""Lock-step flights (issue 12 §1): the SITL and the service on one simulated clock.
+
+The flights fly the default mission with a short budget (2,000 m, about 100 s of simulated
+time) so that each costs seconds of CPU; the SITL is the real JSBSim one, joined to the
+service by MAVLink on loopback UDP and by the real observation-feed socket.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.closed_loop import lockstep
+from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
+from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
+from tigris_companion.closed_loop.planner import LockstepPlanner, plan_iterations
+from tigris_companion.config import Mission
+from tigris_companion.service.planner_worker import PlanRequest
+from tigris_companion.sitl.runner import SitlSession, SitlSettings
+
+pytestmark = pytest.mark.slow
+
+BUDGET_M = 2000.0
+HOG = "while True: pass"
+
+
+@pytest.fixture(scope="module")
+def short(default_mission) -> Mission:
+    v = default_mission.vehicle.model_copy(update={"budget_m": BUDGET_M})
+    return default_mission.model_copy(update={"vehicle": v})
+
+
+@pytest.fixture(scope="module")
+def quiet_flight(short, tmp_path_factory) -> FlightResult:
+    """One TIGRIS flight on an otherwise quiet process, its run folder kept."""
+    return fly(short, FlightOptions(seed=4, out_dir=tmp_path_factory.mktemp("quiet")))
+
+
+def _events(result: FlightResult) -> list[dict]:
+    return [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
+
+
+def test_a_flight_beside_a_cpu_hog_gives_the_same_summary(short, quiet_flight, tmp_path):
+    """Same mission, seed and options: the same summary.json, track and final belief, although a
+    busy-loop process competes for the CPU during the second flight (the outcome does not
+    depend on how fast the machine runs it)."""
+    hogs = [subprocess.Popen([sys.executable, "-c", HOG])]  # one: the machine is shared
+    try:
+        loaded = fly(short, FlightOptions(seed=4, out_dir=tmp_path / "loaded"))
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    assert quiet_flight.summary["state"] == "DONE" and quiet_flight.summary["plans"] >= 2
+    assert json.dumps(loaded.summary, sort_keys=True) == json.dumps(quiet_flight.summary, sort_keys=True)
+    assert np.array_equal(loaded.track_en_m, quiet_flight.track_en_m)
+    assert np.array_equal(loaded.final_belief, quiet_flight.final_belief)
+    assert loaded.confirmations == quiet_flight.confirmations
+
+
+def test_another_seed_flies_another_search(short, quiet_flight):
+    """The seed reaches the SITL (the hidden target) and the flight (a different course)."""
+    other = fly(short, FlightOptions(seed=5))
+    assert not np.array_equal(other.targets_en_m, quiet_flight.targets_en_m)
+    assert other.summary != quiet_flight.summary
+
+
+def test_the_first_plan_gets_its_full_budget_after_the_warm_up(quiet_flight):
+    """Every plan runs iterations_per_s x planning_time_s iterations, the first included (at least
+    half of the second's, as issue 12 asks), and the planner warmed up before the vehicle was
+    reported known (READY) and the first plan was asked for."""
+    iterations = quiet_flight.iterations
+    budget = plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0)
+    assert len(iterations) >= 2 and iterations[0] >= iterations[1] / 2
+    assert set(iterations) == {budget}
+    names = [e["event"] for e in _events(quiet_flight)]
+    assert names.index("planner_warm") < names.index("vehicle_known") < names.index("planned")
+
+
+def test_a_plan_costs_its_planning_time_of_simulated_flight(quiet_flight):
+    """Each plan's Future completes planning_time_s (2 s) of simulated time after it was asked
+    for: the event log's vehicle time from the state change into (RE)PLANNING to `planned`."""
+    asked, gaps = None, []
+    for e in _events(quiet_flight):
+        if e["event"] == "state" and e["state"] in ("PLANNING", "REPLANNING"):
+            asked = e["vehicle_unix_s"]
+        elif e["event"] == "planned":
+            gaps.append(e["vehicle_unix_s"] - asked)
+    assert gaps and all(1.75 <= g <= 2.3 for g in gaps), gaps  # vehicle time is the newest telemetry's
+
+
+def test_tigris_once_uploads_once_and_never_replans(short):
+    """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end."""
+    result = fly(short, FlightOptions(planner="tigris-once", seed=4))
+    s = result.summary
+    assert s["planner"] == "tigris-once" and s["state"] == "DONE"
+    assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
+    assert result.iterations == (plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0),)
+    assert result.flown_m > 0.8 * BUDGET_M
+
+
+def _open_fds() -> set[str]:
+    return {os.readlink(f"/proc/self/fd/{fd}") for fd in os.listdir("/proc/self/fd") if os.path.exists(f"/proc/self/fd/{fd}")}
+
+
+def _children() -> list[str]:
+    return [c for task in os.listdir("/proc/self/task")
+            for c in Path(f"/proc/self/task/{task}/children").read_text().split()]
+
+
+def test_a_flight_leaves_no_socket_process_or_folder_behind(short, tmp_path, monkeypatch):
+    """After fly() with no out_dir: the same open files (no socket left), no child process, no
+    extra thread, and its temporary run folder removed."""
+    monkeypatch.setattr(lockstep, "_scratch_dir", lambda: str(tmp_path))
+    before_fds, before_threads = _open_fds(), len(os.listdir("/proc/self/task"))
+    result = fly(short, FlightOptions(planner="lawnmower", seed=2, sim_limit_s=40.0))
+    assert result.summary["state"] == "DONE" and result.run_dir is None
+    assert [p for p in _open_fds() - before_fds if p.startswith("socket:")] == []
+    assert _children() == [] and len(os.listdir("/proc/self/task")) == before_threads
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_clock_moves_only_when_the_sitl_steps(short, tmp_path):
+    """SimClock reads the SITL aircraft's time: wall time passing and service work do not move it;
+    each SITL step moves it by one controller step (1/40 s). The lock-step wait steps the SITL
+    until a socket is readable, or for the asked simulated time when none is."""
+    clock = SimClock()
+    assert clock() == 0.0 and clock.unix_s() == EPOCH_UNIX_S
+    with SitlSession(short, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None), wall_clock=clock,
+                     unix_clock=clock.unix_s) as sitl:
+        clock.follow(sitl.aircraft)
+        t0 = clock()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)  # wall time passes
+        assert clock() == t0
+        for _ in range(4):
+            sitl.step()
+        assert clock() - t0 == pytest.approx(0.1, abs=1e-9)
+        planner = LockstepPlanner(short, "lawnmower", clock, iterations_per_s=25.0)
+        wait = lockstep._Lockstep(sitl, clock, planner, short, FlightOptions()).wait
+        r, w = os.pipe()
+        try:
+            t1 = clock()
+            assert wait([r], 0.5) == [] and clock() - t1 == pytest.approx(0.5, abs=0.025)
+            os.write(w, b"x")
+            t2 = clock()
+            assert wait([r], 5.0) == [r] and clock() == t2  # readable: no step at all
+        finally:
+            os.close(r)
+            os.close(w)
+
+
+def test_a_plan_is_released_after_its_simulated_planning_time(short):
+    """The in-process planner plans at submit time, from the request's belief, and its Future is
+    done only once the clock reaches submit time + time_limit_s."""
+    now = [100.0]
+    planner = LockstepPlanner(short, "tigris", lambda: now[0], iterations_per_s=10.0)
+    assert planner.warm.done() and planner.warm.result().iterations > 0
+    start = tuple(float(v) for v in (short.vehicle.start.east_m, short.vehicle.start.north_m, 120.0, math.pi / 4))
+    request = PlanRequest(short, BeliefGrid.from_mission(short).prob.copy(), start, BUDGET_M, "tigris", 3, 1.5)
+    future = planner.submit(request)
+    planner.release(101.4)
+    assert not future.done()
+    planner.release(101.5)
+    assert future.done() and future.result().iterations == 15
+    second = planner.submit(request)
+    planner.close()
+    assert second.cancelled()
+
+
+def test_flight_options_refuse_an_unknown_planner():
+    assert "tigris-once" in PLANNERS
+    with pytest.raises(ValueError, match="unknown planner 'rrt'"):
+        FlightOptions(planner="rrt")
+    with pytest.raises(ValueError, match="iterations_per_s"):
+        FlightOptions(iterations_per_s=0.0)
