@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.cli import main
 from tigris_companion.closed_loop import lockstep
 from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
 from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
@@ -181,3 +182,10 @@ def test_flight_options_refuse_an_unknown_planner():
         FlightOptions(planner="rrt")
     with pytest.raises(ValueError, match="iterations_per_s"):
         FlightOptions(iterations_per_s=0.0)
+
+
+def test_the_demo_offers_tigris_once(capsys):
+    """`demo --planner` lists tigris-once among its choices (and refuses an unknown one)."""
+    with pytest.raises(SystemExit):
+        main(["demo", "--planner", "no-such-planner"])
+    assert "tigris-once" in capsys.readouterr().err
