@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -106,6 +107,14 @@ def test_tigris_once_uploads_once_and_never_replans(short):
     assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
     assert result.iterations == (plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0),)
     assert result.flown_m > 0.8 * BUDGET_M
+
+
+def test_a_flight_crosses_process_boundaries(short, quiet_flight):
+    """fly() can run in a worker process: its mission and options pickle, and so does its result."""
+    options = FlightOptions(planner="tigris-once", seed=9, sim_limit_s=30.0)
+    assert pickle.loads(pickle.dumps((short, options))) == (short, options)
+    back = pickle.loads(pickle.dumps(quiet_flight))
+    assert back.summary == quiet_flight.summary and np.array_equal(back.final_belief, quiet_flight.final_belief)
 
 
 def _open_fds() -> set[str]:
