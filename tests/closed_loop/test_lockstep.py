@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.cli import main
@@ -24,7 +25,8 @@ from tigris_companion.closed_loop import lockstep
 from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
 from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
 from tigris_companion.closed_loop.planner import LockstepPlanner, plan_iterations
-from tigris_companion.config import Mission
+from tigris_companion.config import DEFAULT_MISSION, Mission, load_mission
+from tigris_companion.service.demo import DemoOptions, run_demo
 from tigris_companion.service.planner_worker import PlanRequest
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
@@ -50,22 +52,29 @@ def _events(result: FlightResult) -> list[dict]:
     return [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
 
 
-def test_a_flight_beside_a_cpu_hog_gives_the_same_summary(short, quiet_flight, tmp_path):
-    """Same mission, seed and options: the same summary.json, track and final belief, although a
-    busy-loop process competes for the CPU during the second flight (the outcome does not
-    depend on how fast the machine runs it)."""
-    hogs = [subprocess.Popen([sys.executable, "-c", HOG])]  # one: the machine is shared
+def test_a_demo_beside_a_cpu_hog_writes_the_same_summary(tmp_path):
+    """Two lock-step `demo` runs of the same mission file and seed write the same summary.json
+    (apart from its `wall_clock` key), the same truth log and the same last mission, although a
+    busy-loop process competes for the CPU during the second (the outcome does not depend on
+    how fast the machine runs it)."""
+    data = yaml.safe_load(DEFAULT_MISSION.read_text())
+    data["vehicle"]["budget_m"] = BUDGET_M
+    mission_path = tmp_path / "mission.yaml"
+    mission_path.write_text(yaml.safe_dump(data, sort_keys=False))
+    mission = load_mission(mission_path)
+    run_demo(DemoOptions(mission_path=mission_path, out_dir=tmp_path / "quiet", seed=4), mission)
+    hog = subprocess.Popen([sys.executable, "-c", HOG])  # one: the machine is shared
     try:
-        loaded = fly(short, FlightOptions(seed=4, out_dir=tmp_path / "loaded"))
+        run_demo(DemoOptions(mission_path=mission_path, out_dir=tmp_path / "loaded", seed=4), mission)
     finally:
-        for hog in hogs:
-            hog.kill()
-            hog.wait()
-    assert quiet_flight.summary["state"] == "DONE" and quiet_flight.summary["plans"] >= 2
-    assert json.dumps(loaded.summary, sort_keys=True) == json.dumps(quiet_flight.summary, sort_keys=True)
-    assert np.array_equal(loaded.track_en_m, quiet_flight.track_en_m)
-    assert np.array_equal(loaded.final_belief, quiet_flight.final_belief)
-    assert loaded.confirmations == quiet_flight.confirmations
+        hog.kill()
+        hog.wait()
+    quiet, loaded = (json.loads((tmp_path / name / "summary.json").read_text()) for name in ("quiet", "loaded"))
+    assert quiet.pop("wall_clock")["cpu_s"] > 0 and loaded.pop("wall_clock")["cpu_s"] > 0
+    assert quiet["state"] == "DONE" and quiet["plans"] >= 2 and quiet["frames_applied"] > 100
+    assert json.dumps(loaded, sort_keys=True) == json.dumps(quiet, sort_keys=True)
+    for name in ("truth.jsonl", "last-mission.plan"):
+        assert (tmp_path / "loaded" / name).read_bytes() == (tmp_path / "quiet" / name).read_bytes(), name
 
 
 def test_another_seed_flies_another_search(short, quiet_flight):
