@@ -46,10 +46,12 @@ class BeliefKeeper:
         self.applied_seq = -1  # the last acknowledged observation folded into the belief
         self._dirty = False  # the belief changed since the last snapshot
         self._next_snapshot_s = 0.0
+        self._measures: tuple[float, int] | None = None  # (entropy [bit], likely targets) of the belief as it is
 
     def restore(self, restored: Restored) -> tuple[int, int]:
         """The snapshot, then every acknowledged frame after it; returns (frames replayed, damaged records skipped)."""
         restored.apply_to(self.belief)
+        self._measures = None
         self.applied_seq = restored.applied_through_seq
         frames, skipped = replayable(restored.observations)
         if skipped:
@@ -65,6 +67,7 @@ class BeliefKeeper:
         """Fold the posed frames into the belief, then log them in one fsynced batch before they count."""
         records, points = [], []
         for pf in feed.poll(history):
+            self._measures = None
             summary = apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
                                   min_score=self.observations.min_score)
             if summary.outside_area:
@@ -85,7 +88,7 @@ class BeliefKeeper:
             self._announce_confirmed()
         newest = history.newest_unix_s
         if newest is not None and (not self.entropy_track or newest - self.entropy_track[-1][0] >= ENTROPY_TRACK_S):
-            self.entropy_track.append((newest, self.belief.entropy_bits()))
+            self.entropy_track.append((newest, self.entropy_bits()))
 
     def confirmed_targets(self) -> list[ConfirmedTarget]:
         return confirmed_targets(self.belief, self.mission.origin.geo(), self.observations.confirm_threshold)
@@ -98,9 +101,20 @@ class BeliefKeeper:
                 self.journal.event("target_confirmed", **target.to_json())
                 self.journal.say(target.status_line(), "notice")
 
+    def _measured(self) -> tuple[float, int]:
+        """The belief's entropy and likely targets, computed once per change (the loop asks every pass)."""
+        if self._measures is None:
+            inside = self.belief.prob[self.belief.inside]
+            self._measures = (self.belief.entropy_bits(), int(np.count_nonzero(inside >= CONFIDENCE_THRESHOLD)))
+        return self._measures
+
+    def entropy_bits(self) -> float:
+        """Total Shannon entropy of the belief inside the area [bit]."""
+        return self._measured()[0]
+
     def likely_targets(self) -> int:
         """Cells whose belief is at or above the confidence threshold (0.5): confirmed detections."""
-        return int(np.count_nonzero(self.belief.prob[self.belief.inside] >= CONFIDENCE_THRESHOLD))
+        return self._measured()[1]
 
     def snapshot(self, now_s: float, flown_m: float, force: bool = False) -> None:
         """Save the belief (and the budget used) when it changed, at most every BELIEF_SNAPSHOT_S; `force`: now."""

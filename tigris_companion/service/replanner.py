@@ -123,7 +123,7 @@ class Replanner:
         policy = ReplanPolicy(rs.period_s or 0.0, rs.on_detection, rs.entropy_drop_bits or 0.0)
         return policy.due(since_last_s=since,
                                detections_since=self.beliefs.likely_targets() - self.mark.likely_targets,
-                               entropy_drop_bits=self.mark.entropy_bits - self.beliefs.belief.entropy_bits())
+                               entropy_drop_bits=self.mark.entropy_bits - self.beliefs.entropy_bits())
 
     def start(self, state: State, why: str) -> None:
         """Submit a plan from where the aircraft will be once the new mission takes effect, and go to `state`."""
@@ -162,7 +162,7 @@ class Replanner:
             self.worker = PlannerWorker(self.mission, rs.planner)  # the plan waits for its warm-up, not on its budget
             future = self.worker.submit(request)
         self.job = PendingPlan(future, request, active, ahead)
-        self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.belief.entropy_bits(),
+        self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.entropy_bits(),
                              self.beliefs.likely_targets())
         self.to(state, why)
 
