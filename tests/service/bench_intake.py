@@ -18,12 +18,12 @@ from pathlib import Path
 
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.frame_update import Detection, Pose, apply_frame
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import load_mission
-from tigris_companion.service.belief_update import apply_frame
-from tigris_companion.service.observations import Detection, PosedFrame, parse_frame
-from tigris_companion.service.pose_history import Pose, PoseHistory
+from tigris_companion.service.observations import PosedFrame, parse_frame
+from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.run_store import RunStore
 
 

@@ -246,7 +246,7 @@ def test_damaged_run_store_records_are_skipped_on_restore_not_fatal():
     """A restart replays the acknowledged frames; a record a damaged disk garbled (a missing key,
     a wrong type, a non-finite pose, a 400-digit number) is counted and skipped, the rest replayed."""
     from tigris_companion.service.observations import replayable
-    from tigris_companion.service.pose_history import Pose
+    from tigris_companion.belief.frame_update import Pose
 
     pose = Pose(1.7e9, 10.0, 20.0, 120.0, 0.5, 0.0, 0.0)
     good = PosedFrame(parse_frame(raw(doc_example())), pose)

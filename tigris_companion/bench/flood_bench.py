@@ -43,13 +43,11 @@ from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
-from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.frame_update import apply_frame
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
-from tigris_companion.service.belief_update import apply_frame
 from tigris_companion.service.observations import FeedPolicy, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
@@ -114,8 +112,7 @@ class ServiceLoop:
         self.feed = ObservationFeed("127.0.0.1", feed_port, policy=policy)
         self.link.watch(self.feed.fileno(), self.feed.receive)  # as Supervisor.open does
         self.belief = BeliefGrid.from_mission(mission)
-        camera, self.sensor = Camera.from_config(mission.camera), SensorModel.from_config(mission.sensor)
-        self.coverage = Coverage(camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, 10.0)
+        _, self.sensor, self.coverage = Sensing.of(mission, self.belief)
         self.applied: list[tuple[int, float]] = []  # (frame_id, capture time) of frames folded in
         self.pass_s: list[float] = []
 

@@ -15,11 +15,10 @@ from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage, Seen
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import RewardWeights, look_args, optimistic_look
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
 from tigris_companion.planning.dubins import DubinsCurves
-
-ARC_CHORD_YAW_RAD = 0.05  # 600 m ahead, a chord's fixed heading misplaces the footprint by 15 m at most
 
 
 @dataclass
@@ -38,13 +37,9 @@ class Problem:
     def __post_init__(self):
         m = self.mission
         self.start = np.asarray(self.start, dtype=float)
-        self.camera = Camera.from_config(m.camera)
-        self.sensor = SensorModel.from_config(m.sensor)
+        self.camera, self.sensor, self.coverage = Sensing.of(m, self.belief)
         self.weights = RewardWeights.from_config(m.reward)
         self.look_args = look_args(self.sensor, self.weights)  # the compiled look's sensor and weights
-        # Arc chords turning ARC_CHORD_YAW_RAD each: the far footprint swings with the heading.
-        arc_chord_m = ARC_CHORD_YAW_RAD * m.vehicle.min_turn_radius_m
-        self.coverage = Coverage(self.camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, arc_chord_m)
         self.dubins = DubinsCurves(m.vehicle.min_turn_radius_m, np.radians(m.vehicle.max_climb_angle_deg))
         self.area_en_m = m.area_en_m
 

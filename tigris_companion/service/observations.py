@@ -27,7 +27,8 @@ from enum import Enum
 from typing import Any
 
 from tigris_companion.access import AddressRule
-from tigris_companion.service.pose_history import Pose, PoseHistory, Refusal
+from tigris_companion.belief.frame_update import Detection, Pose
+from tigris_companion.service.pose_history import PoseHistory, Refusal
 
 FORMAT_VERSION = 1
 MAX_DATAGRAM_BYTES = 65_000  # the JSON message, without the tag
@@ -60,19 +61,6 @@ class DropReason(str, Enum):
     FUTURE = "future"  # later than the newest telemetry by more than the pose gap
     NO_POSE = "no_pose"  # no telemetry close enough on both sides (or none at all, or no vehicle clock)
     OUTSIDE_AREA = "outside_area"  # the footprint holds no cell of the search area (counted by the caller)
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One detection: normalised image coordinates u, v in [-1, 1], detector score in [0, 1]."""
-
-    u: float
-    v: float
-    score: float
-    label: str
-
-    def to_json(self) -> dict:
-        return {"u": self.u, "v": self.v, "score": self.score, "label": self.label}
 
 
 @dataclass(frozen=True)

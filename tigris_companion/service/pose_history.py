@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
+from tigris_companion.belief.frame_update import Pose
 from tigris_companion.geo import Origin
 
 REBOOT_BACKSTEP_S = 5.0  # a boot time this far behind the newest means the autopilot restarted [s]
@@ -31,39 +32,6 @@ MAX_RANGE_M = 100_000.0  # positions farther from the origin are rejected (e.g. 
 def wrap_rad(angle: float) -> float:
     """Angle wrapped to [-pi, pi) [rad]."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-@dataclass(frozen=True)
-class Pose:
-    """Where the vehicle was at `time_unix_s` (vehicle clock): ENU position [m] and attitude [rad].
-
-    yaw_rad is ENU (0 = east, counter-clockwise); pitch nose up +; roll right wing down +
-    (the conventions of tigris_companion.belief.camera).
-    """
-
-    time_unix_s: float
-    east_m: float
-    north_m: float
-    up_m: float
-    yaw_rad: float
-    pitch_rad: float
-    roll_rad: float
-
-    @property
-    def frame_pose(self) -> tuple[float, float, float, float]:
-        """(east_m, north_m, up_m, yaw_rad), the pose `Coverage.frame` takes."""
-        return (self.east_m, self.north_m, self.up_m, self.yaw_rad)
-
-    @property
-    def position_enu_m(self) -> tuple[float, float, float]:
-        return (self.east_m, self.north_m, self.up_m)
-
-    def to_json(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_json(cls, doc: dict) -> "Pose":
-        return cls(**{k: float(doc[k]) for k in cls.__dataclass_fields__})
 
 
 class Refusal(str, Enum):

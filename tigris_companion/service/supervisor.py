@@ -48,15 +48,13 @@ from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission, violations
 from tigris_companion.autopilot.session import VehicleSession
-from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.frame_update import apply_frame
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
-from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.plan import Plan, plan_json
-from tigris_companion.service.belief_update import apply_frame
 from tigris_companion.service.notify import Notifier
 from tigris_companion.service.observations import DropReason, ObservationFeed, replayable
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
@@ -177,11 +175,9 @@ class Supervisor:
         self.seed = mission.planner.seed if seed is None else seed
         self.state = State.CONNECTING
         self.counters = Counters()
-        self.camera = Camera.from_config(mission.camera)
-        self.sensor = SensorModel.from_config(mission.sensor)
         self.belief = BeliefGrid.from_mission(mission)
         self.prior_entropy_bits = self.belief.entropy_bits()
-        self.coverage = Coverage(self.camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, 10.0)
+        self.camera, self.sensor, self.coverage = Sensing.of(mission, self.belief)
         self.history = PoseHistory(mission.origin.geo(), max_pose_gap_s=settings.observations.max_pose_gap_s)
         self.odometer = Odometer()
         self.policy = ReplanPolicy(settings.replanning.period_s or 0.0, settings.replanning.on_detection,

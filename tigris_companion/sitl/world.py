@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tigris_companion.belief.camera import Camera, body_to_enu
+from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.config import Mission
 
 _FALSE_POSITION_TRIES = 8
@@ -108,8 +108,7 @@ class CameraSim:
 
     def __init__(self, mission: Mission, grid: BeliefGrid, targets: Targets, label: str = "person",
                  attitude_error_deg: float = ATTITUDE_ERROR_DEG, uv_noise: float = UV_NOISE):
-        self.camera = Camera.from_config(mission.camera)
-        self.sensor = SensorModel.from_config(mission.sensor)
+        self.camera, self.sensor, _ = Sensing.of(mission, grid)
         self.grid = grid
         self.targets = targets
         self.label = label

@@ -1,5 +1,7 @@
 """One camera frame into the belief grid (pure numpy; updates the grid in place).
 
+The inputs are pure values: the `Pose` the vehicle had at the capture time and the frame's
+`Detection`s (the service's observation feed parses and poses them, `service/observations.py`).
 Given the vehicle pose and attitude at the capture time:
 1. the footprint: the cells whose centres the image covers within the sensor cutoff, each at
    its slant range (`Coverage.frame`);
@@ -15,7 +17,7 @@ Given the vehicle pose and attitude at the capture time:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -23,8 +25,52 @@ from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensor import SensorModel, entropy_bits, posterior
-from tigris_companion.service.observations import Detection
-from tigris_companion.service.pose_history import Pose
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detection: normalised image coordinates u, v in [-1, 1], detector score in [0, 1]."""
+
+    u: float
+    v: float
+    score: float
+    label: str
+
+    def to_json(self) -> dict:
+        return {"u": self.u, "v": self.v, "score": self.score, "label": self.label}
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Where the vehicle was at `time_unix_s` (vehicle clock): ENU position [m] and attitude [rad].
+
+    yaw_rad is ENU (0 = east, counter-clockwise); pitch nose up +; roll right wing down +
+    (the conventions of tigris_companion.belief.camera).
+    """
+
+    time_unix_s: float
+    east_m: float
+    north_m: float
+    up_m: float
+    yaw_rad: float
+    pitch_rad: float
+    roll_rad: float
+
+    @property
+    def frame_pose(self) -> tuple[float, float, float, float]:
+        """(east_m, north_m, up_m, yaw_rad), the pose `Coverage.frame` takes."""
+        return (self.east_m, self.north_m, self.up_m, self.yaw_rad)
+
+    @property
+    def position_enu_m(self) -> tuple[float, float, float]:
+        return (self.east_m, self.north_m, self.up_m)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "Pose":
+        return cls(**{k: float(doc[k]) for k in cls.__dataclass_fields__})
 
 
 @dataclass(frozen=True)

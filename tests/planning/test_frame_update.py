@@ -13,9 +13,7 @@ from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid, GridGeometry
 from tigris_companion.belief.sensor import SensorModel
-from tigris_companion.service.belief_update import apply_frame, place_detections
-from tigris_companion.service.observations import Detection
-from tigris_companion.service.pose_history import Pose
+from tigris_companion.belief.frame_update import Detection, Pose, apply_frame, place_detections
 
 SENSOR = SensorModel(cutoff_m=600.0, a=1.1, b_per_m=0.01, c_m=610.0)  # the paper's values
 NADIR = Camera(math.radians(36.9), math.radians(36.9), 0.0)
@@ -229,3 +227,19 @@ def test_the_per_frame_detector_moves_beliefs_the_right_way(prior, e, n, up, rat
     seen = coverage(b, NADIR).frame(pose(e, n, up).frame_pose, pitch_rad=0.0, roll_rad=0.0)
     for c in set(seen.cells) - set(up_.positive_cells):
         assert b.prob[c] <= old[c] + 1e-12
+
+
+def test_planner_and_sitl_camera_take_one_sensing(default_mission):
+    """Camera, sensor and coverage come from `Sensing.of` for the planner, the service and the
+    SITL camera: the same camera and sensor, and arc chords of ARC_CHORD_YAW_RAD at the minimum
+    turn radius (the service once built its own with a bare 10 m chord)."""
+    from tigris_companion.belief.sensing import ARC_CHORD_YAW_RAD, Sensing
+    from tigris_companion.planning.problem import Problem
+    from tigris_companion.sitl.world import CameraSim, draw_targets  # tests may use the SITL
+
+    problem = Problem.from_mission(default_mission)
+    sim = CameraSim(default_mission, problem.belief, draw_targets(problem.belief, np.random.default_rng(0), count=0))
+    camera, sensor, cov = Sensing.of(default_mission, problem.belief)
+    assert sim.camera == problem.camera == camera and sim.sensor == problem.sensor == sensor
+    assert cov.arc_chord_m == problem.coverage.arc_chord_m == pytest.approx(
+        ARC_CHORD_YAW_RAD * default_mission.vehicle.min_turn_radius_m)
