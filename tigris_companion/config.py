@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from tigris_companion import geometry
-from tigris_companion.errors import Problem
+from tigris_companion.errors import InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
 from tigris_companion.package_data import MISSION_DIR
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
@@ -300,28 +300,28 @@ class Mission(_Strict):
         return self.planner.eval_piece_m or self.planner.extend_distance_m
 
 
-def _extent_problems(m: Mission) -> list[Problem]:
+def _extent_problems(m: Mission) -> list[InputProblem]:
     """Shapes given as latitude/longitude far from the origin, and grids too large to allocate."""
-    problems: list[Problem] = []
+    problems: list[InputProblem] = []
     shapes = [("area", np.asarray(m.area.polygon_en_m, dtype=float))]
     shapes += [(f"prior.gaussians[{k}]", np.asarray([g.center_en_m], dtype=float)) for k, g in enumerate(m.prior.gaussians)]
     shapes += [(f"prior.polygons[{k}]", np.asarray(p.polygon_en_m, dtype=float)) for k, p in enumerate(m.prior.polygons)]
     for key, points in shapes:
         if not np.all(np.abs(points) <= MAX_COORD_M):
-            problems.append(Problem(key, f"lies more than {MAX_COORD_M / 1000:g} km from the origin"))
+            problems.append(InputProblem(key, f"lies more than {MAX_COORD_M / 1000:g} km from the origin"))
     if problems:
         return problems
     area = shapes[0][1]
     width_m, height_m = area.max(axis=0) - area.min(axis=0)
     cells = math.ceil(width_m / m.grid.cell_size_m) * math.ceil(height_m / m.grid.cell_size_m)
     if cells > MAX_GRID_CELLS:
-        problems.append(Problem("grid.cell_size_m", f"{m.grid.cell_size_m:g} m cells over the area's "
+        problems.append(InputProblem("grid.cell_size_m", f"{m.grid.cell_size_m:g} m cells over the area's "
                                 f"{width_m:.0f} x {height_m:.0f} m make {cells:.3g} cells, more than {MAX_GRID_CELLS:,}; "
                                 "use larger cells"))
     return problems
 
 
-def _semantic_problems(m: Mission) -> list[Problem]:
+def _semantic_problems(m: Mission) -> list[InputProblem]:
     """Checks that need the whole file: polygon shape, shapes inside the area, start pose."""
     problems = _extent_problems(m)
     if problems:
@@ -330,27 +330,27 @@ def _semantic_problems(m: Mission) -> list[Problem]:
     area_key = "area.polygon_en_m"
     cross = geometry.self_intersection(area)
     if cross is not None:
-        problems.append(Problem(area_key, f"the polygon intersects itself (edges {cross[0]} and {cross[1]})"))
+        problems.append(InputProblem(area_key, f"the polygon intersects itself (edges {cross[0]} and {cross[1]})"))
     elif abs(geometry.signed_area_m2(area)) < m.grid.cell_size_m**2:
-        problems.append(Problem(area_key, "the polygon's area is smaller than one grid cell"))
+        problems.append(InputProblem(area_key, "the polygon's area is smaller than one grid cell"))
     for k, g in enumerate(m.prior.gaussians):
         e, n = g.center_en_m
         if not geometry.contains(area, e, n):
-            problems.append(Problem(f"prior.gaussians[{k}]", f"centre ({e:.0f} E, {n:.0f} N) m lies outside the search area"))
+            problems.append(InputProblem(f"prior.gaussians[{k}]", f"centre ({e:.0f} E, {n:.0f} N) m lies outside the search area"))
     for k, p in enumerate(m.prior.polygons):
         poly = np.asarray(p.polygon_en_m, dtype=float)
         if geometry.self_intersection(poly) is not None:
-            problems.append(Problem(f"prior.polygons[{k}]", "the polygon intersects itself"))
+            problems.append(InputProblem(f"prior.polygons[{k}]", "the polygon intersects itself"))
         if not np.any(geometry.contains(area, poly[:, 0], poly[:, 1])):
-            problems.append(Problem(f"prior.polygons[{k}]", "no vertex lies inside the search area"))
+            problems.append(InputProblem(f"prior.polygons[{k}]", "no vertex lies inside the search area"))
     s = m.vehicle.start
     band = m.vehicle.altitude_agl_m
     if not band.min_m <= s.alt_agl_m <= band.max_m:
-        problems.append(Problem("vehicle.start.alt_agl_m", f"{s.alt_agl_m} is outside the altitude band [{band.min_m}, {band.max_m}]"))
+        problems.append(InputProblem("vehicle.start.alt_agl_m", f"{s.alt_agl_m} is outside the altitude band [{band.min_m}, {band.max_m}]"))
     if not geometry.contains(area, s.east_m, s.north_m):
-        problems.append(Problem("vehicle.start", f"({s.east_m:.0f} E, {s.north_m:.0f} N) m lies outside the search area"))
+        problems.append(InputProblem("vehicle.start", f"({s.east_m:.0f} E, {s.north_m:.0f} N) m lies outside the search area"))
     if m.planner.near_radius_m < m.planner.extend_distance_m:
-        problems.append(Problem("planner.near_radius_m", f"{m.planner.near_radius_m} is smaller than extend_distance_m ({m.planner.extend_distance_m})"))
+        problems.append(InputProblem("planner.near_radius_m", f"{m.planner.near_radius_m} is smaller than extend_distance_m ({m.planner.extend_distance_m})"))
     return problems
 
 

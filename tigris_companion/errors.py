@@ -32,7 +32,7 @@ class TigrisError(Exception):
 
 
 @dataclass(frozen=True)
-class Problem:
+class InputProblem:
     """One problem in an input file: where it is and what is wrong."""
 
     path: str  # key path, e.g. "vehicle.airspeed_m_s" or "prior.gaussians[2].sigma_m"
@@ -49,7 +49,7 @@ class ConfigError(TigrisError):
 
     exit_code = ExitCode.CONFIG
 
-    def __init__(self, source: str, problems: list[Problem]):
+    def __init__(self, source: str, problems: list[InputProblem]):
         self.source = source
         self.problems = list(problems)
         lines = "\n".join(f"  {p}" for p in self.problems)

@@ -4,7 +4,7 @@
 it with a strict pydantic model and, if anything is wrong, raises one `ConfigError` listing
 every problem with its dotted key path (`vehicle.start.alt_agl_m`, `prior.gaussians[2]`), its
 1-based YAML line and the bad value. Duplicate keys and the problems found by an optional
-whole-file `semantic_check(model) -> [Problem]` are reported the same way. Used by the
+whole-file `semantic_check(model) -> [InputProblem]` are reported the same way. Used by the
 mission file (config.py) and the service settings (service/settings.py).
 
 Hostile input is bounded before anything is built (limits in docs/mission-file.md, "Limits"):
@@ -26,7 +26,7 @@ from typing import TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, InputProblem
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -116,15 +116,15 @@ def _check_nodes(root: yaml.Node) -> None:
                 stack.append((value, path + (name,)))
 
 
-def _not_plain(data, lines: Mapping[tuple, int], path: tuple = ()) -> list[Problem]:
-    """A Problem for every NaN or infinite number and every key that is not a string."""
+def _not_plain(data, lines: Mapping[tuple, int], path: tuple = ()) -> list[InputProblem]:
+    """A InputProblem for every NaN or infinite number and every key that is not a string."""
     if isinstance(data, float) and not math.isfinite(data):
-        return [Problem(dotted(path), f"must be a finite number (got {data!r})", line_for(path, lines))]
-    found: list[Problem] = []
+        return [InputProblem(dotted(path), f"must be a finite number (got {data!r})", line_for(path, lines))]
+    found: list[InputProblem] = []
     if isinstance(data, dict):
         for key, value in data.items():
             if not isinstance(key, str):
-                found.append(Problem(dotted(path), f"key {key!r} is not a string", line_for(path, lines)))
+                found.append(InputProblem(dotted(path), f"key {key!r} is not a string", line_for(path, lines)))
                 continue
             found += _not_plain(value, lines, path + (key,))
     elif isinstance(data, list):
@@ -137,7 +137,7 @@ def compose_bounded(text: str, source: str):
     """(constructed data, composed root) of YAML `text` within the limits above; ConfigError otherwise."""
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_FILE_BYTES:
-        raise ConfigError(source, [Problem("(file)", f"{size} bytes is larger than the limit of {MAX_FILE_BYTES}")])
+        raise ConfigError(source, [InputProblem("(file)", f"{size} bytes is larger than the limit of {MAX_FILE_BYTES}")])
     loader = None
     try:
         loader = _Bounded(text)  # the reader refuses control characters here
@@ -147,15 +147,15 @@ def compose_bounded(text: str, source: str):
         _check_nodes(root)
         return loader.construct_document(root), root
     except _Refused as err:
-        raise ConfigError(source, [Problem(err.path, str(err), err.line)]) from None
+        raise ConfigError(source, [InputProblem(err.path, str(err), err.line)]) from None
     except yaml.reader.ReaderError as err:
         code = ord(err.character) if isinstance(err.character, str) else err.character
-        raise ConfigError(source, [Problem("(file)", f"not valid YAML: character #x{code:04x} at offset "
+        raise ConfigError(source, [InputProblem("(file)", f"not valid YAML: character #x{code:04x} at offset "
                                                      f"{err.position} is not allowed")]) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
-        raise ConfigError(source, [Problem("(file)", f"not valid YAML: {getattr(err, 'problem', None) or err}", line)]) from None
+        raise ConfigError(source, [InputProblem("(file)", f"not valid YAML: {getattr(err, 'problem', None) or err}", line)]) from None
     finally:
         if loader is not None:
             loader.dispose()
@@ -170,7 +170,7 @@ def node_lines(node: yaml.Node, path: tuple = (), out: dict | None = None, dupes
         for key_node, value_node in node.value:
             key = key_node.value if isinstance(key_node, yaml.ScalarNode) else repr(key_node.tag)
             if key in seen and dupes is not None:
-                dupes.append(Problem(dotted(path + (key,)), "duplicate key", key_node.start_mark.line + 1))
+                dupes.append(InputProblem(dotted(path + (key,)), "duplicate key", key_node.start_mark.line + 1))
             seen.add(key)
             out[path + (key,)] = key_node.start_mark.line + 1
             node_lines(value_node, path + (key,), out, dupes)
@@ -211,7 +211,7 @@ def line_for(loc: tuple, lines: Mapping[tuple, int]) -> int | None:
 
 
 def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
-                             union_tags: Mapping[str, Collection[str]] | None = None) -> list[Problem]:
+                             union_tags: Mapping[str, Collection[str]] | None = None) -> list[InputProblem]:
     """pydantic errors -> Problems with key path, line and the bad value.
 
     `union_tags` maps a top-level key to the discriminator tags pydantic inserts into error
@@ -227,19 +227,19 @@ def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
             msg += f" (got {_short(e['input'])})"
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        problems.append(Problem(dotted(loc), msg, line_for(loc, lines)))
+        problems.append(InputProblem(dotted(loc), msg, line_for(loc, lines)))
     return problems
 
 
 def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
-                     semantic_check: Callable[[M], list[Problem]] | None = None,
+                     semantic_check: Callable[[M], list[InputProblem]] | None = None,
                      union_tags: Mapping[str, Collection[str]] | None = None,
                      top_level_hint: str = "the file is a mapping of keys") -> M:
     """Validate YAML `text` as `model_cls`; raise ConfigError(source, every problem found)."""
     data, root = compose_bounded(text, source)
     if not isinstance(data, dict):
-        raise ConfigError(source, [Problem("(top level)", top_level_hint, 1)])
-    dupes: list[Problem] = []
+        raise ConfigError(source, [InputProblem("(top level)", top_level_hint, 1)])
+    dupes: list[InputProblem] = []
     lines = node_lines(root, dupes=dupes)
     not_plain = _not_plain(data, lines)
     if not_plain:
@@ -250,7 +250,7 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
     except ValidationError as err:
         raise ConfigError(source, dupes + problems_from_validation(err, lines, union_tags)) from None
     semantic = semantic_check(model) if semantic_check is not None else []
-    problems = dupes + [Problem(p.path, p.message, p.line or line_for(split(p.path), lines)) for p in semantic]
+    problems = dupes + [InputProblem(p.path, p.message, p.line or line_for(split(p.path), lines)) for p in semantic]
     if problems:
         raise ConfigError(source, problems)
     return model
@@ -262,9 +262,9 @@ def read_config_text(path: Path) -> str:
         with open(path, "rb") as f:
             data = f.read(MAX_FILE_BYTES + 1)
         if len(data) > MAX_FILE_BYTES:
-            raise ConfigError(str(path), [Problem("(file)", f"larger than the limit of {MAX_FILE_BYTES} bytes")])
+            raise ConfigError(str(path), [InputProblem("(file)", f"larger than the limit of {MAX_FILE_BYTES} bytes")])
         return data.decode("utf-8")
     except OSError as err:
-        raise ConfigError(str(path), [Problem("(file)", f"cannot read: {err.strerror}")]) from None
+        raise ConfigError(str(path), [InputProblem("(file)", f"cannot read: {err.strerror}")]) from None
     except UnicodeDecodeError as err:
-        raise ConfigError(str(path), [Problem("(file)", f"not UTF-8 text (byte {err.start})")]) from None
+        raise ConfigError(str(path), [InputProblem("(file)", f"not UTF-8 text (byte {err.start})")]) from None

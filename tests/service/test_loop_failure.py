@@ -12,7 +12,7 @@ import logging
 import pytest
 
 from test_deploy import unit
-from tigris_companion.errors import ConfigError, ExitCode, Problem
+from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.statustext import Announcer
@@ -21,7 +21,7 @@ from tigris_companion.service.supervisor import ServiceFailure, Supervisor
 SETTINGS = "link: {url: 'udpout:127.0.0.1:9'}\nmission_file: m.yaml\ndata_dir: runs\n"
 
 
-@pytest.mark.parametrize("error", [KeyError("seq"), ConfigError("plan", [Problem("path.poses_enu", "too short")])])
+@pytest.mark.parametrize("error", [KeyError("seq"), ConfigError("plan", [InputProblem("path.poses_enu", "too short")])])
 def test_an_error_in_the_loop_is_logged_with_its_traceback_and_exits_1(tmp_path, default_mission, caplog, error):
     store = RunStore.create(tmp_path / "runs", {"mission": default_mission.name})
     sup = Supervisor(parse_settings(SETTINGS), default_mission, store=store)

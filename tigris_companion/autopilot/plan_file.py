@@ -1,7 +1,7 @@
 """Load and validate the parts of ``plan.json`` the autopilot stage reads (docs/plan-file.md).
 
 ``load_plan(path)`` / ``plan_from_dict(data)`` return a ``PlanFile``; every problem found is
-reported at once in one ``ConfigError(source, [Problem(key_path, message), ...])``.
+reported at once in one ``ConfigError(source, [InputProblem(key_path, message), ...])``.
 
 Hostile files are bounded (docs/plan-file.md, "Limits"): at most ``MAX_PLAN_BYTES``, UTF-8, no
 nesting beyond what the JSON decoder can take, finite coordinates within ``MAX_COORD_M`` of the
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 
 PLAN_FORMAT = "tigris-companion/plan"
@@ -66,10 +66,10 @@ def _is_number(value: Any) -> bool:
 class _Checker:
     def __init__(self, data: Any):
         self.data = data
-        self.problems: list[Problem] = []
+        self.problems: list[InputProblem] = []
 
     def problem(self, path: str, message: str) -> None:
-        self.problems.append(Problem(path, message))
+        self.problems.append(InputProblem(path, message))
 
     def get(self, path: str, kind: str = "any") -> Any:
         """The value at dotted ``path`` (None, with a problem recorded, if absent or wrong)."""
@@ -142,7 +142,7 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
     """Validate a decoded plan.json; ConfigError listing every problem."""
     c = _Checker(data)
     if not isinstance(data, dict):
-        raise ConfigError(source, [Problem("(top level)", "must be a JSON object")])
+        raise ConfigError(source, [InputProblem("(top level)", "must be a JSON object")])
     fmt = c.get("format", "string")
     if fmt is not None and fmt != PLAN_FORMAT:
         c.problem("format", f"must be {PLAN_FORMAT!r}, got {_short(fmt)}")
@@ -216,9 +216,9 @@ def load_plan(path: str | Path) -> PlanFile:
         with open(path, "rb") as f:
             raw = f.read(MAX_PLAN_BYTES + 1)
     except OSError as err:
-        raise ConfigError(str(path), [Problem("(file)", f"cannot read: {err.strerror or err}")]) from None
+        raise ConfigError(str(path), [InputProblem("(file)", f"cannot read: {err.strerror or err}")]) from None
     if len(raw) > MAX_PLAN_BYTES:
-        raise ConfigError(str(path), [Problem("(file)", f"larger than the limit of {MAX_PLAN_BYTES} bytes")])
+        raise ConfigError(str(path), [InputProblem("(file)", f"larger than the limit of {MAX_PLAN_BYTES} bytes")])
     return plan_from_dict(parse_plan_json(raw, str(path)), str(path))
 
 
@@ -227,15 +227,15 @@ def parse_plan_json(raw: bytes, source: str) -> Any:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ConfigError(source, [Problem("(file)", f"not UTF-8 text (byte {err.start})")]) from None
+        raise ConfigError(source, [InputProblem("(file)", f"not UTF-8 text (byte {err.start})")]) from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:
-        raise ConfigError(source, [Problem("(json)", err.msg, line=err.lineno)]) from None
+        raise ConfigError(source, [InputProblem("(json)", err.msg, line=err.lineno)]) from None
     except RecursionError:
-        raise ConfigError(source, [Problem("(json)", "nested too deeply")]) from None
+        raise ConfigError(source, [InputProblem("(json)", "nested too deeply")]) from None
     except ValueError as err:  # an integer beyond sys.get_int_max_str_digits()
-        raise ConfigError(source, [Problem("(json)", f"a number too long to read ({sys.get_int_max_str_digits()} "
+        raise ConfigError(source, [InputProblem("(json)", f"a number too long to read ({sys.get_int_max_str_digits()} "
                                                      f"digits at most): {str(err)[:80]}")]) from None
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.config import Mission, load_mission
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.sitl import params as sitl_params
 from tigris_companion.sitl.autopilot import AutopilotParams, Mode
@@ -167,7 +167,7 @@ def load_plan(path: Path) -> tuple[list[MissionItem], np.ndarray]:
                  for s, c, f, p1, p2, p3, x, y, z in data["items"]]
         return items, np.asarray(data["path_enu_m"], float)
     except (OSError, ValueError, KeyError, TypeError) as err:
-        raise ConfigError(str(path), [Problem("items/path_enu_m", f"cannot read the plan: {err}")]) from None
+        raise ConfigError(str(path), [InputProblem("items/path_enu_m", f"cannot read the plan: {err}")]) from None
 
 
 def fly_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: list[MissionItem]) -> Track:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tigris_companion.argtypes import positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
-from tigris_companion.errors import ConfigError, Problem as ConfigProblem
+from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.planning.plan import PLANNERS, run_planner, save_plan
 from tigris_companion.planning.plot import plot_plan
 from tigris_companion.planning.problem import Problem
@@ -48,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
         lo, hi = problem.altitude_band_m
         problems = []
         if not lo <= args.start[2] <= hi:
-            problems.append(ConfigProblem("up_m", f"{args.start[2]} is outside the altitude band [{lo}, {hi}]"))
+            problems.append(InputProblem("up_m", f"{args.start[2]} is outside the altitude band [{lo}, {hi}]"))
         if not problem.within_area(problem.start[None, :]):
-            problems.append(ConfigProblem("east_m,north_m", "the start lies outside the search area and its margin"))
+            problems.append(InputProblem("east_m,north_m", "the start lies outside the search area and its margin"))
         if problems:
             raise ConfigError("--start", problems)
     seed = mission.planner.seed if args.seed is None else args.seed

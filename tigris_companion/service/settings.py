@@ -21,7 +21,7 @@ from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import parse_url
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
-from tigris_companion.errors import ConfigError, ExitCode, Problem
+from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
@@ -165,34 +165,34 @@ def parse_udp_url(url: str) -> tuple[str, int]:
     return host, int(port)
 
 
-def _semantic_problems(s: Settings, base_dir: Path | None) -> list[Problem]:
+def _semantic_problems(s: Settings, base_dir: Path | None) -> list[InputProblem]:
     problems = []
     try:
         parse_url(s.link.url)
     except LinkError as err:
-        problems.append(Problem("link.url", f"{err.reason} (got {s.link.url!r})"))
+        problems.append(InputProblem("link.url", f"{err.reason} (got {s.link.url!r})"))
     except ValueError:  # a non-ASCII digit that int() refuses
-        problems.append(Problem("link.url", f"the port or baud rate is not a decimal number (got {s.link.url!r})"))
+        problems.append(InputProblem("link.url", f"the port or baud rate is not a decimal number (got {s.link.url!r})"))
     try:
         parse_udp_url(s.observations.url)
     except ValueError as err:
-        problems.append(Problem("observations.url", str(err)))
+        problems.append(InputProblem("observations.url", str(err)))
     problems += _access_problems(s)
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
-        problems.append(Problem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
+        problems.append(InputProblem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
     if base_dir is not None:
         try:
             found = (base_dir / s.mission_file).is_file()
         except OSError as err:  # e.g. a name too long
-            problems.append(Problem("mission_file", f"cannot look at {(base_dir / s.mission_file)}: {err.strerror}"))
+            problems.append(InputProblem("mission_file", f"cannot look at {(base_dir / s.mission_file)}: {err.strerror}"))
         else:
             if not found:
-                problems.append(Problem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
+                problems.append(InputProblem("mission_file", f"no such file: {(base_dir / s.mission_file)}"))
     return problems
 
 
-def _access_problems(s: Settings) -> list[Problem]:
+def _access_problems(s: Settings) -> list[InputProblem]:
     """The allow_from entries must be addresses (the key files are read when the service opens its sockets)."""
     problems = []
     for where, rules in (("link.allow_from", s.link.allow_from), ("observations.allow_from", s.observations.allow_from)):
@@ -200,7 +200,7 @@ def _access_problems(s: Settings) -> list[Problem]:
             try:
                 parse_address_rule(text)
             except AccessError as err:
-                problems.append(Problem(f"{where}[{k}]", str(err)))
+                problems.append(InputProblem(f"{where}[{k}]", str(err)))
     return problems
 
 
@@ -250,7 +250,7 @@ def check_against_mission(settings: Settings, mission: Mission, source: str) -> 
     band = settings.limits.altitude_agl_m
     mb = mission.vehicle.altitude_agl_m
     if band is not None and not band.min_m <= mb.min_m <= mb.max_m <= band.max_m:
-        raise ConfigError(source, [Problem(
+        raise ConfigError(source, [InputProblem(
             "limits.altitude_agl_m",
             f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m")])
 
@@ -273,7 +273,7 @@ class UnusableSettingsError(ConfigError):
     exit_code = ExitCode.USAGE
 
 
-def startup_problems(settings: Settings) -> list[Problem]:
+def startup_problems(settings: Settings) -> list[InputProblem]:
     """What stops serve from honouring `settings` here and now: the link's host must resolve
     (tcp:, udpout:) and the observation address must be free to bind. Touches the network
     (name lookup, a bind released at once); serve calls it before opening anything."""
@@ -283,13 +283,13 @@ def startup_problems(settings: Settings) -> list[Problem]:
         try:
             socket.getaddrinfo(endpoint.host, endpoint.port, socket.AF_INET)
         except (OSError, UnicodeError) as err:
-            problems.append(Problem("link.url", f"host {endpoint.host!r} does not resolve: {getattr(err, 'strerror', None) or err}"))
+            problems.append(InputProblem("link.url", f"host {endpoint.host!r} does not resolve: {getattr(err, 'strerror', None) or err}"))
     host, port = settings.observation_address
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         probe.bind((host, port))
     except (OSError, UnicodeError, OverflowError) as err:
-        problems.append(Problem("observations.url", f"cannot listen on {host}:{port}: {getattr(err, 'strerror', None) or err}"))
+        problems.append(InputProblem("observations.url", f"cannot listen on {host}:{port}: {getattr(err, 'strerror', None) or err}"))
     finally:
         probe.close()
     return problems
