@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from tigris_companion.belief.frame_update import Detection
 from tigris_companion.geo import Origin
 from tigris_companion.service.observations import (
-    Detection,
     DropReason,
     Frame,
     ObservationFeed,
@@ -24,7 +24,7 @@ from tigris_companion.service.observations import (
 )
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.sitl.runner import frame_json
-from tigris_companion.sitl.world import Detection as SitlDetection
+from tigris_companion.sitl.world import SimulatedDetection
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "observation-feed.md"
 ORIGIN = Origin(39.7, -74.6, 20.0)
@@ -54,7 +54,7 @@ def test_the_documented_example_parses():
 
 
 def test_the_sitl_camera_output_parses():
-    d = SitlDetection(u=-0.5, v=0.25, score=0.75, label="person", target=3, range_m=400.0)
+    d = SimulatedDetection(u=-0.5, v=0.25, score=0.75, label="person", target=3, range_m=400.0)
     f = parse_frame(raw(frame_json(7, T0 + 12.5, [d])))
     assert isinstance(f, Frame) and f.frame_id == 7 and f.detections[0].u == -0.5
     assert f.capture_time_unix_s == T0 + 12.5

@@ -34,7 +34,7 @@ from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
 from tigris_companion.sitl.params import with_assignments
 from tigris_companion.sitl.vehicle import COMPID, SYSID, VehicleEndpoint
-from tigris_companion.sitl.world import CameraPose, CameraSim, Detection, draw_targets
+from tigris_companion.sitl.world import CameraPose, CameraSim, SimulatedDetection, draw_targets
 
 CAMERA_ID = "sitl-forward"
 MAV_SEVERITY_CRITICAL = 2
@@ -84,7 +84,7 @@ def autopilot_params(mission: Mission) -> AutopilotParams:
     )
 
 
-def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[Detection]) -> dict:
+def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[SimulatedDetection]) -> dict:
     """The observation-feed datagram (docs/observation-feed.md), version 1."""
     return {
         "version": 1,

@@ -94,7 +94,9 @@ class CameraPose:
 
 
 @dataclass(frozen=True)
-class Detection:
+class SimulatedDetection:
+    """What the simulated camera saw: the feed's detection fields and the truth behind it."""
+
     u: float
     v: float
     score: float
@@ -134,10 +136,10 @@ class CameraSim:
         ok = (depth > 1e-6) & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (rng_m <= self.sensor.cutoff_m)
         return u, v, rng_m, ok
 
-    def capture(self, telemetry_pose: CameraPose, rng: np.random.Generator) -> list[Detection]:
+    def capture(self, telemetry_pose: CameraPose, rng: np.random.Generator) -> list[SimulatedDetection]:
         """One frame's detections (true and false), in no particular order, from the pose the telemetry reports."""
         pose = telemetry_pose.perturbed(rng, self.attitude_error_rad)
-        out: list[Detection] = []
+        out: list[SimulatedDetection] = []
         t = self.targets
         if len(t):
             u, v, r, ok = self.project(pose, t.east_m, t.north_m)
@@ -150,12 +152,12 @@ class CameraSim:
             out += self._poisson_false(pose, rng, self.sensor.false_alarms_per_frame)
         return out
 
-    def _detection(self, rng: np.random.Generator, u: float, v: float, target: int, range_m: float) -> Detection:
+    def _detection(self, rng: np.random.Generator, u: float, v: float, target: int, range_m: float) -> SimulatedDetection:
         nu, nv = np.clip(np.array([u, v], dtype=float) + rng.normal(0.0, self.uv_noise, 2), -1.0, 1.0) \
             if self.uv_noise > 0 else (u, v)
-        return Detection(float(nu), float(nv), float(rng.uniform(0.5, 1.0)), self.label, target, float(range_m))
+        return SimulatedDetection(float(nu), float(nv), float(rng.uniform(0.5, 1.0)), self.label, target, float(range_m))
 
-    def _poisson_false(self, pose: CameraPose, rng: np.random.Generator, rate: float) -> list[Detection]:
+    def _poisson_false(self, pose: CameraPose, rng: np.random.Generator, rate: float) -> list[SimulatedDetection]:
         """A Poisson(`rate`) number of false detections at uniform points of the footprint within the cutoff."""
         count = int(rng.poisson(rate))
         if count == 0:
@@ -163,7 +165,7 @@ class CameraSim:
         reach_m = np.sqrt(max(self.sensor.cutoff_m**2 - pose.up_m**2, 0.0))
         lo = np.array([pose.east_m, pose.north_m]) - reach_m
         hi = lo + 2.0 * reach_m
-        out: list[Detection] = []
+        out: list[SimulatedDetection] = []
         tries = 0
         while len(out) < count and tries < 256 * count:  # rejection sampling over the cutoff circle's square
             tries += 1
@@ -173,9 +175,9 @@ class CameraSim:
                 out.append(self._detection(rng, u[0], v[0], -1, r[0]))
         return out
 
-    def _paper_false(self, pose: CameraPose, rng: np.random.Generator) -> list[Detection]:
+    def _paper_false(self, pose: CameraPose, rng: np.random.Generator) -> list[SimulatedDetection]:
         """The paper's per-cell coin: each empty cell in view yields one with probability 1 - TPR."""
-        out: list[Detection] = []
+        out: list[SimulatedDetection] = []
         cutoff2 = self.sensor.cutoff_m**2 - pose.up_m**2
         near = np.flatnonzero((self._cell_e - pose.east_m) ** 2 + (self._cell_n - pose.north_m) ** 2 <= cutoff2)
         u, v, r, ok = self.project(pose, self._cell_e[near], self._cell_n[near])
