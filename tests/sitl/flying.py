@@ -8,7 +8,7 @@ import numpy as np
 
 from tigris_companion.bench.flight_check import turn_radius_m
 from tigris_companion.geo import Origin
-from tigris_companion.sitl.autopilot import AutopilotParams, Mode, MissionStep, StepKind
+from tigris_companion.sitl.flight_controller import AutopilotParams, Mode, MissionStep, StepKind
 from tigris_companion.sitl.flight import Aircraft, StartPose
 
 ORIGIN = Origin(39.64, -74.65, 20.0)

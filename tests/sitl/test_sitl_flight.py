@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from flying import airborne, along_m, crosstrack_m, fly, start_auto, waypoint
-from tigris_companion.sitl.autopilot import AutopilotParams, MissionStep, Mode, StepKind
+from tigris_companion.sitl.flight_controller import AutopilotParams, MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
 

@@ -14,7 +14,7 @@ import math
 
 import pytest
 
-from tigris_companion.sitl.autopilot import FlightController, MissionStep, Mode, NavState, StepKind
+from tigris_companion.sitl.flight_controller import FlightController, MissionStep, Mode, NavState, StepKind
 from tigris_companion.sitl.guidance import L1Controller, L1Params, nav_roll_rad, turn_distance_m
 from tigris_companion.sitl.params import ParameterError, ParameterTable
 

@@ -13,7 +13,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sitl_fixture import RunningSitl
-from tigris_companion.sitl.autopilot import Mode
+from tigris_companion.sitl.flight_controller import Mode
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "autopilot"))
 import vehicle_contract  # noqa: E402

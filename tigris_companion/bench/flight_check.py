@@ -36,7 +36,7 @@ from tigris_companion.config import Mission, load_mission
 from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.sitl import params as sitl_params
-from tigris_companion.sitl.autopilot import AutopilotParams, Mode
+from tigris_companion.sitl.flight_controller import AutopilotParams, Mode
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.runner import autopilot_params
 from tigris_companion.sitl.vehicle import mission_steps

@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 from tigris_companion.geo import Origin
-from tigris_companion.sitl.autopilot import AutopilotParams, FlightController
+from tigris_companion.sitl.flight_controller import AutopilotParams, FlightController
 from tigris_companion.sitl.energy import G_M_S2
 from tigris_companion.sitl.flight import Aircraft, StartPose
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from tigris_companion.geo import Origin
-from tigris_companion.sitl.autopilot import AutopilotParams, Controls, FlightController, NavState
+from tigris_companion.sitl.flight_controller import AutopilotParams, Controls, FlightController, NavState
 from tigris_companion.sitl.jsbsim_model import AirframeError, AirframeState, JSBSimModel
 from tigris_companion.sitl.params import ParameterTable
 

@@ -4,7 +4,7 @@
 LIST / SET -> PARAM_VALUE) or the command line (``sitl --param NAME=VALUE``) needs:
 ``names()``, ``get(name)``, ``set(name, value)``. Values are in ArduPlane's units (degrees,
 metres, m/s, seconds); ranges are the ``@Range`` of ArduPlane's parameter docs where the
-model can fly them. Each name maps to one field of ``AutopilotParams`` (``sitl/autopilot.py``).
+model can fly them. Each name maps to one field of ``AutopilotParams`` (``sitl/flight_controller.py``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 
 from tigris_companion.errors import ExitCode, TigrisError
-from tigris_companion.sitl.autopilot import AutopilotParams, FlightController
+from tigris_companion.sitl.flight_controller import AutopilotParams, FlightController
 
 
 class ParameterError(TigrisError, ValueError):

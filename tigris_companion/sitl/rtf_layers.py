@@ -25,7 +25,7 @@ from pathlib import Path
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import MsgId
 from tigris_companion.config import load_mission
-from tigris_companion.sitl.autopilot import MissionStep, Mode, StepKind
+from tigris_companion.sitl.flight_controller import MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import Aircraft
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 

@@ -35,7 +35,7 @@ from tigris_companion.autopilot.messages import Message, MissionItem, msg
 from tigris_companion.autopilot.mission_protocol import MissionReceiver, ReceiverOptions
 from tigris_companion.autopilot.param_protocol import PARAM_MESSAGES, ParamServer
 from tigris_companion.geo import Origin
-from tigris_companion.sitl.autopilot import FlightController, MissionStep, Mode, StepKind
+from tigris_companion.sitl.flight_controller import FlightController, MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import Aircraft
 
 SYSID, COMPID = 1, 1
