@@ -197,7 +197,7 @@ def test_reupload_keeps_the_active_leg_until_set_current():
     aircraft.controller.set_mission([home, waypoint(0.0, 1500.0, 100.0), waypoint(1500.0, 1500.0, 100.0)])
     track = fly(aircraft, 20.0)
     assert np.max(np.abs(track.east)) < 5.0, "still flying the old leg north"
-    assert aircraft.controller.set_current(1)
+    assert aircraft.controller.jump_to_item(1)
     track = fly(aircraft, 40.0)
     assert track.east[-1] > 200.0, "now heading for the new item 1 (east)"
     assert aircraft.controller.current_seq == 1

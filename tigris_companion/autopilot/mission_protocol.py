@@ -374,8 +374,8 @@ class MissionReceiver:
             seq=0, command=16, frame=int(MavFrame.GLOBAL), x=round(lat_deg * 1e7), y=round(lon_deg * 1e7), z=alt_amsl_m
         )
 
-    def set_current(self, seq: int) -> bool:
-        """Make ``seq`` the current item; False if it is not a valid index."""
+    def store_current_seq(self, seq: int) -> bool:
+        """Make ``seq`` the stored current item; False if it is not a valid index."""
         if not 0 <= seq < len(self.mission) or (self.options.home_at_seq0 and seq == 0):
             return False
         self.current_seq = seq
@@ -444,7 +444,7 @@ class MissionReceiver:
         if name in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             return self._serve(peer, message)
         if name == "MISSION_SET_CURRENT":
-            return [self.mission_current_message()] if self.set_current(int(message["seq"])) else []
+            return [self.mission_current_message()] if self.store_current_seq(int(message["seq"])) else []
         return []
 
     def _on_count(self, peer: tuple[int, int], count: int, now_s: float) -> list[Message]:

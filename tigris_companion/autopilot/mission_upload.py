@@ -180,8 +180,8 @@ def upload_mission(
     # 3. set current
     if config.set_current is not None:
         t0 = clock()
-        report.current_seq = set_current(session, config.set_current, config.command_timeouts, deadline,
-                                         reported_up_to=next_nav_seq(items, config.set_current))
+        report.current_seq = command_current_item(session, config.set_current, config.command_timeouts, deadline,
+                                                  reported_up_to=next_nav_seq(items, config.set_current))
         report.stage_s["set_current"] = clock() - t0
         progress(f"set current: MISSION_CURRENT = {report.current_seq}")
 
@@ -216,8 +216,8 @@ def next_nav_seq(items: list[MissionItem], seq: int) -> int:
     return next((i.seq for i in items if i.seq >= seq and i.command < NAV_COMMAND_LAST), seq)
 
 
-def set_current(session: VehicleSession, seq: int, timeouts: CommandTimeouts, deadline_s: float,
-                reported_up_to: int | None = None) -> int:
+def command_current_item(session: VehicleSession, seq: int, timeouts: CommandTimeouts, deadline_s: float,
+                         reported_up_to: int | None = None) -> int:
     """Make ``seq`` current; confirmed by MISSION_CURRENT. MissionTransferError on failure.
 
     A vehicle in AUTO runs DO items at once and reports the NAV item after them (ArduPilot does),

@@ -227,13 +227,13 @@ class FlightController:
 
     def set_mission(self, steps: list[MissionStep]) -> None:
         """Replace the stored mission. The item being flown keeps its target until it is
-        reached or the current item is set again; the current index survives (as ArduPlane)."""
+        reached or `jump_to_item` is called; the current index survives (as ArduPlane)."""
         if not steps or steps[0].kind is not StepKind.HOME:
             raise ValueError("a mission starts with the home item at seq 0")
         self.mission = list(steps)
         self._mission_done = False
 
-    def set_current(self, seq: int) -> bool:
+    def jump_to_item(self, seq: int) -> bool:
         """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: fly item seq next (from here).
 
         Outside AUTO the index is only stored (and reported); AUTO starts from it.

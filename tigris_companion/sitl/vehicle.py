@@ -265,7 +265,7 @@ class VehicleEndpoint:
             self.link.send_all(self.params.handle(message))
         elif name == "MISSION_SET_CURRENT":
             seq = int(message["seq"])
-            if seq > 0 and self.controller.set_current(seq):
+            if seq > 0 and self.controller.jump_to_item(seq):
                 self.receiver.current_seq = seq
             self._send(self._mission_current())
         else:
@@ -327,7 +327,7 @@ class VehicleEndpoint:
             return self._set_mode(int(p[1]))
         if command == MavCmd.DO_SET_MISSION_CURRENT:
             seq = int(p[0])
-            if seq <= 0 or not self.controller.set_current(seq):
+            if seq <= 0 or not self.controller.jump_to_item(seq):
                 return MavResult.FAILED
             self.receiver.current_seq = seq
             self._after_ack.append(self._mission_current())
@@ -336,7 +336,7 @@ class VehicleEndpoint:
             if len(self.controller.mission) < 2:
                 return MavResult.FAILED
             first = int(p[0])
-            if first > 0 and not self.controller.set_current(first):
+            if first > 0 and not self.controller.jump_to_item(first):
                 return MavResult.FAILED
             self.controller.set_mode(Mode.AUTO)
             return MavResult.ACCEPTED
