@@ -9,8 +9,9 @@ One ``Link`` serves both ends:
 
 URLs: ``udpin:HOST:PORT`` (bind; reply to the peers heard), ``udpout:HOST:PORT`` (send to),
 ``tcp:HOST:PORT`` (client, reconnects on its own), ``tcpin:HOST:PORT`` (server, any number of
-clients), ``serial:/dev/ttyAMA0:921600`` (raw termios, no pyserial). Port 0 binds an OS-chosen
-port; ``local_address`` tells which.
+clients), ``serial:/dev/ttyAMA0:921600`` (raw termios, no pyserial), parsed by
+tigris_companion/urls.py. Port 0 (``udpin``, ``tcpin``) binds an OS-chosen port; ``local_address``
+tells which.
 
 Upwards it hands typed ``Message`` objects (name, fields by common.xml names, sender ids);
 downwards ``send("MISSION_COUNT", target_system=1, ...)`` fills absent fields with zeros.
@@ -48,11 +49,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
+from tigris_companion import urls
 from tigris_companion.access import AddressRule, allowed
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.messages import Message
+from tigris_companion.urls import Endpoint, UrlError
 
-SCHEMES = ("udpin", "udpout", "tcp", "tcpin", "serial")
 _READ_SIZE = 65536
 _UDP_PEER_MEMORY_S = 30.0  # udpin answers every peer heard within this time [s]
 _TCP_RECONNECT_S = 0.5  # pause between TCP reconnect attempts [s]
@@ -65,37 +67,12 @@ _SIGNING_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01 00:00 UTC: MAVLink signing t
 _SIGNING_NEW_STREAM_S = 60.0  # a new signed stream may lag our timestamp by this much (MAVLink signing spec)
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed connection URL."""
-
-    scheme: str
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 0
-
-    def __str__(self) -> str:
-        if self.scheme == "serial":
-            return f"serial:{self.device}:{self.baud}"
-        return f"{self.scheme}:{self.host}:{self.port}"
-
-
 def parse_url(url: str) -> Endpoint:
-    """``scheme:host:port`` or ``serial:device:baud`` -> Endpoint; LinkError if malformed."""
-    scheme, sep, rest = url.partition(":")
-    if not sep or scheme not in SCHEMES:
-        raise LinkError(url, f"unknown connection URL; expected one of {', '.join(s + ':' for s in SCHEMES)}")
-    head, sep, tail = rest.rpartition(":")
-    if not sep or not head or not tail.isdigit():
-        what = "serial:DEVICE:BAUD" if scheme == "serial" else f"{scheme}:HOST:PORT"
-        raise LinkError(url, f"expected {what}")
-    if scheme == "serial":
-        return Endpoint(scheme, device=head, baud=int(tail))
-    port = int(tail)
-    if port > 65535:
-        raise LinkError(url, f"port {port} out of range")
-    return Endpoint(scheme, host=head, port=port)
+    """A MAVLink connection URL -> Endpoint (the rules: tigris_companion/urls.py); LinkError if malformed."""
+    try:
+        return urls.parse_url(url)
+    except UrlError as err:
+        raise LinkError(url, err.reason) from None
 
 
 @dataclass

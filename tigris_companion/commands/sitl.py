@@ -9,13 +9,13 @@ import signal
 from pathlib import Path
 
 from tigris_companion.access import read_key_file
-from tigris_companion.autopilot.link import parse_url
 from tigris_companion.argtypes import non_negative, positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.extras import require_extra
 from tigris_companion.sitl.flight import StartPose
 from tigris_companion.sitl.params import SPECS, ParameterError, parse_assignment
-from tigris_companion.sitl.runner import SitlSession, SitlSettings, parse_udp_url
+from tigris_companion.sitl.runner import SitlSession, SitlSettings
+from tigris_companion.urls import parse_feed_url, parse_url
 
 MAX_SPEED_NICE = 10  # --speedup max runs at a lower CPU priority than the companion it feeds
 
@@ -62,14 +62,14 @@ def _param(text: str) -> tuple[str, float]:
 
 
 def _mavlink_url(text: str) -> str:
-    endpoint = parse_url(text)  # LinkError is a TigrisError, but argparse wants its own type
+    endpoint = parse_url(text)  # UrlError: _url_type makes it argparse's own type
     if endpoint.scheme not in ("udpin", "tcpin", "udpout", "tcp"):
         raise argparse.ArgumentTypeError(f"use udpin:HOST:PORT or tcpin:HOST:PORT, got {text!r}")
     return text
 
 
 def _udp_url(text: str) -> str:
-    parse_udp_url(text)
+    parse_feed_url(text, listen=False)  # the SITL sends its frames there
     return text
 
 

@@ -17,12 +17,11 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
-from tigris_companion.autopilot.errors import LinkError
-from tigris_companion.autopilot.link import parse_url
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.service.observations import FeedPolicy
+from tigris_companion.urls import UrlError, parse_feed_url, parse_url
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
 PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower", "survey")
@@ -153,29 +152,18 @@ class Settings(_Strict):
     @property
     def observation_address(self) -> tuple[str, int]:
         """(host, port) of the observation feed; port 0 binds an OS-chosen port."""
-        return parse_udp_url(self.observations.url)
-
-
-def parse_udp_url(url: str) -> tuple[str, int]:
-    """'udp:HOST:PORT' -> (host, port); ValueError if malformed."""
-    scheme, _, rest = url.partition(":")
-    host, _, port = rest.rpartition(":")
-    if scheme != "udp" or not host or not (port.isascii() and port.isdigit()) or len(port) > 5 or int(port) > 65535:
-        raise ValueError(f"expected udp:HOST:PORT (port 0..65535), got {url!r}")
-    return host, int(port)
+        return parse_feed_url(self.observations.url, listen=True)
 
 
 def _semantic_problems(s: Settings, base_dir: Path | None) -> list[InputProblem]:
     problems = []
     try:
         parse_url(s.link.url)
-    except LinkError as err:
-        problems.append(InputProblem("link.url", f"{err.reason} (got {s.link.url!r})"))
-    except ValueError:  # a non-ASCII digit that int() refuses
-        problems.append(InputProblem("link.url", f"the port or baud rate is not a decimal number (got {s.link.url!r})"))
+    except UrlError as err:
+        problems.append(InputProblem("link.url", str(err)))
     try:
-        parse_udp_url(s.observations.url)
-    except ValueError as err:
+        parse_feed_url(s.observations.url, listen=True)
+    except UrlError as err:
         problems.append(InputProblem("observations.url", str(err)))
     problems += _access_problems(s)
     r = s.replanning

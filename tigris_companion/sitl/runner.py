@@ -35,6 +35,7 @@ from tigris_companion.sitl.jsbsim_model import AirframeError
 from tigris_companion.sitl.params import with_assignments
 from tigris_companion.sitl.vehicle import COMPID, SYSID, VehicleEndpoint
 from tigris_companion.sitl.world import CameraPose, CameraSim, SimulatedDetection, draw_targets
+from tigris_companion.urls import UrlError, parse_feed_url
 
 CAMERA_ID = "sitl-forward"
 MAV_SEVERITY_CRITICAL = 2
@@ -63,14 +64,6 @@ class SitlSettings:
     autopilot: AutopilotParams | None = None  # None: from the mission's vehicle section
     params: tuple[tuple[str, float], ...] = ()  # ArduPlane-named overrides on top (sitl/params.py)
     start: StartPose | None = None  # None: the mission's vehicle.start
-
-
-def parse_udp_url(url: str) -> tuple[str, int]:
-    scheme, _, rest = url.partition(":")
-    host, _, port = rest.rpartition(":")
-    if scheme != "udp" or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise SitlError(f"observation feed URL must be udp:HOST:PORT, got {url!r}")
-    return host, int(port)
 
 
 def autopilot_params(mission: Mission) -> AutopilotParams:
@@ -136,7 +129,7 @@ class SitlSession:
     def _open(self, settings: SitlSettings) -> None:
         try:
             if settings.observations_url:
-                self._obs_addr = parse_udp_url(settings.observations_url)
+                self._obs_addr = parse_feed_url(settings.observations_url, listen=False)
                 self._obs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             if settings.truth_log is not None:
                 path = Path(settings.truth_log)
@@ -145,6 +138,9 @@ class SitlSession:
                 self._write_truth_header()
             self.link = Link.open(settings.mavlink_url, source_system=SYSID, source_component=COMPID,
                                   clock=self._wall)
+        except UrlError as err:
+            self.close()
+            raise SitlError(f"observation feed URL: {err}") from None
         except OSError as err:
             self.close()
             raise SitlError(f"cannot start: {err}") from err
