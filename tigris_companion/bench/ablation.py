@@ -20,8 +20,9 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import CLOCKS, SEARCH_FLAGS, WARM_UP_ITERATIONS
+from tigris_companion.bench.trial import CLOCKS, WARM_UP_ITERATIONS
 from tigris_companion.planning.evaluate import evaluate_path
+from tigris_companion.planning.planners import SEARCH_FLAGS
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 

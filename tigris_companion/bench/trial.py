@@ -20,15 +20,13 @@ from tigris_companion.bench import ia_tigris, iros2022, memory
 from tigris_companion.planning.evaluate import arc_length_m, evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.plan import COVERAGE_PATHS
+from tigris_companion.planning.planners import TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
 PROTOCOLS = {iros2022.NAME: iros2022, ia_tigris.NAME: ia_tigris}
 CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 WARM_UP_ITERATIONS = 2  # compiles (or loads) the numba kernels before the clock starts
-# (informed sampling, edge rewards) of each tree search: TIGRIS, RIG-tree, and the two halves between
-SEARCH_FLAGS = {"rig-tree": (False, False), "uniform+edge": (False, True), "informed+node": (True, False),
-                "tigris": (True, True)}
 
 RESULT_FIELDS = (
     "seed", "n_centroids", "group", "planner", "near_loop", "evaluator", "time_limit_s", "iterations_limit", "reward",
@@ -63,12 +61,12 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     scenario = PROTOCOLS[spec.protocol].scenario(spec.seed)
     problem = Problem.from_mission(scenario.mission())
     clock = CLOCKS[spec.clock]
-    tree_based = spec.planner in ("tigris", "rig-tree")
+    tree_based = spec.planner in TREE_SEARCHES
     if not tree_based and spec.planner not in COVERAGE_PATHS:
         raise ValueError(f"unknown planner {spec.planner!r}")
     wall0, cpu0 = time.monotonic(), time.process_time()
     if tree_based:
-        informed, edge_reward = SEARCH_FLAGS[spec.planner]
+        informed, edge_reward = TREE_SEARCHES[spec.planner]
         warm = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed + 1), near_loop=spec.near_loop)
         warm.run(None, WARM_UP_ITERATIONS)
         search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed), near_loop=spec.near_loop)

@@ -16,16 +16,17 @@ import time
 import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import SEARCH_FLAGS, WARM_UP_ITERATIONS
+from tigris_companion.bench.trial import WARM_UP_ITERATIONS
+from tigris_companion.planning.planners import TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
-PLANNERS = ("tigris", "rig-tree")
+PLANNERS = tuple(TREE_SEARCHES)
 
 
 def cpu_time_s(problem: Problem, planner: str, seed: int, iterations: int) -> tuple[float, int, float]:
     """(CPU seconds, tree size, best internal reward) of one run of `iterations` iterations."""
-    informed, edge_reward = SEARCH_FLAGS[planner]
+    informed, edge_reward = TREE_SEARCHES[planner]
     TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)
     search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed))
     t0 = time.process_time()

@@ -17,13 +17,13 @@ import numpy as np
 from tigris_companion.atomic import write_atomic
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
+from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import reroot
 from tigris_companion.planning.survey import survey_path
 from tigris_companion.planning.tigris import SearchResult, TreeSearch
 
-PLANNERS = ("tigris", "rig-tree", "lawnmower", "survey")
-COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # patterns, no search
+COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # planners.COVERAGE_PATTERNS: no search
 FORMAT = "tigris-companion/plan"
 
 
@@ -66,11 +66,11 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
         reward = evaluate_path(problem, poses)
         return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward,
                     frame_reward=evaluate_frames(problem, poses))
-    edge_reward = planner == "tigris"
+    flags = TREE_SEARCHES[planner]
     tree, kept = None, 0
     if reuse is not None and reuse.search is not None and reuse.planner == planner:
-        tree, kept = reroot(reuse.search.tree, reuse.search.best_node, problem, edge_reward)
-    search = TreeSearch(problem, informed=planner == "tigris", edge_reward=edge_reward, rng=np.random.default_rng(seed),
+        tree, kept = reroot(reuse.search.tree, reuse.search.best_node, problem, flags.edge_reward)
+    search = TreeSearch(problem, informed=flags.informed, edge_reward=flags.edge_reward, rng=np.random.default_rng(seed),
                         tree=tree)
     result: SearchResult = search.run(time_limit_s, iterations, clock=clock, progress=progress)
     tree = result.tree

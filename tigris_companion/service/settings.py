@@ -20,11 +20,11 @@ from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
+from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
 
-PLANNER_NAMES = ("tigris", "rig-tree", "lawnmower", "survey")
 
 
 class _Strict(BaseModel):
@@ -109,7 +109,7 @@ class ReplanSettings(_Strict):
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
     entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
-    planner: Literal["tigris", "rig-tree", "lawnmower", "survey"] = "tigris"
+    planner: Literal[PLANNERS] = "tigris"
     planning_time_s: float = Field(default=3.0, gt=0, le=600)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
     reuse_tree: bool = True
