@@ -20,6 +20,7 @@ from typing import Annotated, Any, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry
 from tigris_companion.errors import InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
@@ -140,7 +141,7 @@ class StartPose(_Strict):
     @property
     def yaw_rad(self) -> float:
         """ENU yaw [rad]: 0 = east, counter-clockwise."""
-        return math.remainder(math.radians(90.0 - self.heading_deg), 2 * math.pi)
+        return wrap_pi(math.radians(90.0 - self.heading_deg))
 
 
 class VehicleConfig(_Strict):

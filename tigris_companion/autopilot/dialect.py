@@ -27,6 +27,7 @@ from enum import Enum
 
 import numpy as np
 
+from tigris_companion.angles import wrap_2pi
 from tigris_companion.autopilot.mavlink_ids import (
     ARDUPLANE_MODE_AUTO,
     ARDUPLANE_MODE_GUIDED,
@@ -169,7 +170,7 @@ _PX4_GLOBAL_FRAMES = {MavFrame.GLOBAL: MavFrame.GLOBAL_INT, MavFrame.GLOBAL_INT:
 
 def _px4_yaw_deg(p4: float) -> float:
     """yaw = wrap_2pi(radians(param4)), sent back as degrees(yaw): [0, 360)."""
-    return f32(math.degrees(math.radians(p4) % (2 * math.pi))) if math.isfinite(p4) else p4
+    return f32(math.degrees(wrap_2pi(math.radians(p4)))) if math.isfinite(p4) else p4
 
 
 _PX4_GLOBAL_PARAMS: dict[int, Callable[[MissionItem], tuple[float, float, float, float]]] = {

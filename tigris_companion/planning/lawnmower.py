@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.planning.problem import Problem
 
 
@@ -74,7 +75,7 @@ def lawnmower_waypoints(problem: Problem) -> np.ndarray:
         yaw = angle if forward else angle + math.pi
         for s in (s0, s1):
             e, n = s * along + offset * across
-            poses.append([e, n, up, math.remainder(yaw, 2 * math.pi)])
+            poses.append([e, n, up, wrap_pi(yaw)])
     return np.asarray(poses)
 
 

@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.atomic import write_atomic
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
@@ -158,7 +159,7 @@ def save_plan(plan: Plan, problem: Problem, out: Path, mission_file: str | None)
 def min_turn_radius_m(poses: np.ndarray) -> float:
     """The tightest turn radius [m] along dense poses: step length over heading change."""
     step = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
-    dyaw = np.abs(np.angle(np.exp(1j * np.diff(poses[:, 3]))))
+    dyaw = np.abs(wrap_pi(np.diff(poses[:, 3])))
     turning = dyaw > 1e-9
     if not turning.any():
         return math.inf

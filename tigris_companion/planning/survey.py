@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.planning.lawnmower import fly_waypoints, lawnmower_path, sweep_spacing_m
 from tigris_companion.planning.problem import Problem
 
@@ -61,7 +62,7 @@ class Segment:
         poses = []
         for k, offset in enumerate(self.offsets_m):
             forward = self.first_forward == (k % 2 == 0)
-            yaw = math.remainder(self.angle_rad if forward else self.angle_rad + math.pi, 2 * math.pi)
+            yaw = wrap_pi(self.angle_rad if forward else self.angle_rad + math.pi)
             for s in ((a, b) if forward else (b, a)):
                 e, n = s * along + offset * across
                 poses.append([e, n, up_m, yaw])
@@ -199,7 +200,7 @@ def _segment(problem: Problem, fr: _Frame, n: int, m: int, j0: int, k0: int, spa
         for forward in (True, False):
             s = a if forward else b
             e, north = s * fr.along + order[0] * fr.across
-            yaw = math.remainder(fr.angle_rad if forward else fr.angle_rad + math.pi, 2 * math.pi)
+            yaw = wrap_pi(fr.angle_rad if forward else fr.angle_rad + math.pi)
             transit = problem.dubins.length_m(problem.start, (e, north, up, yaw))
             if best is None or transit < best[0]:
                 best = (transit, order, forward)

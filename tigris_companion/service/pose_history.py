@@ -22,16 +22,12 @@ from enum import Enum
 
 import numpy as np
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.belief.frame_update import Pose
 from tigris_companion.geo import Origin
 
 REBOOT_BACKSTEP_S = 5.0  # a boot time this far behind the newest means the autopilot restarted [s]
 MAX_RANGE_M = 100_000.0  # positions farther from the origin are rejected (e.g. lat = lon = 0 before a fix)
-
-
-def wrap_rad(angle: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 class Refusal(str, Enum):
@@ -144,7 +140,7 @@ class PoseHistory:
         if not all(map(math.isfinite, (roll_rad, pitch_rad, yaw_rad))):
             self.rejected += 1
             return
-        self._att.add(self._boot(time_boot_ms), (wrap_rad(math.pi / 2 - yaw_rad), pitch_rad, roll_rad))
+        self._att.add(self._boot(time_boot_ms), (wrap_pi(math.pi / 2 - yaw_rad), pitch_rad, roll_rad))
 
     def _boot(self, time_boot_ms: int) -> float:
         t = time_boot_ms / 1000.0
@@ -222,5 +218,5 @@ class PoseHistory:
             parts.append((stream.values[before], stream.values[after], w))
         (p0, p1, wp), (a0, a1, wa) = parts
         east, north, up = (float(x) for x in np.asarray(p0) + wp * (np.asarray(p1) - np.asarray(p0)))
-        yaw, pitch, roll = (wrap_rad(x0 + wa * wrap_rad(x1 - x0)) for x0, x1 in zip(a0, a1))
+        yaw, pitch, roll = (wrap_pi(x0 + wa * wrap_pi(x1 - x0)) for x0, x1 in zip(a0, a1))
         return PoseLookup(Pose(capture_time_unix_s, east, north, up, yaw, pitch, roll))

@@ -17,6 +17,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.sitl.energy import G_M_S2, EnergyController, EnergyParams
 from tigris_companion.sitl.guidance import L1Controller, L1Params, LateralDemand, nav_roll_rad, turn_distance_m
 
@@ -135,10 +136,6 @@ class _Loiter:
 
 def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
-
-
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _line_proportion(pos, a, b) -> float:
@@ -323,7 +320,7 @@ class FlightController:
         a = self._prev_ne or (step.north_m, step.east_m)
         leg = math.atan2(step.east_m - a[1], step.north_m - a[0])
         following = math.atan2(after.east_m - step.east_m, after.north_m - step.north_m)
-        return math.degrees(_wrap_pi(following - leg))
+        return math.degrees(wrap_pi(following - leg))
 
     def _activate(self, seq: int) -> None:
         seq = self._next_nav(seq)
@@ -452,7 +449,7 @@ class FlightController:
         centre in the loiter's direction (``loiter_angle_update``) or the time, then advance."""
         bearing = math.atan2(pos[1] - loiter.east_m, pos[0] - loiter.north_m)
         if self._turns_last_bearing is not None:
-            d = _wrap_pi(bearing - self._turns_last_bearing)
+            d = wrap_pi(bearing - self._turns_last_bearing)
             self._turns_angle_rad += d if loiter.clockwise else -d
             self._loiter_time_s += self.dt_s
         self._turns_last_bearing = bearing

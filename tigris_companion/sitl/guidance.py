@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tigris_companion.angles import wrap_pi
+
 G_M_S2 = 9.80665
 NU1_LIMIT = 0.7071  # sin of the 45 deg track capture angle
 INDECISION_NU_RAD = 0.9 * math.pi
@@ -31,10 +33,6 @@ def _dot(a, b) -> float:
 
 def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
-
-
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -98,7 +96,7 @@ class L1Controller:
 
     def _indecision(self, nu: float, target_dir, heading_rad: float) -> float:
         """``_prevent_indecision``: keep the previous turn direction while pointing away."""
-        bearing_err = abs(_wrap_pi(math.atan2(target_dir[1], target_dir[0]) - heading_rad))
+        bearing_err = abs(wrap_pi(math.atan2(target_dir[1], target_dir[0]) - heading_rad))
         if (abs(nu) > INDECISION_NU_RAD and abs(self._last_nu) > INDECISION_NU_RAD
                 and bearing_err > math.radians(120.0) and nu * self._last_nu < 0.0):
             nu = self._last_nu

@@ -15,6 +15,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from tigris_companion.angles import wrap_2pi
 from tigris_companion.errors import TigrisError
 from tigris_companion.package_data import AIRCRAFT_DIR
 
@@ -196,5 +197,5 @@ class JSBSimModel:
         values = {name: node.get_double_value() * scale for name, (node, scale) in self._read.items()}
         if not all(math.isfinite(v) for v in values.values()):
             raise AirframeError(f"JSBSim state is not finite at t={self.time_s:.2f} s")
-        values["heading_rad"] %= 2.0 * math.pi
+        values["heading_rad"] = wrap_2pi(values["heading_rad"])
         return AirframeState(time_s=self.time_s, **values)

@@ -15,6 +15,7 @@ on the link's wall clock, because the peer's timeouts do.
 from __future__ import annotations
 
 import math
+from tigris_companion.angles import wrap_pi
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import (
     GLOBAL_FRAMES,
@@ -168,8 +169,7 @@ class VehicleEndpoint:
                        vx=round(t.north_m_s * 100), vy=round(t.east_m_s * 100), vz=round(t.down_m_s * 100),
                        hdg=round(math.degrees(t.heading_rad) * 100) % 36000)
         if mid == MsgId.ATTITUDE:
-            yaw = t.heading_rad if t.heading_rad <= math.pi else t.heading_rad - 2 * math.pi
-            return msg("ATTITUDE", time_boot_ms=boot_ms, roll=t.roll_rad, pitch=t.pitch_rad, yaw=yaw,
+            return msg("ATTITUDE", time_boot_ms=boot_ms, roll=t.roll_rad, pitch=t.pitch_rad, yaw=wrap_pi(t.heading_rad),
                        rollspeed=t.roll_rate_rad_s, pitchspeed=t.pitch_rate_rad_s, yawspeed=t.yaw_rate_rad_s)
         if mid == MsgId.VFR_HUD:
             return msg("VFR_HUD", airspeed=t.airspeed_m_s, groundspeed=math.hypot(t.north_m_s, t.east_m_s),
