@@ -71,3 +71,11 @@ def test_a_leg_passes_only_if_every_point_is_within_the_margin(n, seed, margin_m
         assert truth <= margin_m + 0.05  # a pass is a proof
     else:
         assert got > margin_m and truth >= margin_m - 0.5  # a refusal is at most resolution/2 early
+
+
+def test_signed_area_hand_worked():
+    """The one shoelace formula (config's orientation and area checks, plan_file's zero-area check)."""
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    assert geometry.signed_area_m2(square) == 100.0
+    assert geometry.signed_area_m2(square[::-1]) == -100.0
+    assert geometry.signed_area_m2(np.array([[0.0, 0.0], [5.0, 5.0], [10.0, 10.0]])) == 0.0

@@ -159,3 +159,11 @@ def test_chord_bound_holds_on_random_dubins_like_paths(curvatures, lengths, boun
         best = np.minimum(best, np.linalg.norm(fine - (a + t[:, None] * ab), axis=1))
     covered = fine[: 20 * (len(dense) - 1) + 1]  # the curve up to the last dense sample
     assert best[: len(covered)].max() <= bound_m + 1e-6
+
+
+def test_a_plan_whose_area_has_zero_area_is_refused():
+    bad = plan_dict()
+    bad["area"]["polygon_en_m"] = [[0.0, 0.0], [100.0, 100.0], [200.0, 200.0]]
+    with pytest.raises(ConfigError) as info:
+        plan_from_dict(bad, "flat.json")
+    assert [(p.path, p.message) for p in info.value.problems] == [("area.polygon_en_m", "has zero area")]

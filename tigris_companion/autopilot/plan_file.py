@@ -23,6 +23,7 @@ import numpy as np
 
 from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
+from tigris_companion.geometry import signed_area_m2
 
 PLAN_FORMAT = "tigris-companion/plan"
 PLAN_VERSION = 1
@@ -165,7 +166,7 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
     if alt is not None and not -500 <= alt <= 9000:  # as the mission file's origin.alt_amsl_m
         c.problem("origin.alt_amsl_m", f"must be in [-500, 9000], got {alt!r}")
     polygon = c.rows("area.polygon_en_m", 2, 3, MAX_POLYGON_VERTICES, (MAX_COORD_M, MAX_COORD_M))
-    if polygon is not None and _signed_area(polygon) == 0:
+    if polygon is not None and signed_area_m2(polygon) == 0:
         c.problem("area.polygon_en_m", "has zero area")
     airspeed = c.positive("vehicle.airspeed_m_s")
     radius = c.positive("vehicle.min_turn_radius_m")
@@ -237,8 +238,3 @@ def parse_plan_json(raw: bytes, source: str) -> Any:
     except ValueError as err:  # an integer beyond sys.get_int_max_str_digits()
         raise ConfigError(source, [InputProblem("(json)", f"a number too long to read ({sys.get_int_max_str_digits()} "
                                                      f"digits at most): {str(err)[:80]}")]) from None
-
-
-def _signed_area(polygon: np.ndarray) -> float:
-    x, y = polygon[:, 0], polygon[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
