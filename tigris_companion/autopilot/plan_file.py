@@ -25,7 +25,7 @@ from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.geometry import signed_area_m2
 
-PLAN_FORMAT = "tigris-companion/plan"
+PLAN_FORMAT = "tigris-companion/plan"  # planning/plan.py writes these two; this module reads them
 PLAN_VERSION = 1
 MAX_PLAN_BYTES = 64 << 20  # 64 MiB: a 100 km path at 1 m spacing is about 20 MB
 MAX_POSES = 500_000

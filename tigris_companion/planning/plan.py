@@ -16,6 +16,7 @@ import numpy as np
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion.atomic import write_atomic
+from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES
@@ -25,7 +26,6 @@ from tigris_companion.planning.survey import survey_path
 from tigris_companion.planning.tigris import SearchResult, TreeSearch
 
 COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # planners.COVERAGE_PATTERNS: no search
-FORMAT = "tigris-companion/plan"
 
 
 @dataclass
@@ -115,8 +115,8 @@ def plan_json(plan: Plan, problem: Problem, prior_file: str, mission_file: str |
     alt = m.origin.alt_amsl_m + u  # flat ground at the origin's altitude
     start = problem.start
     return {
-        "format": FORMAT,
-        "version": 1,
+        "format": PLAN_FORMAT,
+        "version": PLAN_VERSION,
         "mission_name": m.name,
         "mission_file": mission_file,
         "mission_sha256": m.source_sha256,  # the operator's file: mission/upload take their limits from it

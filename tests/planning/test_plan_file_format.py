@@ -1,0 +1,19 @@
+"""The plan.json writer (planning/plan.py) and its reader (autopilot/plan_file.py) share one format."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION, plan_from_dict
+from tigris_companion.planning.plan import plan_json, run_planner
+from tigris_companion.planning.problem import Problem
+
+
+def test_a_written_plan_reads_back(default_mission):
+    problem = Problem.from_mission(default_mission)
+    plan = run_planner(problem, "lawnmower", seed=0)
+    doc = plan_json(plan, problem, "plan.prior.npy", "mission.yaml")
+    assert (doc["format"], doc["version"]) == (PLAN_FORMAT, PLAN_VERSION) == ("tigris-companion/plan", 1)
+    read = plan_from_dict(doc, "plan.json")
+    assert read.planner == "lawnmower" and read.mission_file == "mission.yaml"
+    assert np.allclose(read.poses_enu[[0, -1]], plan.poses_enu[[0, -1]], atol=1e-4)
