@@ -14,14 +14,9 @@ import yaml
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.free_ports import free_udp_port  # the flight tests take it from here
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def short_mission(tmp_path: Path, budget_m: float = 3000.0) -> Path:

@@ -19,12 +19,13 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tigris_companion.config import load_mission
+from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.service.observations import DropReason
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
-from sitl_flight import REPO, Relay, events, free_udp_port, settings_yaml, short_mission
+from sitl_flight import REPO, Relay, events, settings_yaml, short_mission
 
 pytestmark = pytest.mark.slow
 WALL_LIMIT_S = 150.0
@@ -42,7 +43,7 @@ def test_forged_frames_and_forged_mavlink_change_nothing(tmp_path):
     key_file.write_text(os.urandom(32).hex())
     key_file.chmod(0o600)
     mission_path = short_mission(tmp_path)
-    obs_port, sitl_port = free_udp_port(), free_udp_port()
+    obs_port, sitl_port = free_udp_ports(2)
     with open(tmp_path / "sitl.log", "wb") as sitl_log:
         sitl = subprocess.Popen(
             [sys.executable, "-m", "tigris_companion.cli", "sitl", "--mission", str(mission_path),

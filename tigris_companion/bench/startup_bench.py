@@ -29,6 +29,7 @@ from pathlib import Path
 
 from tigris_companion.config import DEFAULT_MISSION
 from tigris_companion.extras import require_extra
+from tigris_companion.free_ports import free_udp_ports
 
 SITL_SETTLE_S = 3.0  # the SITL's aircraft is airborne and streaming before the service starts
 READY_TIMEOUT_S = 120.0
@@ -43,12 +44,6 @@ def _settings_yaml(port: int, feed_port: int, data_dir: Path) -> str:
         "replanning": {"period_s": 30.0, "min_interval_s": 5.0, "planning_time_s": 2.0, "upload_time_s": 2.0},
         "control": {"may_set_auto": True, "may_retake_control": False, "end_action": "loiter"},
     })
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _status_kb(pid: int, key: str) -> int:
@@ -79,7 +74,7 @@ def _tree(pid: int) -> list[int]:
 def measure(run_s: float, cold: bool) -> dict[str, float]:
     """One SITL and one service; the figures described in the module docstring."""
     require_extra("sitl")
-    port, feed_port = _free_udp_port(), _free_udp_port()
+    port, feed_port = free_udp_ports(2)
     with tempfile.TemporaryDirectory() as tmp, socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as notify:
         tmp_path = Path(tmp)
         notify.bind(str(tmp_path / "notify.sock"))

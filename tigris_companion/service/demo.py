@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -24,6 +23,7 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.progress import Progress
 from tigris_companion.service.confirmed import confirmed_targets
 from tigris_companion.service.report import write_report
@@ -52,12 +52,6 @@ class DemoOptions:
     sim_limit_s: float | None = None  # stop the search after this much simulated time
     replan_period_s: float = 60.0
     targets: int | None = 1  # one missing hiker, drawn from the prior; None: a Bernoulli draw per cell
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def settings_text(opts: DemoOptions, mavlink_port: int, obs_port: int, data_dir: Path) -> str:
@@ -163,7 +157,7 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
-    mav_port, obs_port = free_udp_port(), free_udp_port()
+    mav_port, obs_port = free_udp_ports(2)
     truth_log = out / "truth.jsonl"
     sitl_cmd = [sys.executable, "-m", "tigris_companion.cli", "sitl", "--mission", str(opts.mission_path),
                 "--mavlink", f"udpin:127.0.0.1:{mav_port}", "--observations", f"udp:127.0.0.1:{obs_port}",
