@@ -28,13 +28,15 @@ import time
 from pathlib import Path
 
 from tigris_companion.autopilot.link import Link
-from tigris_companion.autopilot.mavlink_ids import MsgId
+from tigris_companion.autopilot.dialect import ARDUPILOT
+from tigris_companion.autopilot.mavlink_ids import MavCmd, MavFrame, MsgId
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.mission_protocol import MissionUploader
 from tigris_companion.config import load_mission
 
 SIDE_M = 1600.0
 RATES_HZ = {MsgId.GLOBAL_POSITION_INT: 5.0, MsgId.ATTITUDE: 5.0, MsgId.VFR_HUD: 2.0}
+AUTO = ARDUPILOT.auto_mode  # the SITL flies as an ArduPlane
 
 
 def _square_items(mission) -> list[MissionItem]:
@@ -42,12 +44,12 @@ def _square_items(mission) -> list[MissionItem]:
     s = mission.vehicle.start
     corners = [(s.north_m + SIDE_M, s.east_m), (s.north_m + SIDE_M, s.east_m + SIDE_M),
                (s.north_m, s.east_m + SIDE_M), (s.north_m, s.east_m)] * 10
-    items = [MissionItem(seq=0, command=16, frame=0, x=round(origin.lat_deg * 1e7), y=round(origin.lon_deg * 1e7),
-                         z=origin.alt_amsl_m)]
+    items = [MissionItem(seq=0, command=int(MavCmd.NAV_WAYPOINT), frame=int(MavFrame.GLOBAL),
+                         x=round(origin.lat_deg * 1e7), y=round(origin.lon_deg * 1e7), z=origin.alt_amsl_m)]
     for k, (north, east) in enumerate(corners, start=1):
         lat, lon, _ = origin.to_geodetic(east, north, 0.0)
-        items.append(MissionItem(seq=k, command=16, frame=6, param2=30.0, x=round(float(lat) * 1e7),
-                                 y=round(float(lon) * 1e7), z=s.alt_agl_m))
+        items.append(MissionItem(seq=k, command=int(MavCmd.NAV_WAYPOINT), frame=int(MavFrame.GLOBAL_RELATIVE_ALT_INT),
+                                 param2=30.0, x=round(float(lat) * 1e7), y=round(float(lon) * 1e7), z=s.alt_agl_m))
     return items
 
 
@@ -74,13 +76,14 @@ def run_once(sim_s: float) -> dict[str, float]:
                     messages += 1
                     if m.name == "HEARTBEAT" and uploader is None:
                         for mid, hz in RATES_HZ.items():
-                            peer.send("COMMAND_LONG", target_system=1, target_component=1, command=511,
+                            peer.send("COMMAND_LONG", target_system=1, target_component=1,
+                                      command=int(MavCmd.SET_MESSAGE_INTERVAL),
                                       param1=float(mid), param2=1e6 / hz)
                         uploader = MissionUploader(items, target_system=1, target_component=1)
                         peer.send_all(uploader.start(peer.clock()))
                     elif uploader is not None and not uploader.done:
                         peer.send_all(uploader.handle(m, peer.clock()))
-                    if m.name == "HEARTBEAT" and m["custom_mode"] == 10:
+                    if m.name == "HEARTBEAT" and m["custom_mode"] == AUTO.custom_mode:
                         in_auto = True
                     if m.name == "GLOBAL_POSITION_INT":
                         stamp = (time.perf_counter(), m["time_boot_ms"] / 1000.0)
@@ -89,7 +92,8 @@ def run_once(sim_s: float) -> dict[str, float]:
                 if uploader is not None and not uploader.done:
                     peer.send_all(uploader.tick(peer.clock()))
                 elif uploader is not None and uploader.succeeded and not auto_sent:
-                    peer.send("COMMAND_LONG", target_system=1, target_component=1, command=176, param1=1.0, param2=10.0)
+                    peer.send("COMMAND_LONG", target_system=1, target_component=1, command=int(MavCmd.DO_SET_MODE),
+                              param1=float(AUTO.params[0]), param2=float(AUTO.params[1]))
                     auto_sent = True
                 while True:
                     try:
