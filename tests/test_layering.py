@@ -1,0 +1,33 @@
+"""Who imports whom (docs/sitl.md, "Modules"): the SITL stays outside the product's path."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import tigris_companion
+
+PACKAGE = Path(tigris_companion.__file__).resolve().parent
+SITL_IMPORTERS = {"commands/sitl.py", "bench/flight_check.py"}  # the SITL's own command and its flight benchmark
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    return found
+
+
+def test_only_the_sitl_command_and_its_flight_bench_import_sitl():
+    importers = set()
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE).as_posix()
+        if rel.startswith("sitl/"):
+            continue
+        if any(name == "tigris_companion.sitl" or name.startswith("tigris_companion.sitl.") for name in _imports(path)):
+            importers.add(rel)
+    assert importers == SITL_IMPORTERS
