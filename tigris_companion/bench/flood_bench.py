@@ -48,6 +48,7 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
+from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.service.observations import FeedPolicy, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
@@ -56,12 +57,6 @@ from tigris_companion.service.telemetry import Odometer, Telemetry
 FORGED_ID_BASE = 1_000_000_000  # forged frames' ids start here
 CAMERA_ID = "sitl-forward"
 SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udpin")
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _forged(frame_id: int) -> bytes:
@@ -209,7 +204,7 @@ def _load() -> str:
 
 
 def run_feed(scenario: str, rate: float, seconds: float) -> None:
-    mav_port, feed_port = _free_port(), _free_port()
+    mav_port, feed_port = free_udp_ports(2)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         key = os.urandom(32)
@@ -265,7 +260,7 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
 
 
 def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
-    mav_port, feed_port, companion_port = _free_port(), _free_port(), _free_port()
+    mav_port, feed_port, companion_port = free_udp_ports(3)
     items = synthetic_mission(100, "ardupilot")
     with tempfile.TemporaryDirectory() as tmp_name:
         sitl = _start_sitl(Path(tmp_name), mav_port, feed_port, None, seconds + 60.0)
