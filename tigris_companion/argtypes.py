@@ -1,4 +1,4 @@
-"""argparse types shared by the commands: numbers that must be positive, or not negative."""
+"""argparse types shared by the commands: numbers that must be positive, or not negative; a wind vector."""
 
 from __future__ import annotations
 
@@ -38,3 +38,14 @@ def non_negative(kind):
         return value
 
     return parse
+
+
+def wind_en_m_s(text: str) -> tuple[float, float]:
+    """`type=wind_en_m_s`: "EAST,NORTH", the air's velocity [m/s], both finite."""
+    try:
+        east, north = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected EAST,NORTH in m/s, got {text!r}") from None
+    if not (math.isfinite(east) and math.isfinite(north)):
+        raise argparse.ArgumentTypeError(f"wind must be finite, got {text!r}")
+    return east, north

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tigris_companion.argtypes import wind_en_m_s
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.config import Mission, load_mission
 from tigris_companion.errors import ConfigError, InputProblem
@@ -195,14 +196,6 @@ def check_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: li
             "flown_s": float(track.t[-1] - track.t[0]), "finished": int(track.seq[-1]) == len(items) - 1}
 
 
-def _wind(text: str) -> tuple[float, float]:
-    try:
-        east, north = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected EAST,NORTH in m/s, got {text!r}") from None
-    return east, north
-
-
 def param_assignment(text: str) -> tuple[str, float]:
     """argparse type of ``--param NAME=VALUE``: a known ArduPlane name and a value in range."""
     try:
@@ -213,7 +206,7 @@ def param_assignment(text: str) -> tuple[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--wind-m-s", type=_wind, action="append", metavar="E,N",
+    ap.add_argument("--wind-m-s", type=wind_en_m_s, action="append", metavar="E,N",
                     help="wind (air velocity east,north [m/s]); repeat for several (default: 0,0 and 8,0)")
     ap.add_argument("--param", type=param_assignment, action="append", default=[], metavar="NAME=VALUE",
                     help="an ArduPlane parameter of the SITL autopilot (sitl/params.py)")

@@ -9,7 +9,7 @@ import signal
 from pathlib import Path
 
 from tigris_companion.access import read_key_file
-from tigris_companion.argtypes import non_negative, positive
+from tigris_companion.argtypes import non_negative, positive, wind_en_m_s
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.extras import require_extra
 from tigris_companion.sitl.flight import StartPose
@@ -32,16 +32,6 @@ def _speedup(text: str) -> float | None:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"must be positive, got {text}")
     return value
-
-
-def _wind(text: str) -> tuple[float, float]:
-    try:
-        east, north = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected EAST,NORTH in m/s, got {text!r}") from None
-    if not (math.isfinite(east) and math.isfinite(north)):
-        raise argparse.ArgumentTypeError(f"wind must be finite, got {text!r}")
-    return east, north
 
 
 def _start(text: str) -> StartPose:
@@ -96,7 +86,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", type=_speedup, default=1.0, metavar="K|max",
                         help="simulated seconds per wall second (default 1); 'max' runs as fast as the CPU allows")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="seed of the targets and the camera (default 0)")
-    parser.add_argument("--wind-m-s", type=_wind, default=(0.0, 0.0), metavar="E,N",
+    parser.add_argument("--wind-m-s", type=wind_en_m_s, default=(0.0, 0.0), metavar="E,N",
                         help="constant wind: the air's velocity east,north [m/s] (5,0 blows toward the east; write --wind-m-s=-3,2 when it begins with a minus)")
     parser.add_argument("--turbulence-m-s", type=non_negative(float), default=0.0, metavar="W",
                         help="Dryden turbulence scaled by a wind of W m/s at 20 ft above ground (default 0: none)")
