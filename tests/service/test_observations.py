@@ -260,3 +260,10 @@ def test_damaged_run_store_records_are_skipped_on_restore_not_fatal():
     frames, skipped = replayable([record, *damaged, {**record, "seq": 8}])
     assert [seq for seq, _ in frames] == [3, 8] and skipped == 4
     assert frames[0][1] == good
+
+
+def test_a_frames_datagram_parses_back_to_it():
+    """Frame.datagram_json is the one writer of the feed format (the SITL camera and the flood bench use it)."""
+    frame = Frame(T0 + 1.25, 9, "sitl-forward", (Detection(0.5, -0.25, 0.75, "person"), Detection(-1.0, 1.0, 0.0, "boat")))
+    assert frame.datagram_json()["version"] == 1
+    assert parse_frame(raw(frame.datagram_json())) == frame

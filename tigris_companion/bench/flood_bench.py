@@ -43,13 +43,13 @@ from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
-from tigris_companion.belief.frame_update import apply_frame
+from tigris_companion.belief.frame_update import Detection, apply_frame
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
 from tigris_companion.free_ports import free_udp_ports
-from tigris_companion.service.observations import FeedPolicy, ObservationFeed
+from tigris_companion.service.observations import FeedPolicy, Frame, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
 from tigris_companion.service.telemetry import Odometer, Telemetry
@@ -60,9 +60,8 @@ SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udp
 
 
 def _forged(frame_id: int) -> bytes:
-    return json.dumps({"version": 1, "frame": {
-        "capture_time_unix_s": round(time.time(), 3), "frame_id": frame_id, "camera_id": CAMERA_ID,
-        "detections": [{"u": 0.0, "v": 0.0, "score": 0.99, "label": "person"}]}}).encode()
+    frame = Frame(round(time.time(), 3), frame_id, CAMERA_ID, (Detection(0.0, 0.0, 0.99, "person"),))
+    return json.dumps(frame.datagram_json()).encode()
 
 
 def _garbage(k: int) -> bytes:

@@ -75,6 +75,10 @@ class Frame:
         return {"capture_time_unix_s": self.capture_time_unix_s, "frame_id": self.frame_id,
                 "camera_id": self.camera_id, "detections": [d.to_json() for d in self.detections]}
 
+    def datagram_json(self) -> dict:
+        """The whole datagram's JSON object (docs/observation-feed.md, version 1), what a camera sends."""
+        return {"version": FORMAT_VERSION, "frame": self.to_json()}
+
     @classmethod
     def from_json(cls, doc: dict) -> "Frame":
         """Inverse of `to_json` (for the run store's own log; the feed goes through `parse_frame`)."""

@@ -25,10 +25,11 @@ import numpy as np
 
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mission_protocol import ReceiverOptions
+from tigris_companion.belief.frame_update import Detection
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError
-from tigris_companion.service.observations import sign_datagram
+from tigris_companion.service.observations import Frame, sign_datagram
 from tigris_companion.sitl.flight_controller import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
@@ -78,19 +79,10 @@ def autopilot_params(mission: Mission) -> AutopilotParams:
 
 
 def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[SimulatedDetection]) -> dict:
-    """The observation-feed datagram (docs/observation-feed.md), version 1."""
-    return {
-        "version": 1,
-        "frame": {
-            "capture_time_unix_s": round(capture_time_unix_s, 6),
-            "frame_id": frame_id,
-            "camera_id": CAMERA_ID,
-            "detections": [
-                {"u": round(d.u, 5), "v": round(d.v, 5), "score": round(d.score, 4), "label": d.label}
-                for d in detections
-            ],
-        }
-    }
+    """The observation-feed datagram (docs/observation-feed.md), version 1; the truth fields are not sent."""
+    return Frame(round(capture_time_unix_s, 6), frame_id, CAMERA_ID,
+                 tuple(Detection(round(d.u, 5), round(d.v, 5), round(d.score, 4), d.label) for d in detections)
+                 ).datagram_json()
 
 
 class SitlSession:
