@@ -20,19 +20,16 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import CLOCKS, WARM_UP_ITERATIONS
+from tigris_companion.bench.trial import CLOCKS, warmed_search
 from tigris_companion.planning.evaluate import evaluate_path
 from tigris_companion.planning.planners import SEARCH_FLAGS
 from tigris_companion.planning.problem import Problem
-from tigris_companion.planning.tigris import TreeSearch
 
 
 def _one(args: tuple[int, str, float, str, tuple[float, float], float]) -> tuple[int, str, float, int]:
     seed, variant, time_limit_s, clock, sigma_m, background = args
-    informed, edge = SEARCH_FLAGS[variant]
     problem = Problem.from_mission(iros2022.scenario(seed, sigma_m=sigma_m, background=background).mission())
-    TreeSearch(problem, informed, edge, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)  # compile off the clock
-    result = TreeSearch(problem, informed, edge, np.random.default_rng(seed)).run(time_limit_s, None, clock=CLOCKS[clock])
+    result = warmed_search(problem, variant, seed).run(time_limit_s, None, clock=CLOCKS[clock])
     return seed, variant, evaluate_path(problem, result.tree.dense_path(result.best_node)), result.iterations
 
 

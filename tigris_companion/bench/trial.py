@@ -20,7 +20,7 @@ from tigris_companion.bench import ia_tigris, iros2022, memory
 from tigris_companion.planning.evaluate import arc_length_m, evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.plan import COVERAGE_PATHS
-from tigris_companion.planning.planners import TREE_SEARCHES
+from tigris_companion.planning.planners import SEARCH_FLAGS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import TreeSearch
 
@@ -55,6 +55,15 @@ class TrialResult:
     anytime: tuple[tuple[float, float], ...]  # (checkpoint, best path's reward then, under spec.evaluator)
 
 
+def warmed_search(problem: Problem, planner: str, seed: int, near_loop: str | None = None) -> TreeSearch:
+    """A new search of `planner` (planners.SEARCH_FLAGS) seeded `seed`, after a WARM_UP_ITERATIONS
+    run of the same search seeded `seed + 1`: the kernels are compiled (or loaded) before a clock starts."""
+    informed, edge_reward = SEARCH_FLAGS[planner]
+    TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed + 1), near_loop=near_loop).run(
+        None, WARM_UP_ITERATIONS)
+    return TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed), near_loop=near_loop)
+
+
 def run_trial(spec: TrialSpec) -> TrialResult:
     """Plan scenario `spec.seed` with `spec.planner`; the anytime best paths are scored after the search."""
     memory.reset_peak()
@@ -66,10 +75,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         raise ValueError(f"unknown planner {spec.planner!r}")
     wall0, cpu0 = time.monotonic(), time.process_time()
     if tree_based:
-        informed, edge_reward = TREE_SEARCHES[spec.planner]
-        warm = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed + 1), near_loop=spec.near_loop)
-        warm.run(None, WARM_UP_ITERATIONS)
-        search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(spec.seed), near_loop=spec.near_loop)
+        search = warmed_search(problem, spec.planner, spec.seed, spec.near_loop)
         wall0, cpu0 = time.monotonic(), time.process_time()
         result = search.run(spec.time_limit_s, spec.iterations, clock=clock, checkpoints=spec.checkpoints)
         wall_s, cpu_s = time.monotonic() - wall0, time.process_time() - cpu0

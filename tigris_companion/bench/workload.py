@@ -13,22 +13,18 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
 
 from tigris_companion.bench import iros2022
-from tigris_companion.bench.trial import WARM_UP_ITERATIONS
+from tigris_companion.bench.trial import warmed_search
 from tigris_companion.planning.planners import TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
-from tigris_companion.planning.tigris import TreeSearch
 
 PLANNERS = tuple(TREE_SEARCHES)
 
 
 def cpu_time_s(problem: Problem, planner: str, seed: int, iterations: int) -> tuple[float, int, float]:
     """(CPU seconds, tree size, best internal reward) of one run of `iterations` iterations."""
-    informed, edge_reward = TREE_SEARCHES[planner]
-    TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed + 1)).run(None, WARM_UP_ITERATIONS)
-    search = TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed))
+    search = warmed_search(problem, planner, seed)
     t0 = time.process_time()
     result = search.run(None, iterations)
     return time.process_time() - t0, result.tree.size, float(result.tree.reward[result.best_node])
