@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
+from tigris_companion.belief.frame_update import Detection
 from tigris_companion.geo import Origin
 from tigris_companion.service.observations import (
-    Detection,
     DropReason,
     Frame,
     ObservationFeed,
@@ -24,7 +24,7 @@ from tigris_companion.service.observations import (
 )
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.sitl.runner import frame_json
-from tigris_companion.sitl.world import Detection as SitlDetection
+from tigris_companion.sitl.world import SimulatedDetection
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "observation-feed.md"
 ORIGIN = Origin(39.7, -74.6, 20.0)
@@ -54,7 +54,7 @@ def test_the_documented_example_parses():
 
 
 def test_the_sitl_camera_output_parses():
-    d = SitlDetection(u=-0.5, v=0.25, score=0.75, label="person", target=3, range_m=400.0)
+    d = SimulatedDetection(u=-0.5, v=0.25, score=0.75, label="person", target=3, range_m=400.0)
     f = parse_frame(raw(frame_json(7, T0 + 12.5, [d])))
     assert isinstance(f, Frame) and f.frame_id == 7 and f.detections[0].u == -0.5
     assert f.capture_time_unix_s == T0 + 12.5
@@ -246,7 +246,7 @@ def test_damaged_run_store_records_are_skipped_on_restore_not_fatal():
     """A restart replays the acknowledged frames; a record a damaged disk garbled (a missing key,
     a wrong type, a non-finite pose, a 400-digit number) is counted and skipped, the rest replayed."""
     from tigris_companion.service.observations import replayable
-    from tigris_companion.service.pose_history import Pose
+    from tigris_companion.belief.frame_update import Pose
 
     pose = Pose(1.7e9, 10.0, 20.0, 120.0, 0.5, 0.0, 0.0)
     good = PosedFrame(parse_frame(raw(doc_example())), pose)
@@ -260,3 +260,10 @@ def test_damaged_run_store_records_are_skipped_on_restore_not_fatal():
     frames, skipped = replayable([record, *damaged, {**record, "seq": 8}])
     assert [seq for seq, _ in frames] == [3, 8] and skipped == 4
     assert frames[0][1] == good
+
+
+def test_a_frames_datagram_parses_back_to_it():
+    """Frame.datagram_json is the one writer of the feed format (the SITL camera and the flood bench use it)."""
+    frame = Frame(T0 + 1.25, 9, "sitl-forward", (Detection(0.5, -0.25, 0.75, "person"), Detection(-1.0, 1.0, 0.0, "boat")))
+    assert frame.datagram_json()["version"] == 1
+    assert parse_frame(raw(frame.datagram_json())) == frame

@@ -12,7 +12,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tests.sitl.sitl_fixture import RunningSitl
-from tigris_companion.sitl.autopilot import Mode
+from tigris_companion.sitl.flight_controller import Mode
 from tigris_companion.testing import vehicle_contract
 
 pytestmark = pytest.mark.slow

@@ -31,12 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
+from tigris_companion.argtypes import wind_en_m_s
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.config import Mission, load_mission
-from tigris_companion.errors import ConfigError, Problem
+from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.sitl import params as sitl_params
-from tigris_companion.sitl.autopilot import AutopilotParams, Mode
+from tigris_companion.sitl.flight_controller import AutopilotParams, Mode
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.runner import autopilot_params
 from tigris_companion.sitl.vehicle import mission_steps
@@ -167,7 +168,7 @@ def load_plan(path: Path) -> tuple[list[MissionItem], np.ndarray]:
                  for s, c, f, p1, p2, p3, x, y, z in data["items"]]
         return items, np.asarray(data["path_enu_m"], float)
     except (OSError, ValueError, KeyError, TypeError) as err:
-        raise ConfigError(str(path), [Problem("items/path_enu_m", f"cannot read the plan: {err}")]) from None
+        raise ConfigError(str(path), [InputProblem("items/path_enu_m", f"cannot read the plan: {err}")]) from None
 
 
 def fly_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: list[MissionItem]) -> Track:
@@ -195,14 +196,6 @@ def check_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: li
             "flown_s": float(track.t[-1] - track.t[0]), "finished": int(track.seq[-1]) == len(items) - 1}
 
 
-def _wind(text: str) -> tuple[float, float]:
-    try:
-        east, north = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected EAST,NORTH in m/s, got {text!r}") from None
-    return east, north
-
-
 def param_assignment(text: str) -> tuple[str, float]:
     """argparse type of ``--param NAME=VALUE``: a known ArduPlane name and a value in range."""
     try:
@@ -213,7 +206,7 @@ def param_assignment(text: str) -> tuple[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--wind-m-s", type=_wind, action="append", metavar="E,N",
+    ap.add_argument("--wind-m-s", type=wind_en_m_s, action="append", metavar="E,N",
                     help="wind (air velocity east,north [m/s]); repeat for several (default: 0,0 and 8,0)")
     ap.add_argument("--param", type=param_assignment, action="append", default=[], metavar="NAME=VALUE",
                     help="an ArduPlane parameter of the SITL autopilot (sitl/params.py)")

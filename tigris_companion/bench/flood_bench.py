@@ -43,14 +43,13 @@ from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.session import VehicleSession
-from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage
+from tigris_companion.belief.frame_update import Detection, apply_frame
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
-from tigris_companion.service.belief_update import apply_frame
-from tigris_companion.service.observations import FeedPolicy, ObservationFeed
+from tigris_companion.free_ports import free_udp_ports
+from tigris_companion.service.observations import FeedPolicy, Frame, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
 from tigris_companion.service.telemetry import Odometer, Telemetry
@@ -60,16 +59,9 @@ CAMERA_ID = "sitl-forward"
 SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udpin")
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _forged(frame_id: int) -> bytes:
-    return json.dumps({"version": 1, "frame": {
-        "capture_time_unix_s": round(time.time(), 3), "frame_id": frame_id, "camera_id": CAMERA_ID,
-        "detections": [{"u": 0.0, "v": 0.0, "score": 0.99, "label": "person"}]}}).encode()
+    frame = Frame(round(time.time(), 3), frame_id, CAMERA_ID, (Detection(0.0, 0.0, 0.99, "person"),))
+    return json.dumps(frame.datagram_json()).encode()
 
 
 def _garbage(k: int) -> bytes:
@@ -114,8 +106,7 @@ class ServiceLoop:
         self.feed = ObservationFeed("127.0.0.1", feed_port, policy=policy)
         self.link.watch(self.feed.fileno(), self.feed.receive)  # as Supervisor.open does
         self.belief = BeliefGrid.from_mission(mission)
-        camera, self.sensor = Camera.from_config(mission.camera), SensorModel.from_config(mission.sensor)
-        self.coverage = Coverage(camera, self.belief.geometry, self.belief.inside, self.sensor.cutoff_m, 10.0)
+        _, self.sensor, self.coverage = Sensing.of(mission, self.belief)
         self.applied: list[tuple[int, float]] = []  # (frame_id, capture time) of frames folded in
         self.pass_s: list[float] = []
 
@@ -212,7 +203,7 @@ def _load() -> str:
 
 
 def run_feed(scenario: str, rate: float, seconds: float) -> None:
-    mav_port, feed_port = _free_port(), _free_port()
+    mav_port, feed_port = free_udp_ports(2)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         key = os.urandom(32)
@@ -268,7 +259,7 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
 
 
 def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
-    mav_port, feed_port, companion_port = _free_port(), _free_port(), _free_port()
+    mav_port, feed_port, companion_port = free_udp_ports(3)
     items = synthetic_mission(100, "ardupilot")
     with tempfile.TemporaryDirectory() as tmp_name:
         sitl = _start_sitl(Path(tmp_name), mav_port, feed_port, None, seconds + 60.0)

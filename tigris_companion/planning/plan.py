@@ -14,17 +14,18 @@ from typing import Callable
 
 import numpy as np
 
+from tigris_companion.angles import wrap_pi
 from tigris_companion.atomic import write_atomic
+from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
+from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import reroot
 from tigris_companion.planning.survey import survey_path
 from tigris_companion.planning.tigris import SearchResult, TreeSearch
 
-PLANNERS = ("tigris", "rig-tree", "lawnmower", "survey")
-COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # patterns, no search
-FORMAT = "tigris-companion/plan"
+COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # planners.COVERAGE_PATTERNS: no search
 
 
 @dataclass
@@ -66,11 +67,11 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
         reward = evaluate_path(problem, poses)
         return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward,
                     frame_reward=evaluate_frames(problem, poses))
-    edge_reward = planner == "tigris"
+    flags = TREE_SEARCHES[planner]
     tree, kept = None, 0
     if reuse is not None and reuse.search is not None and reuse.planner == planner:
-        tree, kept = reroot(reuse.search.tree, reuse.search.best_node, problem, edge_reward)
-    search = TreeSearch(problem, informed=planner == "tigris", edge_reward=edge_reward, rng=np.random.default_rng(seed),
+        tree, kept = reroot(reuse.search.tree, reuse.search.best_node, problem, flags.edge_reward)
+    search = TreeSearch(problem, informed=flags.informed, edge_reward=flags.edge_reward, rng=np.random.default_rng(seed),
                         tree=tree)
     result: SearchResult = search.run(time_limit_s, iterations, clock=clock, progress=progress)
     tree = result.tree
@@ -114,8 +115,8 @@ def plan_json(plan: Plan, problem: Problem, prior_file: str, mission_file: str |
     alt = m.origin.alt_amsl_m + u  # flat ground at the origin's altitude
     start = problem.start
     return {
-        "format": FORMAT,
-        "version": 1,
+        "format": PLAN_FORMAT,
+        "version": PLAN_VERSION,
         "mission_name": m.name,
         "mission_file": mission_file,
         "mission_sha256": m.source_sha256,  # the operator's file: mission/upload take their limits from it
@@ -158,7 +159,7 @@ def save_plan(plan: Plan, problem: Problem, out: Path, mission_file: str | None)
 def min_turn_radius_m(poses: np.ndarray) -> float:
     """The tightest turn radius [m] along dense poses: step length over heading change."""
     step = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
-    dyaw = np.abs(np.angle(np.exp(1j * np.diff(poses[:, 3]))))
+    dyaw = np.abs(wrap_pi(np.diff(poses[:, 3])))
     turning = dyaw > 1e-9
     if not turning.any():
         return math.inf

@@ -6,13 +6,11 @@ import logging
 
 import numpy as np
 
-from tigris_companion.belief.camera import Camera
-from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
-from tigris_companion.belief.sensor import SensorModel
+from tigris_companion.belief.sensing import Sensing
 from tigris_companion.config import Mission
-from tigris_companion.service.belief_update import apply_frame
+from tigris_companion.belief.frame_update import apply_frame
 from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
 from tigris_companion.service.journal import Journal
 from tigris_companion.service.observations import DropReason, ObservationFeed, replayable
@@ -35,10 +33,8 @@ class BeliefKeeper:
         self.observations = observations
         self.journal = journal
         self.counters = counters
-        self.sensor = SensorModel.from_config(mission.sensor)
         self.belief = BeliefGrid.from_mission(mission)
-        self.coverage = Coverage(Camera.from_config(mission.camera), self.belief.geometry, self.belief.inside,
-                                 self.sensor.cutoff_m, 10.0)
+        _, self.sensor, self.coverage = Sensing.of(mission, self.belief)
         self.prior_entropy_bits = self.belief.entropy_bits()
         self.detections_en_m: list[tuple[float, float]] = []
         self.entropy_track: list[tuple[float, float]] = []  # (vehicle Unix time [s], belief entropy [bit])

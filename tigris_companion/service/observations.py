@@ -27,7 +27,8 @@ from enum import Enum
 from typing import Any
 
 from tigris_companion.access import AddressRule
-from tigris_companion.service.pose_history import Pose, PoseHistory, Refusal
+from tigris_companion.belief.frame_update import Detection, Pose
+from tigris_companion.service.pose_history import PoseHistory, Refusal
 
 FORMAT_VERSION = 1
 MAX_DATAGRAM_BYTES = 65_000  # the JSON message, without the tag
@@ -63,19 +64,6 @@ class DropReason(str, Enum):
 
 
 @dataclass(frozen=True)
-class Detection:
-    """One detection: normalised image coordinates u, v in [-1, 1], detector score in [0, 1]."""
-
-    u: float
-    v: float
-    score: float
-    label: str
-
-    def to_json(self) -> dict:
-        return {"u": self.u, "v": self.v, "score": self.score, "label": self.label}
-
-
-@dataclass(frozen=True)
 class Frame:
     capture_time_unix_s: float  # vehicle clock [s]
     frame_id: int
@@ -86,6 +74,10 @@ class Frame:
         """The datagram's "frame" object."""
         return {"capture_time_unix_s": self.capture_time_unix_s, "frame_id": self.frame_id,
                 "camera_id": self.camera_id, "detections": [d.to_json() for d in self.detections]}
+
+    def datagram_json(self) -> dict:
+        """The whole datagram's JSON object (docs/observation-feed.md, version 1), what a camera sends."""
+        return {"version": FORMAT_VERSION, "frame": self.to_json()}
 
     @classmethod
     def from_json(cls, doc: dict) -> "Frame":

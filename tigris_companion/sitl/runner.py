@@ -27,16 +27,18 @@ import numpy as np
 
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mission_protocol import ReceiverOptions
+from tigris_companion.belief.frame_update import Detection
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError
-from tigris_companion.service.observations import sign_datagram
-from tigris_companion.sitl.autopilot import AutopilotParams
+from tigris_companion.service.observations import Frame, sign_datagram
+from tigris_companion.sitl.flight_controller import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
 from tigris_companion.sitl.params import with_assignments
 from tigris_companion.sitl.vehicle import COMPID, SYSID, VehicleEndpoint
-from tigris_companion.sitl.world import CameraPose, CameraSim, Detection, draw_targets
+from tigris_companion.sitl.world import CameraPose, CameraSim, SimulatedDetection, draw_targets
+from tigris_companion.urls import UrlError, parse_feed_url
 
 CAMERA_ID = "sitl-forward"
 MAV_SEVERITY_CRITICAL = 2
@@ -67,14 +69,6 @@ class SitlSettings:
     start: StartPose | None = None  # None: the mission's vehicle.start
 
 
-def parse_udp_url(url: str) -> tuple[str, int]:
-    scheme, _, rest = url.partition(":")
-    host, _, port = rest.rpartition(":")
-    if scheme != "udp" or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise SitlError(f"observation feed URL must be udp:HOST:PORT, got {url!r}")
-    return host, int(port)
-
-
 def autopilot_params(mission: Mission) -> AutopilotParams:
     """The SITL's parameters for a mission: AIRSPEED_CRUISE the vehicle's airspeed, RTL_ALTITUDE
     the start height, WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
@@ -86,20 +80,11 @@ def autopilot_params(mission: Mission) -> AutopilotParams:
     )
 
 
-def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[Detection]) -> dict:
-    """The observation-feed datagram (docs/observation-feed.md), version 1."""
-    return {
-        "version": 1,
-        "frame": {
-            "capture_time_unix_s": round(capture_time_unix_s, 6),
-            "frame_id": frame_id,
-            "camera_id": CAMERA_ID,
-            "detections": [
-                {"u": round(d.u, 5), "v": round(d.v, 5), "score": round(d.score, 4), "label": d.label}
-                for d in detections
-            ],
-        }
-    }
+def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[SimulatedDetection]) -> dict:
+    """The observation-feed datagram (docs/observation-feed.md), version 1; the truth fields are not sent."""
+    return Frame(round(capture_time_unix_s, 6), frame_id, CAMERA_ID,
+                 tuple(Detection(round(d.u, 5), round(d.v, 5), round(d.score, 4), d.label) for d in detections)
+                 ).datagram_json()
 
 
 class SitlSession:
@@ -158,7 +143,10 @@ class SitlSession:
 
     def send_frames_to(self, url: str) -> None:
         """Send the camera's frames to ``udp:HOST:PORT`` from now on (SitlError if malformed)."""
-        self._obs_addr = parse_udp_url(url)
+        try:
+            self._obs_addr = parse_feed_url(url, listen=False)
+        except UrlError as err:
+            raise SitlError(f"observation feed URL: {err}") from None
         if self._obs_sock is None:
             self._obs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 

@@ -15,6 +15,7 @@ on the link's wall clock, because the peer's timeouts do.
 from __future__ import annotations
 
 import math
+from tigris_companion.angles import wrap_pi
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import (
     GLOBAL_FRAMES,
@@ -35,7 +36,7 @@ from tigris_companion.autopilot.messages import Message, MissionItem, msg
 from tigris_companion.autopilot.mission_protocol import MissionReceiver, ReceiverOptions
 from tigris_companion.autopilot.param_protocol import PARAM_MESSAGES, ParamServer
 from tigris_companion.geo import Origin
-from tigris_companion.sitl.autopilot import FlightController, MissionStep, Mode, StepKind
+from tigris_companion.sitl.flight_controller import FlightController, MissionStep, Mode, StepKind
 from tigris_companion.sitl.flight import Aircraft
 
 SYSID, COMPID = 1, 1
@@ -168,8 +169,7 @@ class VehicleEndpoint:
                        vx=round(t.north_m_s * 100), vy=round(t.east_m_s * 100), vz=round(t.down_m_s * 100),
                        hdg=round(math.degrees(t.heading_rad) * 100) % 36000)
         if mid == MsgId.ATTITUDE:
-            yaw = t.heading_rad if t.heading_rad <= math.pi else t.heading_rad - 2 * math.pi
-            return msg("ATTITUDE", time_boot_ms=boot_ms, roll=t.roll_rad, pitch=t.pitch_rad, yaw=yaw,
+            return msg("ATTITUDE", time_boot_ms=boot_ms, roll=t.roll_rad, pitch=t.pitch_rad, yaw=wrap_pi(t.heading_rad),
                        rollspeed=t.roll_rate_rad_s, pitchspeed=t.pitch_rate_rad_s, yawspeed=t.yaw_rate_rad_s)
         if mid == MsgId.VFR_HUD:
             return msg("VFR_HUD", airspeed=t.airspeed_m_s, groundspeed=math.hypot(t.north_m_s, t.east_m_s),
@@ -265,7 +265,7 @@ class VehicleEndpoint:
             self.link.send_all(self.params.handle(message))
         elif name == "MISSION_SET_CURRENT":
             seq = int(message["seq"])
-            if seq > 0 and self.controller.set_current(seq):
+            if seq > 0 and self.controller.jump_to_item(seq):
                 self.receiver.current_seq = seq
             self._send(self._mission_current())
         else:
@@ -327,7 +327,7 @@ class VehicleEndpoint:
             return self._set_mode(int(p[1]))
         if command == MavCmd.DO_SET_MISSION_CURRENT:
             seq = int(p[0])
-            if seq <= 0 or not self.controller.set_current(seq):
+            if seq <= 0 or not self.controller.jump_to_item(seq):
                 return MavResult.FAILED
             self.receiver.current_seq = seq
             self._after_ack.append(self._mission_current())
@@ -336,7 +336,7 @@ class VehicleEndpoint:
             if len(self.controller.mission) < 2:
                 return MavResult.FAILED
             first = int(p[0])
-            if first > 0 and not self.controller.set_current(first):
+            if first > 0 and not self.controller.jump_to_item(first):
                 return MavResult.FAILED
             self.controller.set_mode(Mode.AUTO)
             return MavResult.ACCEPTED
