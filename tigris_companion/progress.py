@@ -30,3 +30,14 @@ class Progress:
 
     def __exit__(self, *exc) -> None:
         self._bar.close()
+
+
+def trial_bar(total: int, done: int, description: str, show: bool | None = None, postfix: str | None = None) -> tqdm:
+    """A bar over `total` trials, `done` of them already done, with the rate and the ETA.
+
+    `show` None: on a terminal it redraws twice a second; elsewhere (a log under nohup) it writes
+    a line every 30 s. False: no bar.
+    """
+    tty = sys.stderr.isatty() if show is None else show
+    return tqdm(total=total, initial=done, desc=description, unit="trial", disable=show is False,
+                mininterval=0.5 if tty else 30.0, file=sys.stderr, dynamic_ncols=True, postfix=postfix)

@@ -1,17 +1,22 @@
 """Where trials run: this process, a local process pool, or a Dask distributed cluster.
 
-Each executor yields `TrialResult`s in the order they finish; the trial function and its inputs
-are the same everywhere, so the results do not depend on the executor.
+Each executor applies one trial function to every task and yields the results in the order they
+finish; the function and its inputs are the same everywhere, so the results do not depend on the
+executor. `bench` runs `trial.run_trial` on `TrialSpec`s; `campaign` flies closed-loop trials. A
+function for a pool or a cluster must be picklable (a module-level function, or a partial of one).
 """
 
 from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator, TypeVar
 
-from tigris_companion.bench.trial import TrialResult, TrialSpec, run_trial, warm_up
+from tigris_companion.bench.trial import run_trial, warm_up
 from tigris_companion.errors import ExitCode, TigrisError
+
+Task = TypeVar("Task")
+Result = TypeVar("Result")
 
 
 class ClusterError(TigrisError):
@@ -25,26 +30,27 @@ class ClusterError(TigrisError):
         super().__init__(f"cluster {address}: {reason}")
 
 
-def run_serial(specs: Iterable[TrialSpec]) -> Iterator[TrialResult]:
+def run_serial(specs: Iterable[Task], fn: Callable[[Task], Result] = run_trial) -> Iterator[Result]:
     for spec in specs:
-        yield run_trial(spec)
+        yield fn(spec)
 
 
-def run_pool(specs: list[TrialSpec], jobs: int) -> Iterator[TrialResult]:
+def run_pool(specs: list[Task], jobs: int, fn: Callable[[Task], Result] = run_trial,
+             warm: Callable[[Task], None] | None = warm_up) -> Iterator[Result]:
     """`jobs` worker processes (spawned, one trial each at a time); at most `jobs` trials in flight."""
     context = multiprocessing.get_context("spawn")
-    if specs:
+    if specs and warm is not None:
         # Compile into the cache in a process of its own: the workers then load the kernels instead
-        # of each compiling them (about 15 s and 200 MB each), and the bench's own process stays small.
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as warm:
-            warm.submit(warm_up, specs[0]).result()
+        # of each compiling them (about 15 s and 200 MB each), and the caller's own process stays small.
+        with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+            pool.submit(warm, specs[0]).result()
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
         queue = list(reversed(specs))
         running = set()
         try:
             while queue or running:
                 while queue and len(running) < jobs:
-                    running.add(pool.submit(run_trial, queue.pop()))
+                    running.add(pool.submit(fn, queue.pop()))
                 finished, running = wait(running, return_when=FIRST_COMPLETED)
                 for future in finished:
                     yield future.result()
@@ -53,7 +59,8 @@ def run_pool(specs: list[TrialSpec], jobs: int) -> Iterator[TrialResult]:
                 future.cancel()
 
 
-def run_cluster(specs: list[TrialSpec], address: str, connect_timeout_s: float = 30.0) -> Iterator[TrialResult]:
+def run_cluster(specs: list[Task], address: str, connect_timeout_s: float = 30.0,
+                fn: Callable[[Task], Result] = run_trial) -> Iterator[Result]:
     """Hand the trials to the Dask distributed scheduler at `address` (e.g. tcp://10.0.0.5:8786)."""
     try:
         from distributed import Client, as_completed
@@ -65,7 +72,7 @@ def run_cluster(specs: list[TrialSpec], address: str, connect_timeout_s: float =
         raise ClusterError(address, f"cannot connect: {err}") from None
     try:
         # pure=False: a trial is timed, so two equal specs are two runs, never a cached result.
-        futures = client.map(run_trial, specs, pure=False)
+        futures = client.map(fn, specs, pure=False)
         try:
             for future in as_completed(futures):
                 yield future.result()
@@ -73,3 +80,24 @@ def run_cluster(specs: list[TrialSpec], address: str, connect_timeout_s: float =
             client.cancel(futures)
     finally:
         client.close()
+
+
+def run_all(specs: list[Task], jobs: int = 1, cluster: str | None = None, cluster_timeout_s: float = 30.0,
+            fn: Callable[[Task], Result] = run_trial, warm: Callable[[Task], None] | None = warm_up) -> Iterator[Result]:
+    """The executor the options ask for: the cluster at `cluster`, else `jobs` local processes, else this one."""
+    if cluster is not None:
+        return run_cluster(specs, cluster, cluster_timeout_s, fn)
+    if jobs > 1:
+        return run_pool(specs, jobs, fn, warm)
+    return run_serial(specs, fn)
+
+
+def drain(results: Iterator[Result], consume: Callable[[Result], None]) -> None:
+    """Hand each result to `consume` as it arrives; close the executor (cancelling the rest) however it ends."""
+    try:
+        for result in results:
+            consume(result)
+    finally:
+        close = getattr(results, "close", None)
+        if close is not None:
+            close()

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from tigris_companion.bench import execute, report
 from tigris_companion.bench.store import BenchStore, load_anytime, load_results
 from tigris_companion.bench.trial import PROTOCOLS, TrialResult, TrialSpec, spec_key
+from tigris_companion.progress import trial_bar
 
 ANYTIME_POINTS_PER_LIMIT = 20  # checkpoints in iteration mode: every iterations/20
 
@@ -65,14 +64,6 @@ class BenchSummary:
     plot_path: Path
 
 
-def _results(cfg: BenchConfig, todo: list[TrialSpec]) -> Iterator[TrialResult]:
-    if cfg.cluster is not None:
-        return execute.run_cluster(todo, cfg.cluster, cfg.cluster_timeout_s)
-    if cfg.jobs > 1:
-        return execute.run_pool(todo, cfg.jobs)
-    return execute.run_serial(todo)
-
-
 def run_bench(cfg: BenchConfig, show_progress: bool | None = None,
               on_result: Callable[[TrialResult], None] | None = None) -> BenchSummary:
     """Run the trials not yet in `cfg.out`/results.csv, then write table.md and anytime.png."""
@@ -81,22 +72,16 @@ def run_bench(cfg: BenchConfig, show_progress: bool | None = None,
     todo = [s for s in specs if spec_key(s) not in store.done]
     # Slow planners first, so that the pool is not left waiting on one long trial at the end.
     todo.sort(key=lambda s: (s.planner == "lawnmower", s.seed))
-    tty = sys.stderr.isatty() if show_progress is None else show_progress
     per_trial_s = cfg.time_limit_s or 0.0
-    with tqdm(total=len(specs), initial=len(specs) - len(todo), desc=f"bench {cfg.protocol}", unit="trial",
-              disable=show_progress is False, mininterval=0.5 if tty else 30.0, file=sys.stderr, dynamic_ncols=True,
-              postfix=f"{per_trial_s:g} s/trial" if per_trial_s else None) as bar:
-        results = _results(cfg, todo)
-        try:
-            for result in results:
-                store.append(result)
-                if on_result is not None:
-                    on_result(result)
-                bar.update(1)
-        finally:
-            close = getattr(results, "close", None)
-            if close is not None:
-                close()
+    with trial_bar(len(specs), len(specs) - len(todo), f"bench {cfg.protocol}", show_progress,
+                   f"{per_trial_s:g} s/trial" if per_trial_s else None) as bar:
+        def consume(result: TrialResult) -> None:
+            store.append(result)
+            if on_result is not None:
+                on_result(result)
+            bar.update(1)
+
+        execute.drain(execute.run_all(todo, cfg.jobs, cfg.cluster, cfg.cluster_timeout_s), consume)
     return write_report(cfg, ran=len(todo), skipped=len(specs) - len(todo))
 
 

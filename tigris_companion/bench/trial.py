@@ -130,8 +130,12 @@ def warm_up(spec: TrialSpec) -> None:
     instead of each compiling them: a compile costs about 15 s and 200 MB of peak memory, which
     would show in the trials' peak-memory figures.
     """
-    problem = Problem.from_mission(PROTOCOLS[spec.protocol].scenario(spec.seed).mission())
-    TreeSearch(problem, True, True, np.random.default_rng(spec.seed), near_loop=spec.near_loop).run(None, WARM_UP_ITERATIONS)
+    warm_kernels(Problem.from_mission(PROTOCOLS[spec.protocol].scenario(spec.seed).mission()), spec.seed, spec.near_loop)
+
+
+def warm_kernels(problem: Problem, seed: int = 0, near_loop: str = "paper") -> None:
+    """Compile (or load) the tree search's, the coverage patterns' and the evaluators' kernels on `problem`."""
+    TreeSearch(problem, True, True, np.random.default_rng(seed), near_loop=near_loop).run(None, WARM_UP_ITERATIONS)
     poses = lawnmower_path(problem)[0]
     evaluate_path(problem, poses)
     evaluate_frames(problem, poses)

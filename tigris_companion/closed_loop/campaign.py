@@ -1,0 +1,102 @@
+"""Run a campaign: every planner flies the same seeded searches in lock-step, resumable, on any executor.
+
+Trial k flies seed S + k with every planner (paired trials: the same hidden targets, drawn from
+the prior). Each finished flight is appended to the output folder at once, so a campaign stopped
+with Ctrl-C resumes where it was; the report (table.md, found.png) is rewritten as flights arrive.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from tigris_companion.bench import execute, iros2022
+from tigris_companion.closed_loop import campaign_report
+from tigris_companion.closed_loop.campaign_store import CampaignStore
+from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
+from tigris_companion.progress import trial_bar
+
+PROTOCOLS = (iros2022.NAME,)  # --protocol: a mission per seed instead of one mission file
+REPORT_EVERY = 10  # flights between rewrites of table.md and found.png
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    planners: tuple[str, ...]
+    trials: int
+    first_seed: int
+    out: Path
+    mission_text: str | None = None  # the mission file's text (None with a protocol)
+    mission_source: str = "<mission>"
+    protocol: str | None = None
+    jobs: int = 1
+    cluster: str | None = None
+    cluster_timeout_s: float = 30.0
+    targets: int | None = 1
+    planning_time_s: float = 2.0
+    replan_period_s: float = 60.0
+    iterations_per_s: float | None = None
+    sim_limit_s: float | None = None
+
+    def seeds(self) -> range:
+        return range(self.first_seed, self.first_seed + self.trials)
+
+    def task(self, seed: int, planner: str) -> FlightTask:
+        if self.protocol is not None:
+            text, source = iros2022.scenario(seed).text, f"{self.protocol} scenario {seed}"
+        else:
+            text, source = self.mission_text, self.mission_source
+        return FlightTask(seed, planner, text, source, self.targets, self.planning_time_s, self.replan_period_s,
+                          self.iterations_per_s, self.sim_limit_s)
+
+    def tasks(self) -> list[FlightTask]:
+        """Seed by seed, so that an interrupted campaign leaves complete pairs."""
+        return [self.task(seed, planner) for seed in self.seeds() for planner in self.planners]
+
+    def manifest(self) -> dict:
+        sha = None if self.mission_text is None else hashlib.sha256(self.mission_text.encode()).hexdigest()
+        return {"protocol": self.protocol, "mission": None if self.protocol else self.mission_source,
+                "mission_sha256": sha, "targets": self.targets, "planning_time_s": self.planning_time_s,
+                "replan_period_s": self.replan_period_s, "iterations_per_s": self.iterations_per_s,
+                "sim_limit_s": self.sim_limit_s, "mass_step_m": MASS_STEP_M, "first_seed": self.first_seed,
+                "trials": self.trials, "planners": list(self.planners)}
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    ran: int
+    skipped: int  # already in trials.csv
+    table_path: Path
+    plot_path: Path
+
+
+def run_campaign(cfg: CampaignConfig, fly: Callable | None = None, show_progress: bool | None = None,
+                 on_result: Callable[[FlightOutcome], None] | None = None) -> CampaignSummary:
+    """Fly the trials not yet in `cfg.out`/trials.csv, then write table.md and found.png.
+
+    `fly(mission, task)` replaces the lock-step flight (None: `lockstep.fly`); it must be picklable
+    for a pool or a cluster.
+    """
+    store = CampaignStore(cfg.out, cfg.manifest())
+    tasks = cfg.tasks()
+    todo = [t for t in tasks if (t.seed, t.planner) not in store.done]
+    fn = run_flight if fly is None else functools.partial(run_flight, fly=fly)
+    warm = warm_flight if fly is None else None
+    ran = 0
+    with trial_bar(len(tasks), len(tasks) - len(todo), "campaign", show_progress) as bar:
+        def consume(outcome: FlightOutcome) -> None:
+            nonlocal ran
+            store.append(outcome)
+            ran += 1
+            if on_result is not None:
+                on_result(outcome)
+            bar.update(1)
+            if ran % REPORT_EVERY == 0:
+                campaign_report.write(cfg)
+
+        execute.drain(execute.run_all(todo, cfg.jobs, cfg.cluster, cfg.cluster_timeout_s, fn, warm), consume)
+    table, plot = campaign_report.write(cfg)
+    return CampaignSummary(ran, len(tasks) - len(todo), table, plot)

@@ -1,0 +1,125 @@
+"""The campaign report: table.md (P(found) with Wilson intervals, paired McNemar tests) and found.png.
+
+Only complete trials (every planner of the campaign has flown the seed) are compared, so every
+figure is over the same hidden targets. A flight *found* the target when it confirmed at least one
+true target (a confirmation within 100 m of one); P(found) is at the budget, the whole flight.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from tigris_companion.bench.report import complete_rows
+from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, wilson_interval
+from tigris_companion.closed_loop.campaign_store import load_mass_seen, load_trials
+
+NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey",
+         "tigris-once": "TIGRIS once"}
+REFERENCE = "tigris"  # the planner every other is tested against
+
+
+def _name(p: str) -> str:
+    return NAMES.get(p, p)
+
+
+def _fmt_p(p: float) -> str:
+    return f"{p:.2e}" if p < 1e-3 else f"{p:.4f}"
+
+
+def _median(x: np.ndarray, fmt: str = "{:.0f}") -> str:
+    x = x[np.isfinite(x)]
+    return f"{fmt.format(np.median(x))} (n = {len(x)})" if len(x) else "-"
+
+
+def _column(rows: list[dict], planner: str, key: str) -> np.ndarray:
+    return np.array([r[key] for r in rows if r["planner"] == planner], dtype=float)
+
+
+def table_md(rows: list[dict], planners: list[str], title: str) -> str:
+    rows = complete_rows(rows, planners)
+    n = len(_column(rows, planners[0], "seed")) if planners else 0
+    out = [f"# {title}", "",
+           f"{n} paired trials: every planner flew each seed, with the same hidden targets drawn from the prior. "
+           "Found: at least one true target confirmed (P >= confirm_threshold, within 100 m of a target) "
+           "within the budget. Prior mass seen: the share of the prior in cells the camera footprint covered "
+           "within the sensor cutoff along the flown track, the ceiling of P(found).", "",
+           "| planner | P(found at budget) [95 % Wilson] | found | median distance to find [m] | "
+           "median time to find [s] | false confirmations / flight | mean prior mass seen | "
+           "entropy reduction [bit] | replans | uploads | CPU [s] / flight |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for p in planners:
+        found = _column(rows, p, "found")
+        if not len(found):
+            continue
+        k = int(found.sum())
+        lo, hi = wilson_interval(k, len(found))
+        out.append(f"| {_name(p)} | {k / len(found):.3f} [{lo:.3f}, {hi:.3f}] | {k} / {len(found)} | "
+                   f"{_median(_column(rows, p, 'first_true_flown_m'))} | {_median(_column(rows, p, 'first_true_t_s'))} | "
+                   f"{np.mean(_column(rows, p, 'false_confirmations')):.3f} | {np.mean(_column(rows, p, 'prior_mass_seen')):.3f} | "
+                   f"{np.mean(_column(rows, p, 'entropy_reduction_bits')):.1f} | {np.mean(_column(rows, p, 'replans')):.1f} | "
+                   f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} |")
+    if REFERENCE in planners and len(planners) > 1:
+        ref = _name(REFERENCE)
+        out += ["", f"## Paired: {ref} against each baseline (exact McNemar test on the discordant trials)", "",
+                f"| baseline | both found | only {ref} | only the baseline | neither | P(found) ratio {ref} / baseline | "
+                f"p (two-sided) | p (one-sided, {ref} finds more) |",
+                "|---|---|---|---|---|---|---|---|"]
+        a = _column(rows, REFERENCE, "found")
+        for base in (b for b in planners if b != REFERENCE):
+            b = _column(rows, base, "found")
+            m = mcnemar_exact(a, b)
+            ratio = f"{a.sum() / b.sum():.2f}" if b.sum() > 0 else "-"
+            out.append(f"| {_name(base)} | {m.both} | {m.only_a} | {m.only_b} | {m.neither} | {ratio} | "
+                       f"{_fmt_p(m.p_two_sided)} | {_fmt_p(m.p_a_better)} |")
+    return "\n".join(out) + "\n"
+
+
+def found_png(path: Path, rows: list[dict], mass: list[dict], planners: list[str], title: str) -> None:
+    """P(found) against distance flown per planner, with its mean prior-mass-seen curve (dashed) as the ceiling."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = complete_rows(rows, planners)
+    seeds = {r["seed"] for r in rows}
+    curves = defaultdict(list)
+    by_trial = defaultdict(list)
+    for m in mass:
+        if m["seed"] in seeds:
+            by_trial[(m["seed"], m["planner"])].append((m["flown_m"], m["prior_mass_seen"]))
+    for (_, planner), points in by_trial.items():
+        x, y = np.array(sorted(points)).T
+        curves[planner].append((x, y))
+    flown = max((r["flown_m"] for r in rows), default=1.0)
+    at = np.linspace(0.0, flown, 400)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k, p in enumerate(planners):
+        colour = f"C{k}"
+        ax.plot(at, found_by(_column(rows, p, "first_true_flown_m"), at), color=colour, lw=2 if p == REFERENCE else 1.5,
+                label=f"{_name(p)}: P(found)")
+        ax.plot(at, mean_curve(curves[p], at), color=colour, ls="--", lw=1, label=f"{_name(p)}: prior mass seen")
+    ax.set_xlabel("distance flown [m]")
+    ax.set_ylabel("P(found) / prior mass seen")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=7, ncol=2)
+    ax.set_title(f"{title} ({len(seeds)} paired trials)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(cfg) -> tuple[Path, Path]:
+    """table.md and found.png of the campaign in `cfg.out` (a `CampaignConfig`), from what it holds now."""
+    rows = load_trials(cfg.out)
+    planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
+    where = cfg.protocol or cfg.task(cfg.first_seed, cfg.planners[0]).mission().name
+    title = f"campaign on {where}: {', '.join(_name(p) for p in cfg.planners)}"
+    table, plot = cfg.out / "table.md", cfg.out / "found.png"
+    table.write_text(table_md(rows, planners, title), encoding="utf-8")
+    found_png(plot, rows, load_mass_seen(cfg.out), planners, title)
+    return table, plot

@@ -1,0 +1,149 @@
+"""One campaign trial: one planner flies one seeded search in lock-step, and the figures it is judged by.
+
+`run_flight` is a pure function of its `FlightTask` (apart from the timings), so it runs the same in
+this process, in a process pool or on a Dask worker. The flight itself is `lockstep.fly`; the
+campaign passes it in, so that the bookkeeping can be tested with any function of the same shape.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from tigris_companion.belief.coverage import sweep_pieces
+from tigris_companion.bench.trial import warm_kernels
+from tigris_companion.config import Mission, parse_mission
+from tigris_companion.planning.problem import Problem
+
+MASS_STEP_M = 100.0  # spacing of the prior-mass-seen curve along the flown track [m]
+
+TRIAL_FIELDS = (
+    "seed", "planner", "targets", "true_confirmed", "false_confirmations", "found", "first_true_flown_m",
+    "first_true_t_s", "confirmations", "entropy_reduction_bits", "replans", "uploads", "frames", "flown_m", "sim_s",
+    "prior_mass_seen", "wall_s", "cpu_s",
+)
+MASS_FIELDS = ("seed", "planner", "flown_m", "prior_mass_seen")
+
+
+@dataclass(frozen=True)
+class FlightTask:
+    """What one trial flies: the mission (as text, so that a cluster worker needs no file) and the flight options."""
+
+    seed: int  # the trial seed: the hidden targets (the same for every planner), the camera and the planner
+    planner: str
+    mission_text: str
+    mission_source: str  # where the text came from, for error messages
+    targets: int | None = 1
+    planning_time_s: float = 2.0
+    replan_period_s: float = 60.0
+    iterations_per_s: float | None = None  # None: lock-step's default
+    sim_limit_s: float | None = None
+
+    def mission(self) -> Mission:
+        return parse_mission(self.mission_text, source=self.mission_source)
+
+
+@dataclass(frozen=True)
+class FlightOutcome:
+    row: dict  # one trials.csv row (TRIAL_FIELDS)
+    mass_seen: tuple[tuple[float, float], ...]  # (distance flown [m], prior mass seen by then), from (0, 0)
+
+
+def lockstep_fly(mission: Mission, task: FlightTask):
+    """The real flight: `lockstep.fly` with the task's options."""
+    from tigris_companion.closed_loop.lockstep import FlightOptions, fly
+
+    extra = {} if task.iterations_per_s is None else {"iterations_per_s": task.iterations_per_s}
+    return fly(mission, FlightOptions(planner=task.planner, seed=task.seed, targets=task.targets,
+                                      planning_time_s=task.planning_time_s, replan_period_s=task.replan_period_s,
+                                      sim_limit_s=task.sim_limit_s, **extra))
+
+
+def track_poses(track_en_m: np.ndarray, up_m: float) -> np.ndarray:
+    """(N, 4) poses (east, north, up, yaw) along a flown track (N, 2+); up from a third column when it has one."""
+    t = np.asarray(track_en_m, dtype=float)
+    up = t[:, 2] if t.shape[1] > 2 else np.full(len(t), float(up_m))
+    step = np.diff(t[:, :2], axis=0)
+    yaw = np.arctan2(step[:, 1], step[:, 0])
+    yaw = np.append(yaw, yaw[-1]) if len(yaw) else np.zeros(len(t))
+    return np.column_stack([t[:, 0], t[:, 1], up, yaw])
+
+
+def prior_mass_seen(problem: Problem, track_en_m: np.ndarray, step_m: float = MASS_STEP_M) -> tuple[np.ndarray, np.ndarray]:
+    """Distances flown [m] and the share of the prior mass in cells the footprint covered by then.
+
+    The footprint is the mission camera's, level, sliding along each step of the track, and cells
+    count within the sensor cutoff (the coverage sweep of belief/coverage.py). As the targets are
+    drawn in proportion to the prior, the share is the chance that a target was in view: the
+    ceiling of P(found) at that distance.
+    """
+    poses = track_poses(track_en_m, problem.start[2])
+    if len(poses) < 2:
+        return np.zeros(1), np.zeros(1)
+    prior = problem.belief.prob
+    total = float(prior[problem.belief.inside].sum())
+    flown = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    marks = np.append(np.arange(step_m, flown[-1], step_m), flown[-1])
+    seen = np.zeros(prior.size, dtype=bool)
+    mass = [0.0]
+    first = 0
+    for mark in marks:
+        last = int(np.searchsorted(flown, mark, side="right")) - 1  # the last pose reached by `mark`
+        if last > first:
+            cells, _ = sweep_pieces(poses[first:last], poses[first + 1:last + 1], problem.coverage.kernel_args)
+            seen[cells] = True
+            first = last
+        mass.append(float(prior[seen].sum()) / total)
+    return np.concatenate([[0.0], marks]), np.array(mass)
+
+
+def _confirmation_list(confirmations) -> str:
+    """`flown_m:t_s:true_target` per confirmation, in time order, joined by ';' (true_target -1: false)."""
+    return ";".join(f"{c.flown_m:.1f}:{c.t_s:.1f}:{c.true_target}" for c in confirmations)
+
+
+def _cpu_s() -> float:
+    """CPU time [s] of this process and of its finished children (a flight may run the SITL in one)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def run_flight(task: FlightTask, fly: Callable = lockstep_fly) -> FlightOutcome:
+    """Fly `task` with `fly(mission, task)` and turn its result into a trials.csv row and a mass-seen curve."""
+    wall0, cpu0 = time.monotonic(), _cpu_s()
+    mission = task.mission()
+    result = fly(mission, task)
+    wall_s, cpu_s = time.monotonic() - wall0, _cpu_s() - cpu0
+    confirmations = sorted(result.confirmations, key=lambda c: c.t_s)
+    true = [c for c in confirmations if c.true_target >= 0]
+    at_m, mass = prior_mass_seen(Problem.from_mission(mission), result.track_en_m)
+    row = {
+        "seed": task.seed,
+        "planner": task.planner,
+        "targets": len(result.targets_en_m),
+        "true_confirmed": len({c.true_target for c in true}),
+        "false_confirmations": len(confirmations) - len(true),
+        "found": int(bool(true)),
+        "first_true_flown_m": f"{true[0].flown_m:.1f}" if true else "",
+        "first_true_t_s": f"{true[0].t_s:.1f}" if true else "",
+        "confirmations": _confirmation_list(confirmations),
+        "entropy_reduction_bits": f"{result.entropy_reduction_bits:.3f}",
+        "replans": result.replans,
+        "uploads": result.uploads,
+        "frames": result.frames,
+        "flown_m": f"{result.flown_m:.1f}",
+        "sim_s": f"{result.sim_s:.1f}",
+        "prior_mass_seen": f"{mass[-1]:.6f}",
+        "wall_s": f"{wall_s:.2f}",
+        "cpu_s": f"{cpu_s:.2f}",
+    }
+    return FlightOutcome(row, tuple((float(a), float(m)) for a, m in zip(at_m, mass)))
+
+
+def warm_flight(task: FlightTask) -> None:
+    """Compile (or load) the planner and coverage kernels of `task`'s mission into the on-disk cache."""
+    warm_kernels(Problem.from_mission(task.mission()), task.seed)

@@ -1,0 +1,63 @@
+"""`tigris-companion campaign`: the Monte Carlo of closed-loop search (lock-step flights, paired trials)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tigris_companion.argtypes import non_negative, positive
+from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
+from tigris_companion.closed_loop.lockstep import PLANNERS
+from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.yaml_validation import read_config_text
+
+HELP = ("fly every planner on the same seeded hidden targets in lock-step (resumable); "
+        "write trials.csv, mass_seen.csv, table.md, found.png")
+DEFAULT_PLANNERS = ("tigris", "rig-tree", "lawnmower", "tigris-once")
+
+
+def _planners(text: str) -> tuple[str, ...]:
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    bad = [p for p in names if p not in PLANNERS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown planner(s) {', '.join(bad) or '(none)'}; choose from {', '.join(PLANNERS)}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a planner is listed twice: {text}")
+    return names
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--mission", type=Path, help="mission file (default: the embedded one)")
+    where.add_argument("--protocol", choices=PROTOCOLS, help="a benchmark scenario per seed instead of one mission")
+    parser.add_argument("--planners", type=_planners, default=DEFAULT_PLANNERS,
+                        help=f"comma-separated, from {', '.join(PLANNERS)} (default: {','.join(DEFAULT_PLANNERS)})")
+    parser.add_argument("--trials", type=positive(int), required=True, help="number of paired trials (seeds S, S+1, ...)")
+    parser.add_argument("--seed", type=non_negative(int), default=0, help="first trial seed S (default 0)")
+    parser.add_argument("--jobs", type=positive(int), default=1, help="local worker processes (default 1)")
+    parser.add_argument("--cluster", metavar="ADDRESS", help="a Dask distributed scheduler (e.g. tcp://host:8786) instead of --jobs")
+    parser.add_argument("--cluster-timeout", type=positive(float), default=30.0, metavar="S",
+                        help="how long to try reaching the --cluster scheduler [s] (default 30)")
+    parser.add_argument("--out", type=Path, default=Path("campaign-out"), help="output folder; an interrupted campaign resumes there")
+    parser.add_argument("--targets", type=positive(int), default=1, metavar="N", help="hidden targets per trial (default 1)")
+    parser.add_argument("--planning-time", type=positive(float), default=2.0, metavar="S",
+                        help="simulated seconds of flight each replan costs [s] (default 2)")
+    parser.add_argument("--replan-period", type=positive(float), default=60.0, metavar="S", help="replan period [s] (default 60)")
+    parser.add_argument("--iterations-per-s", type=positive(float), metavar="R",
+                        help="planner iterations per simulated second of planning (default: lock-step's)")
+    parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end each flight after S simulated seconds")
+
+
+def run(args: argparse.Namespace) -> int:
+    text = source = None
+    if args.protocol is None:
+        path = args.mission or DEFAULT_MISSION
+        load_mission(path)  # a bad mission file is a ConfigError here, not in every worker
+        text, source = read_config_text(path), str(path)
+    cfg = CampaignConfig(args.planners, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
+                         args.jobs, args.cluster, args.cluster_timeout, args.targets, args.planning_time,
+                         args.replan_period, args.iterations_per_s, args.sim_limit)
+    summary = run_campaign(cfg)
+    print(f"{summary.ran} flight(s) now, {summary.skipped} already done; wrote {cfg.out / 'trials.csv'}, "
+          f"{cfg.out / 'mass_seen.csv'}, {summary.table_path}, {summary.plot_path}")
+    return 0
