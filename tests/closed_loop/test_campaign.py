@@ -200,3 +200,13 @@ def test_a_track_outside_the_area_sees_no_prior_mass(default_mission):
     far = np.column_stack([np.linspace(50_000.0, 52_000.0, 50), np.full(50, 50_000.0)])
     _, mass = prior_mass_seen(Problem.from_mission(default_mission), far)
     assert mass[-1] == 0.0
+
+
+def test_dask_cluster_gives_the_serial_results(tmp_path):
+    import distributed  # in the [test] extra
+    run_campaign(_config(tmp_path / "serial", trials=2), fly=fake_fly, show_progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        cfg = CampaignConfig(PLANNERS, 2, 0, tmp_path / "dask", DEFAULT_MISSION.read_text(), str(DEFAULT_MISSION),
+                             cluster=cluster.scheduler_address)
+        run_campaign(cfg, fly=fake_fly, show_progress=False)
+    assert _stable(tmp_path / "dask") == _stable(tmp_path / "serial")
