@@ -38,3 +38,18 @@ def non_negative(kind):
         return value
 
     return parse
+
+
+def comma_list(choices: tuple[str, ...], what: str = "planner"):
+    """`type=comma_list(PLANNERS)`: a comma-separated list of distinct names from `choices`."""
+
+    def parse(text: str) -> tuple[str, ...]:
+        names = tuple(p.strip() for p in text.split(",") if p.strip())
+        bad = [p for p in names if p not in choices]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(f"unknown {what}(s) {', '.join(bad) or '(none)'}; choose from {', '.join(choices)}")
+        if len(set(names)) != len(names):
+            raise argparse.ArgumentTypeError(f"a {what} is listed twice: {text}")
+        return names
+
+    return parse

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 from tigris_companion.bench import execute, iros2022
+from tigris_companion.bench.runner import BenchSummary
 from tigris_companion.closed_loop import campaign_report
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
@@ -65,16 +66,8 @@ class CampaignConfig:
                 "trials": self.trials, "planners": list(self.planners)}
 
 
-@dataclass(frozen=True)
-class CampaignSummary:
-    ran: int
-    skipped: int  # already in trials.csv
-    table_path: Path
-    plot_path: Path
-
-
 def run_campaign(cfg: CampaignConfig, fly: Callable | None = None, show_progress: bool | None = None,
-                 on_result: Callable[[FlightOutcome], None] | None = None) -> CampaignSummary:
+                 on_result: Callable[[FlightOutcome], None] | None = None) -> BenchSummary:
     """Fly the trials not yet in `cfg.out`/trials.csv, then write table.md and found.png.
 
     `fly(mission, task)` replaces the lock-step flight (None: `lockstep.fly`); it must be picklable
@@ -99,4 +92,4 @@ def run_campaign(cfg: CampaignConfig, fly: Callable | None = None, show_progress
 
         execute.drain(execute.run_all(todo, cfg.jobs, cfg.cluster, cfg.cluster_timeout_s, fn, warm), consume)
     table, plot = campaign_report.write(cfg)
-    return CampaignSummary(ran, len(tasks) - len(todo), table, plot)
+    return BenchSummary(ran, len(tasks) - len(todo), table, plot)

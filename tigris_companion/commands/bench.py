@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tigris_companion.argtypes import non_negative, positive
+from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import PROTOCOLS
 from tigris_companion.planning.evaluate import EVALUATORS
@@ -15,23 +15,13 @@ from tigris_companion.planning.tigris import NEAR_LOOPS
 HELP = "run planners on seeded benchmark scenarios (resumable); write results.csv, anytime.csv, table.md, anytime.png"
 
 
-def _planners(text: str) -> tuple[str, ...]:
-    names = tuple(p.strip() for p in text.split(",") if p.strip())
-    bad = [p for p in names if p not in PLANNERS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown planner(s) {', '.join(bad) or '(none)'}; choose from {', '.join(PLANNERS)}")
-    if len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"a planner is listed twice: {text}")
-    return names
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="iros2022")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of scenarios (seeds S, S+1, ...)")
     limit = parser.add_mutually_exclusive_group()
     limit.add_argument("--time-limit", type=positive(float), metavar="S", help="planning time per trial [s] (default 5)")
     limit.add_argument("--iterations", type=positive(int), metavar="N", help="iterations per trial instead (deterministic)")
-    parser.add_argument("--planners", type=_planners, default=PLANNERS, help=f"comma-separated (default: {','.join(PLANNERS)})")
+    parser.add_argument("--planners", type=comma_list(PLANNERS), default=PLANNERS, help=f"comma-separated (default: {','.join(PLANNERS)})")
     parser.add_argument("--jobs", type=positive(int), default=1, help="local worker processes (default 1)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first scenario seed S (default 0)")
     parser.add_argument("--out", type=Path, default=Path("bench-out"), help="output folder; an interrupted bench resumes there")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tigris_companion.argtypes import non_negative, positive
+from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
 from tigris_companion.closed_loop.lockstep import PLANNERS
 from tigris_companion.config import DEFAULT_MISSION, load_mission
@@ -16,21 +16,11 @@ HELP = ("fly every planner on the same seeded hidden targets in lock-step (resum
 DEFAULT_PLANNERS = ("tigris", "rig-tree", "lawnmower", "tigris-once")
 
 
-def _planners(text: str) -> tuple[str, ...]:
-    names = tuple(p.strip() for p in text.split(",") if p.strip())
-    bad = [p for p in names if p not in PLANNERS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown planner(s) {', '.join(bad) or '(none)'}; choose from {', '.join(PLANNERS)}")
-    if len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError(f"a planner is listed twice: {text}")
-    return names
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--mission", type=Path, help="mission file (default: the embedded one)")
     where.add_argument("--protocol", choices=PROTOCOLS, help="a benchmark scenario per seed instead of one mission")
-    parser.add_argument("--planners", type=_planners, default=DEFAULT_PLANNERS,
+    parser.add_argument("--planners", type=comma_list(PLANNERS), default=DEFAULT_PLANNERS,
                         help=f"comma-separated, from {', '.join(PLANNERS)} (default: {','.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of paired trials (seeds S, S+1, ...)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first trial seed S (default 0)")
