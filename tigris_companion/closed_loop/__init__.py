@@ -1,1 +1,1 @@
-"""Closed-loop search: lock-step flights (the SITL and the service on one simulated clock) and their Monte Carlo."""
+"""Closed-loop flights on one simulated clock: the SITL and the service in lock-step (lockstep.py)."""
