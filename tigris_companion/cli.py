@@ -12,7 +12,7 @@ import sys
 
 from tigris_companion.errors import ExitCode, TigrisError
 
-COMMANDS = ("plan", "sitl", "mission", "upload", "status", "scenario", "bench", "serve", "demo")
+COMMANDS = ("plan", "sitl", "mission", "upload", "status", "scenario", "bench", "campaign", "serve", "demo")
 
 
 def _parser() -> argparse.ArgumentParser:

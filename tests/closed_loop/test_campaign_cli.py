@@ -70,7 +70,7 @@ def test_real_lockstep_flights_are_paired_and_recorded(tmp_path, capsys):
         assert float(r["sim_s"]) >= 40.0 and int(r["frames"]) > 0
         assert 0.0 <= float(r["prior_mass_seen"]) < 0.5
     assert rows["tigris"]["prior_mass_seen"] != rows["lawnmower"]["prior_mass_seen"]  # two different tracks
-    assert "2 flight(s) now" not in (out / "table.md").read_text() and (out / "found.png").exists()
+    assert "1 paired trials" in (out / "table.md").read_text() and (out / "found.png").exists()
 
     def recording_fly(mission, task):
         result = lockstep_fly(mission, task)

@@ -18,6 +18,7 @@ from tigris_companion.bench.runner import BenchSummary
 from tigris_companion.closed_loop import campaign_report
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S
 from tigris_companion.progress import trial_bar
 
 PROTOCOLS = (iros2022.NAME,)  # --protocol: a mission per seed instead of one mission file
@@ -39,7 +40,7 @@ class CampaignConfig:
     targets: int | None = 1
     planning_time_s: float = 2.0
     replan_period_s: float = 60.0
-    iterations_per_s: float | None = None
+    iterations_per_s: float = DEFAULT_ITERATIONS_PER_S
     sim_limit_s: float | None = None
 
     def seeds(self) -> range:

@@ -16,6 +16,8 @@ import numpy as np
 
 from tigris_companion.belief.coverage import sweep_pieces
 from tigris_companion.bench.trial import warm_kernels
+from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S
 from tigris_companion.config import Mission, parse_mission
 from tigris_companion.planning.problem import Problem
 
@@ -40,7 +42,7 @@ class FlightTask:
     targets: int | None = 1
     planning_time_s: float = 2.0
     replan_period_s: float = 60.0
-    iterations_per_s: float | None = None  # None: lock-step's default
+    iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     sim_limit_s: float | None = None
 
     def mission(self) -> Mission:
@@ -53,14 +55,12 @@ class FlightOutcome:
     mass_seen: tuple[tuple[float, float], ...]  # (distance flown [m], prior mass seen by then), from (0, 0)
 
 
-def lockstep_fly(mission: Mission, task: FlightTask):
+def lockstep_fly(mission: Mission, task: FlightTask) -> FlightResult:
     """The real flight: `lockstep.fly` with the task's options."""
-    from tigris_companion.closed_loop.lockstep import FlightOptions, fly
-
-    extra = {} if task.iterations_per_s is None else {"iterations_per_s": task.iterations_per_s}
     return fly(mission, FlightOptions(planner=task.planner, seed=task.seed, targets=task.targets,
-                                      planning_time_s=task.planning_time_s, replan_period_s=task.replan_period_s,
-                                      sim_limit_s=task.sim_limit_s, **extra))
+                                      planning_time_s=task.planning_time_s, iterations_per_s=task.iterations_per_s,
+                                      replan_period_s=task.replan_period_s, sim_limit_s=task.sim_limit_s,
+                                      mission_file=task.mission_source))
 
 
 def track_poses(track_en_m: np.ndarray, up_m: float) -> np.ndarray:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
-from tigris_companion.closed_loop.lockstep import PLANNERS
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.yaml_validation import read_config_text
 
@@ -33,8 +33,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planning-time", type=positive(float), default=2.0, metavar="S",
                         help="simulated seconds of flight each replan costs [s] (default 2)")
     parser.add_argument("--replan-period", type=positive(float), default=60.0, metavar="S", help="replan period [s] (default 60)")
-    parser.add_argument("--iterations-per-s", type=positive(float), metavar="R",
-                        help="planner iterations per simulated second of planning (default: lock-step's)")
+    parser.add_argument("--iterations-per-s", type=positive(float), default=DEFAULT_ITERATIONS_PER_S, metavar="R",
+                        help=f"planner iterations per simulated second of planning (default {DEFAULT_ITERATIONS_PER_S:g})")
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end each flight after S simulated seconds")
 
 
