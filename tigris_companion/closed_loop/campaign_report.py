@@ -100,14 +100,14 @@ def found_png(path: Path, rows: list[dict], mass: list[dict], planners: list[str
     for k, p in enumerate(planners):
         colour = f"C{k}"
         ax.plot(at, found_by(_column(rows, p, "first_true_flown_m"), at), color=colour, lw=2 if p == REFERENCE else 1.5,
-                label=f"{_name(p)}: P(found)")
-        ax.plot(at, mean_curve(curves[p], at), color=colour, ls="--", lw=1, label=f"{_name(p)}: prior mass seen")
+                label=_name(p))
+        ax.plot(at, mean_curve(curves[p], at), color=colour, ls="--", lw=1)
     ax.set_xlabel("distance flown [m]")
     ax.set_ylabel("P(found) / prior mass seen")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=7, ncol=2)
-    ax.set_title(f"{title} ({len(seeds)} paired trials)", fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(f"{title}: P(found) against distance flown\n{len(seeds)} paired trials; dashed: prior mass seen, the ceiling of P(found)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -118,7 +118,7 @@ def write(cfg) -> tuple[Path, Path]:
     rows = load_trials(cfg.out)
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     where = cfg.protocol or cfg.task(cfg.first_seed, cfg.planners[0]).mission().name
-    title = f"campaign on {where}: {', '.join(_name(p) for p in cfg.planners)}"
+    title = f"campaign on {where}"
     table, plot = cfg.out / "table.md", cfg.out / "found.png"
     table.write_text(table_md(rows, planners, title), encoding="utf-8")
     found_png(plot, rows, load_mass_seen(cfg.out), planners, title)
