@@ -130,9 +130,9 @@ def _open_fds() -> set[str]:
     return {os.readlink(f"/proc/self/fd/{fd}") for fd in os.listdir("/proc/self/fd") if os.path.exists(f"/proc/self/fd/{fd}")}
 
 
-def _children() -> list[str]:
-    return [c for task in os.listdir("/proc/self/task")
-            for c in Path(f"/proc/self/task/{task}/children").read_text().split()]
+def _children() -> set[str]:
+    return {c for task in os.listdir("/proc/self/task")
+            for c in Path(f"/proc/self/task/{task}/children").read_text().split()}
 
 
 def test_a_flight_leaves_no_socket_process_or_folder_behind(short, tmp_path, monkeypatch):
@@ -140,10 +140,11 @@ def test_a_flight_leaves_no_socket_process_or_folder_behind(short, tmp_path, mon
     extra thread, and its temporary run folder removed."""
     monkeypatch.setattr(lockstep, "_scratch_dir", lambda: str(tmp_path))
     before_fds, before_threads = _open_fds(), len(os.listdir("/proc/self/task"))
+    before_children = _children()  # an earlier test of the session may have left a pool's worker running
     result = fly(short, FlightOptions(planner="lawnmower", seed=2, sim_limit_s=40.0))
     assert result.summary["state"] == "DONE" and result.run_dir is None
     assert [p for p in _open_fds() - before_fds if p.startswith("socket:")] == []
-    assert _children() == [] and len(os.listdir("/proc/self/task")) == before_threads
+    assert _children() - before_children == set() and len(os.listdir("/proc/self/task")) == before_threads
     assert list(tmp_path.iterdir()) == []
 
 
