@@ -198,6 +198,12 @@ def _flooder(dest, source_host, kind, rate, seconds):
     return proc, out
 
 
+def _pass_times(passes_s: list[float]) -> str:
+    """The loop-pass durations of a flood, as the report prints them."""
+    return (f"loop pass during the flood: p50 {1e3 * statistics.median(passes_s):.1f} ms, "
+            f"p99 {1e3 * _percentile(passes_s, 99):.1f} ms, max {1e3 * max(passes_s):.1f} ms")
+
+
 def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -251,9 +257,7 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
         print(f"  the service loop used {cpu_s:.1f} s CPU in the {seconds:g} s flood ({100 * cpu_s / seconds:.0f} % of a core) "
               f"and read {received} datagrams ({100 * min(1.0, received / max(1, sent)):.1f} % of those sent; "
               f"the kernel dropped the rest when the socket buffer was full)")
-        print(f"  loop pass during the flood: p50 {1e3 * statistics.median(flood_passes):.1f} ms, "
-              f"p99 {1e3 * _percentile(flood_passes, 99):.1f} ms, max {1e3 * max(flood_passes):.1f} ms, "
-              f"{len(flood_passes)} passes")
+        print(f"  {_pass_times(flood_passes)}, {len(flood_passes)} passes")
         print(f"  feed counters: received {c.received}, dropped "
               + ", ".join(f"{r.value} {n}" for r, n in c.dropped.items() if n))
 
@@ -296,9 +300,7 @@ def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
     print(f"  the service loop used {cpu_s:.1f} s CPU during the flood ({100 * cpu_s / seconds:.0f} % of a core)")
     print(f"  100-item upload + verify: clean {clean[0]:.2f} s ({clean[1]} resends), "
           f"under the flood {flooded[0]:.2f} s ({flooded[1]} resends)")
-    print(f"  loop pass during the flood: p50 {1e3 * statistics.median(flood_passes):.1f} ms, "
-          f"p99 {1e3 * _percentile(flood_passes, 99):.1f} ms, max {1e3 * max(flood_passes):.1f} ms; "
-          f"link counters: {loop.link.counters}")
+    print(f"  {_pass_times(flood_passes)}; link counters: {loop.link.counters}")
 
 
 def _timed_upload(session: VehicleSession, items) -> tuple[float, int]:
