@@ -21,7 +21,8 @@ area:                        # search area, about 4 km x 4 km
 grid:
   cell_size_m: 50.0
 
-prior:
+prior:                       # the map's shape; expected_targets scales it so that its cells sum to one hiker
+  expected_targets: 1        # (without it each value is read as that cell's own probability, the paper's form)
   background_probability: 0.02
   gaussians:
     - center_latlon_deg: [39.6930, -74.6080]   # last known point

@@ -36,6 +36,7 @@ MAX_TABLE_ROWS = 1_000  # sensor table
 MAX_LATLON_DROP_M = 2_000.0  # a lat/lon point this far below the origin's tangent plane (~160 km away) is refused
 MAX_GRID_CELLS = 1_000_000  # belief cells over the area's bounding box (8 MB per float64 layer)
 MAX_PRIOR_POLYGONS = 20  # each is rasterised over the whole grid
+MAX_EXPECTED_TARGETS = 1_000.0  # prior.expected_targets: the belief is an occupancy grid, not a crowd model
 
 Metres = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
 Point = tuple[Metres, Metres]
@@ -114,9 +115,12 @@ class PolygonPrior(_Placed):
 
 
 class PriorConfig(_Strict):
+    """The prior map; with `expected_targets` it is a shape, scaled so that its cells sum to that count."""
+
     background_probability: float = Field(ge=0, lt=1)
     gaussians: list[GaussianPrior] = Field(default_factory=list, max_length=MAX_PRIOR_SHAPES)
     polygons: list[PolygonPrior] = Field(default_factory=list, max_length=MAX_PRIOR_POLYGONS)
+    expected_targets: float | None = Field(default=None, gt=0, le=MAX_EXPECTED_TARGETS)
 
 
 class AltitudeBand(_Strict):
@@ -344,6 +348,7 @@ def _semantic_problems(m: Mission) -> list[InputProblem]:
             problems.append(InputProblem(f"prior.polygons[{k}]", "the polygon intersects itself"))
         if not np.any(geometry.contains(area, poly[:, 0], poly[:, 1])):
             problems.append(InputProblem(f"prior.polygons[{k}]", "no vertex lies inside the search area"))
+    problems += _expected_targets_problems(m)
     s = m.vehicle.start
     band = m.vehicle.altitude_agl_m
     if not band.min_m <= s.alt_agl_m <= band.max_m:
@@ -353,6 +358,26 @@ def _semantic_problems(m: Mission) -> list[InputProblem]:
     if m.planner.near_radius_m < m.planner.extend_distance_m:
         problems.append(InputProblem("planner.near_radius_m", f"{m.planner.near_radius_m} is smaller than extend_distance_m ({m.planner.extend_distance_m})"))
     return problems
+
+
+def _expected_targets_problems(m: Mission) -> list[InputProblem]:
+    """`prior.expected_targets` must leave every scaled cell a probability: below 1 and above 0 somewhere."""
+    wanted = m.prior.expected_targets
+    if wanted is None:
+        return []
+    from tigris_companion.belief.grid import prior_map  # the grid module imports this one
+
+    prob = prior_map(m)[1]
+    total = float(prob.sum())
+    key = "prior.expected_targets"
+    if total <= 0:
+        return [InputProblem(key, "the prior map is zero in every cell, so there is nothing to scale")]
+    peak = float(prob.max()) * wanted / total
+    if peak >= 1:
+        limit = total / float(prob.max())
+        return [InputProblem(key, f"{wanted:g} targets would give the map's highest cell P = {peak:.2f}; "
+                                  f"this map's shape holds at most {limit:.3g}")]
+    return []
 
 
 def parse_mission(text: str, source: str = "<mission>") -> Mission:

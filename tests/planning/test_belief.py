@@ -102,11 +102,24 @@ def test_prior_grid_of_default_mission(default_mission):
     rows, cols = grid.geometry.shape
     assert (rows, cols) == (87, 91)
     p = grid.prob[grid.inside]
-    assert p.min() >= 0.02 - 1e-12 and p.max() == pytest.approx(0.45, abs=0.01)
+    # One missing hiker (prior.expected_targets: 1): the map's shape, scaled to sum to one.
+    assert p.sum() == pytest.approx(1.0, rel=1e-9)
+    scale = p.min() / 0.02  # the background is the map's lowest value
+    assert p.max() == pytest.approx(0.45 * scale, rel=0.02)
     # The last known point's cell carries the Gaussian's peak.
     g = default_mission.prior.gaussians[0]
     k = grid.geometry.cell_index(*g.center_en_m)
-    assert grid.prob[k] == pytest.approx(0.45, abs=0.01)
+    assert grid.prob[k] == pytest.approx(0.45 * scale, rel=0.02)
     assert not grid.inside[grid.geometry.cell_index(-2300.0, 2100.0)]  # north-west corner is outside
     img = grid.as_image()
     assert np.isnan(img).sum() == (~grid.inside).sum()
+
+
+def test_prior_without_expected_targets_is_read_cell_by_cell(default_mission):
+    """The paper's form: each map value is that cell's own probability, unscaled."""
+    unscaled = default_mission.model_copy(update={"prior": default_mission.prior.model_copy(update={"expected_targets": None})})
+    p = BeliefGrid.from_mission(unscaled).prob
+    inside = BeliefGrid.from_mission(unscaled).inside
+    assert p[inside].min() == pytest.approx(0.02) and p[inside].max() == pytest.approx(0.45, abs=0.01)
+    scaled = BeliefGrid.from_mission(default_mission).prob
+    np.testing.assert_allclose(scaled[inside], p[inside] / p[inside].sum(), rtol=1e-9)

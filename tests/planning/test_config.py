@@ -64,6 +64,18 @@ def test_prior_outside_area_is_rejected():
     assert any("prior.gaussians[0]" in p and "outside the search area" in p for p in _problems(text))
 
 
+def test_expected_targets_that_the_map_cannot_hold_are_refused_with_the_limit():
+    # The default map: background 0.02, peak 0.45 over ~7,000 cells sums to ~400; 0.45 of 400 is ~890 targets.
+    problems = _problems(_text(prior__expected_targets=950))
+    assert len(problems) == 1 and problems[0].startswith("line ")
+    assert "prior.expected_targets: 950 targets would give the map's highest cell P = 1.0" in problems[0]
+    assert problems[0].endswith("this map's shape holds at most 889")
+    assert "prior.expected_targets" in _problems(_text(prior__expected_targets=0))[0]
+    zero_map = _text(prior__background_probability=0.0, prior__gaussians=[], prior__polygons=[])
+    assert "zero in every cell" in _problems(zero_map)[0]
+    assert parse_mission(_text(prior__expected_targets=3)).prior.expected_targets == 3
+
+
 def test_altitude_band_and_start_are_checked():
     text = _text(vehicle__altitude_agl_m={"min_m": 200.0, "max_m": 150.0})
     assert any("min_m (200.0) is above max_m" in p for p in _problems(text))

@@ -65,23 +65,13 @@ class BeliefGrid:
 
     @classmethod
     def from_mission(cls, mission: Mission) -> "BeliefGrid":
-        """The prior: each cell takes the highest of the background, each Gaussian and each polygon."""
-        area = mission.area_en_m
-        s = mission.grid.cell_size_m
-        lo = area.min(axis=0)
-        hi = area.max(axis=0)
-        shape = (int(np.ceil((hi[1] - lo[1]) / s)), int(np.ceil((hi[0] - lo[0]) / s)))
-        geom = GridGeometry((float(lo[0]), float(lo[1])), s, shape)
-        east, north = geom.centres_en_m()
-        inside = geometry.contains(area, east, north)
-        prob = np.full(geom.size, mission.prior.background_probability)
-        for g in mission.prior.gaussians:
-            d2 = (east - g.center_en_m[0]) ** 2 + (north - g.center_en_m[1]) ** 2
-            prob = np.maximum(prob, g.peak * np.exp(-0.5 * d2 / g.sigma_m**2))
-        for p in mission.prior.polygons:
-            poly = np.asarray(p.polygon_en_m, dtype=float)
-            prob = np.where(geometry.contains(poly, east, north), np.maximum(prob, p.probability), prob)
+        """The prior (`prior_map`), scaled to sum to `prior.expected_targets` over the area when it is given."""
+        geom, prob, inside = prior_map(mission)
+        wanted = mission.prior.expected_targets
+        if wanted is not None:
+            prob = prob * (wanted / prob.sum())  # the mission check keeps the sum positive and every cell below 1
         prob = np.where(inside, clip_prob(prob), 0.0)
+        east, north = geom.centres_en_m()
         return cls(geom, inside, prob, east, north)
 
     def copy(self) -> "BeliefGrid":
@@ -98,3 +88,26 @@ class BeliefGrid:
 
     def save_npy(self, path) -> None:
         np.save(path, self.as_image())
+
+
+def prior_map(mission: Mission) -> tuple[GridGeometry, np.ndarray, np.ndarray]:
+    """The mission's grid, its prior map (flat, 0 outside the area, unscaled) and which cells are inside.
+
+    Each cell takes the highest of the background, each Gaussian and each polygon that covers it.
+    """
+    area = mission.area_en_m
+    s = mission.grid.cell_size_m
+    lo = area.min(axis=0)
+    hi = area.max(axis=0)
+    shape = (int(np.ceil((hi[1] - lo[1]) / s)), int(np.ceil((hi[0] - lo[0]) / s)))
+    geom = GridGeometry((float(lo[0]), float(lo[1])), s, shape)
+    east, north = geom.centres_en_m()
+    inside = geometry.contains(area, east, north)
+    prob = np.full(geom.size, mission.prior.background_probability)
+    for g in mission.prior.gaussians:
+        d2 = (east - g.center_en_m[0]) ** 2 + (north - g.center_en_m[1]) ** 2
+        prob = np.maximum(prob, g.peak * np.exp(-0.5 * d2 / g.sigma_m**2))
+    for p in mission.prior.polygons:
+        poly = np.asarray(p.polygon_en_m, dtype=float)
+        prob = np.where(geometry.contains(poly, east, north), np.maximum(prob, p.probability), prob)
+    return geom, np.where(inside, prob, 0.0), inside
