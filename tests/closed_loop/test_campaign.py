@@ -170,6 +170,8 @@ def test_table_gives_p_found_with_wilson_intervals_and_the_paired_test(tmp_path)
     assert "| TIGRIS | 0.500 [0.188, 0.812] | 3 / 6 | 1000 (n = 3) | 50 (n = 3) | 0.000 |" in table
     assert "| Lawnmower | 0.333 [0.097, 0.700] | 2 / 6 | 1500 (n = 2) | 75 (n = 2) | 0.167 |" in table
     assert "| Lawnmower | 1 | 2 | 1 | 2 | 1.50 | 1.0000 | 0.5000 |" in table
+    assert "## Paired: TIGRIS minus each baseline" in table
+    assert any(line.startswith("| Lawnmower | prior mass seen | ") for line in table.splitlines())
 
 
 def test_pool_gives_the_serial_results(tmp_path):

@@ -1,4 +1,4 @@
-"""The campaign's statistics against published values: Wilson intervals, the exact McNemar test, curves."""
+"""The campaign's statistics against published values: Wilson intervals, the exact McNemar test, paired differences, curves."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, wilson_interval
+from scipy import stats
+
+from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, paired_difference, wilson_interval
 
 
 @pytest.mark.parametrize("k, n, lo, hi", [(81, 263, 0.2553, 0.3662), (15, 148, 0.0624, 0.1605),
@@ -65,3 +67,24 @@ def test_found_by_counts_trials_found_within_each_distance():
 def test_mean_curve_holds_each_curve_at_its_last_value():
     curves = [(np.array([0.0, 100.0]), np.array([0.0, 0.2])), (np.array([0.0, 100.0, 200.0]), np.array([0.0, 0.1, 0.6]))]
     assert mean_curve(curves, np.array([0.0, 50.0, 100.0, 200.0, 300.0])) == pytest.approx([0.0, 0.075, 0.15, 0.4, 0.4])
+
+
+def test_paired_difference_is_the_t_interval_of_the_differences_and_the_sign_test():
+    # d = 1, 2, 3, 4: mean 2.5, SD 1.2910; t(0.975, 3) = 3.1824, so 2.5 +- 3.1824 * 1.2910 / 2 = [0.446, 4.554].
+    d = paired_difference(np.array([1.0, 2.0, 3.0, 4.0]), np.zeros(4))
+    assert (d.n, d.mean, d.a_higher, d.b_higher) == (4, 2.5, 4, 0)
+    assert (d.low, d.high) == pytest.approx((0.4457, 4.5543), abs=1e-4)
+    assert d.p_sign == pytest.approx(2 * 0.5**4)  # 4 of 4 untied pairs
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(0.6, 0.1, 50), rng.normal(0.58, 0.1, 50)
+    ref = stats.ttest_rel(a, b).confidence_interval(0.95)
+    got = paired_difference(a, b)
+    assert (got.low, got.high) == pytest.approx((ref.low, ref.high), rel=1e-9)
+
+
+def test_paired_difference_leaves_ties_out_of_the_sign_test_and_needs_equal_lengths():
+    d = paired_difference(np.array([1.0, 1.0, 1.0, 0.0]), np.zeros(4))
+    assert (d.a_higher, d.b_higher) == (3, 0) and d.p_sign == pytest.approx(0.25)
+    assert paired_difference(np.zeros(3), np.zeros(3)).p_sign == 1.0
+    with pytest.raises(ValueError, match="differ in length"):
+        paired_difference(np.zeros(2), np.zeros(3))

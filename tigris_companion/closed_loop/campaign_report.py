@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from tigris_companion.bench.report import complete_rows
-from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, wilson_interval
+from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, paired_difference, wilson_interval
 from tigris_companion.closed_loop.campaign_store import load_mass_seen, load_trials
 
 NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey",
@@ -74,7 +74,28 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
             ratio = f"{a.sum() / b.sum():.2f}" if b.sum() > 0 else "-"
             out.append(f"| {_name(base)} | {m.both} | {m.only_a} | {m.only_b} | {m.neither} | {ratio} | "
                        f"{_fmt_p(m.p_two_sided)} | {_fmt_p(m.p_a_better)} |")
+        out += _paired_figures(rows, planners)
     return "\n".join(out) + "\n"
+
+
+PAIRED_FIGURES = (("prior_mass_seen", "prior mass seen", "{:+.4f}"), ("entropy_reduction_bits", "entropy reduction [bit]", "{:+.1f}"))
+
+
+def _paired_figures(rows: list[dict], planners: list[str]) -> list[str]:
+    """The reference minus each baseline per trial, for the figures P(found) rests on: far more power than found/not."""
+    ref = _name(REFERENCE)
+    out = ["", f"## Paired: {ref} minus each baseline, per trial (mean [95 % t interval]; sign test)", "",
+           "Found or not is one bit a trial; the prior mass seen (the chance the "
+           "target was in view at all) and the entropy reduction are continuous, so a difference too small "
+           "for the McNemar test shows here.", "",
+           "| baseline | figure | mean difference [95 %] | {ref} higher | baseline higher | p (sign test) |".format(ref=ref),
+           "|---|---|---|---|---|---|"]
+    for base in (b for b in planners if b != REFERENCE):
+        for key, label, fmt in PAIRED_FIGURES:
+            d = paired_difference(_column(rows, REFERENCE, key), _column(rows, base, key))
+            interval = f"{fmt.format(d.mean)} [{fmt.format(d.low)}, {fmt.format(d.high)}]"
+            out.append(f"| {_name(base)} | {label} | {interval} | {d.a_higher} | {d.b_higher} | {_fmt_p(d.p_sign)} |")
+    return out
 
 
 def found_png(path: Path, rows: list[dict], mass: list[dict], planners: list[str], title: str) -> None:

@@ -1,4 +1,4 @@
-"""The campaign's statistics: a proportion's Wilson interval, the exact McNemar test, P(found) by distance (pure)."""
+"""The campaign's statistics: a proportion's Wilson interval, the exact McNemar test, paired differences, P(found) by distance (pure)."""
 
 from __future__ import annotations
 
@@ -58,3 +58,33 @@ def mean_curve(curves: list[tuple[np.ndarray, np.ndarray]], at_m: np.ndarray) ->
     if not curves:
         return np.full(np.shape(at_m), math.nan)
     return np.mean([np.interp(at_m, x, y, left=0.0, right=y[-1]) for x, y in curves], axis=0)
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """A - B on the same trials: the mean with its t interval, how often each was higher, the sign test."""
+
+    n: int
+    mean: float
+    low: float  # the mean's confidence interval (Student's t on the paired differences)
+    high: float
+    a_higher: int
+    b_higher: int  # ties count in neither
+    p_sign: float  # exact two-sided sign test on the untied pairs
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, confidence: float = 0.95) -> PairedDifference:
+    """The paired difference of a continuous figure (prior mass seen, entropy reduction) of planners A and B."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"paired figures differ in length: {a.shape} and {b.shape}")
+    d = a - b
+    n = d.size
+    mean = float(d.mean()) if n else math.nan
+    if n > 1:
+        half = float(stats.t.ppf(0.5 + confidence / 2, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    else:
+        half = math.nan
+    up, down = int(np.sum(d > 0)), int(np.sum(d < 0))
+    p = float(stats.binomtest(up, up + down, 0.5).pvalue) if up + down else 1.0
+    return PairedDifference(n, mean, mean - half, mean + half, up, down, p)
