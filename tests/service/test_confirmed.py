@@ -32,6 +32,22 @@ def test_cells_at_or_above_the_threshold_most_certain_first(default_mission):
         assert outside[0] not in [t.cell for t in confirmed_targets(belief, origin, 0.9)], "only the search area"
 
 
+def test_neighbouring_confirmed_cells_are_one_target_at_the_most_certain_cell(default_mission):
+    belief = BeliefGrid.from_mission(default_mission)
+    g = belief.geometry
+    hiker, beside, diagonal, far = (g.cell_index(0.0, 0.0), g.cell_index(50.0, 0.0), g.cell_index(50.0, 50.0),
+                                    g.cell_index(400.0, 0.0))
+    belief.prob[[hiker, beside, diagonal, far]] = [0.95, 0.99, 0.93, 0.91]
+    origin = default_mission.origin.geo()
+    assert [t.cell for t in confirmed_targets(belief, origin, 0.9, merge_m=100.0)] == [beside, far]
+    assert len(confirmed_targets(belief, origin, 0.9, merge_m=0.0)) == 4, "0 m: every cell is its own target"
+    # What was announced stays the target: a more certain neighbour later is not news; a new place is.
+    announced = confirmed_targets(belief, origin, 0.9, merge_m=100.0)[:1]
+    belief.prob[hiker] = 0.999
+    later = confirmed_targets(belief, origin, 0.9, merge_m=100.0, announced=announced)
+    assert [t.cell for t in later] == [far]
+
+
 @pytest.mark.parametrize("lat,lon", [(39.70123, -74.60345), (-89.99999, -179.99999), (0.0, 0.0)])
 def test_the_status_line_fits_statustext(lat, lon):
     line = PREFIX + ConfirmedTarget(0, 0.0, 0.0, lat, lon, 0.999999).status_line()
@@ -43,6 +59,9 @@ def test_confirm_threshold_setting():
     minimal = "link:\n  url: udpin:127.0.0.1:14551\nmission_file: m.yaml\ndata_dir: runs\n"
     assert parse_settings(minimal).observations.confirm_threshold == 0.9
     assert parse_settings(minimal + "observations: {confirm_threshold: 0.95}\n").observations.confirm_threshold == 0.95
+    assert parse_settings(minimal).observations.confirm_merge_m == 100.0
+    with pytest.raises(ConfigError, match="confirm_merge_m"):
+        parse_settings(minimal + "observations: {confirm_merge_m: -1}\n")
     for bad in ("0.5", "1.0", "nan", "high"):
         with pytest.raises(ConfigError, match="confirm_threshold"):
             parse_settings(minimal + f"observations: {{confirm_threshold: {bad}}}\n")

@@ -35,7 +35,7 @@ from tigris_companion.closed_loop.clock import SimClock
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS, LockstepPlanner
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
-from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
+from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.demo import TRUE_DETECTION_RADIUS_M, read_truth, settings_text, summarize
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
@@ -245,4 +245,4 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
         detections_en_m=np.array(sup.detections_en_m, dtype=float).reshape(-1, 2),
         iterations=tuple(summary["plan_iterations"]), run_dir=sup.store.run_dir if keep else None,
         last_mission_plan=sup.last_mission_plan if keep else None,
-        confirmed=tuple(confirmed_targets(sup.belief, mission.origin.geo(), sup.settings.observations.confirm_threshold)))
+        confirmed=tuple(sup.beliefs.confirmed_targets()))

@@ -38,7 +38,7 @@ class BeliefKeeper:
         self.prior_entropy_bits = self.belief.entropy_bits()
         self.detections_en_m: list[tuple[float, float]] = []
         self.entropy_track: list[tuple[float, float]] = []  # (vehicle Unix time [s], belief entropy [bit])
-        self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each
+        self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each (one per hiker)
         self.applied_seq = -1  # the last acknowledged observation folded into the belief
         self._dirty = False  # the belief changed since the last snapshot
         self._next_snapshot_s = 0.0
@@ -86,16 +86,18 @@ class BeliefKeeper:
         if newest is not None and (not self.entropy_track or newest - self.entropy_track[-1][0] >= ENTROPY_TRACK_S):
             self.entropy_track.append((newest, self.entropy_bits()))
 
-    def confirmed_targets(self) -> list[ConfirmedTarget]:
-        return confirmed_targets(self.belief, self.mission.origin.geo(), self.observations.confirm_threshold)
+    def confirmed_targets(self, announced: list[ConfirmedTarget] = ()) -> list[ConfirmedTarget]:
+        """The belief's confirmed targets, one per `confirm_merge_m` cluster, leaving out `announced` ones."""
+        obs = self.observations
+        return confirmed_targets(self.belief, self.mission.origin.geo(), obs.confirm_threshold, obs.confirm_merge_m,
+                                 announced)
 
     def _announce_confirmed(self) -> None:
         """Each newly confirmed target once, to the ground station and the event log."""
-        for target in self.confirmed_targets():
-            if target.cell not in self.confirmed:
-                self.confirmed[target.cell] = target
-                self.journal.event("target_confirmed", **target.to_json())
-                self.journal.say(target.status_line(), "notice")
+        for target in self.confirmed_targets(announced=list(self.confirmed.values())):
+            self.confirmed[target.cell] = target
+            self.journal.event("target_confirmed", **target.to_json())
+            self.journal.say(target.status_line(), "notice")
 
     def _measured(self) -> tuple[float, int]:
         """The belief's entropy and likely targets, computed once per change (the loop asks every pass)."""

@@ -29,7 +29,7 @@ from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.progress import Progress
-from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
+from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.report import write_report
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
@@ -242,7 +242,7 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]) if poses else np.empty((0, 2))
     detections = np.array(sup.detections_en_m) if sup.detections_en_m else np.empty((0, 2))
     _write_outputs(opts, mission, summary, sup.belief, track, sup.plans, detections, targets, sup.last_mission_plan,
-                   confirmed_targets(sup.belief, mission.origin.geo(), settings.observations.confirm_threshold))
+                   sup.beliefs.confirmed_targets())
     return summary
 
 

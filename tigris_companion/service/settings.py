@@ -91,6 +91,7 @@ class ObservationSettings(_Strict):
     allow_from: list[str] | None = Field(default=None, min_length=1, max_length=16)  # only these HOST or HOST:PORT
     replay_window_s: float = Field(default=10.0, gt=0, le=600)  # older than the camera's newest frame by more: replay
     confirm_threshold: float = Field(default=0.9, gt=0.5, lt=1)  # P(target in cell) that confirms a target
+    confirm_merge_m: float = Field(default=100.0, ge=0, le=2000)  # confirmed cells this close are one target [m]
 
     def policy(self) -> FeedPolicy:
         """The feed's access policy (reads the key file)."""
