@@ -89,7 +89,7 @@ def reward_with_a_dense_belief(problem: Problem, edges: list[np.ndarray], edge_r
 @pytest.mark.parametrize("planner", ["tigris", "rig-tree"])
 def test_tree_reward_equals_a_dense_belief_recomputation_on_its_own_edges(problem, planner):
     """The best node's cumulative reward, recomputed along its own edges outside the tree."""
-    plan = run_planner(problem, planner, seed=3, iterations=3)
+    plan = run_planner(problem, planner, seed=3, iterations=5)  # 5: both best paths have several edges
     tree = plan.search.tree
     edges = [tree.edges[k] for k in tree.path_nodes(plan.search.best_node)[1:]]
     assert len(edges) >= 2
