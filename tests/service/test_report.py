@@ -9,7 +9,7 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.service.confirmed import confirmed_targets
-from tigris_companion.service.demo import near_a_target, plan_iterations
+from tigris_companion.service.demo import near_a_target, nearest_targets, plan_iterations
 from tigris_companion.service.report import geojson, write_report
 
 
@@ -18,6 +18,9 @@ def test_detections_are_matched_to_targets_within_the_radius():
     targets = np.array([[0.0, 0.0]])
     assert near_a_target(points, targets, radius_m=100.0).tolist() == [True, True, False, False]
     assert near_a_target(points, np.empty((0, 2))).tolist() == [False] * 4
+    two = np.array([[0.0, 0.0], [5000.0, 10.0]])
+    assert nearest_targets(points, two, radius_m=100.0).tolist() == [0, 0, -1, 1]
+    assert nearest_targets(np.empty((0, 2)), targets).tolist() == []
 
 
 def test_plan_iterations_come_from_the_event_log_in_order(tmp_path):

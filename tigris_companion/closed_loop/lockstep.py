@@ -36,7 +36,7 @@ from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANN
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.service.confirmed import ConfirmedTarget
-from tigris_companion.service.demo import TRUE_DETECTION_RADIUS_M, read_truth, settings_text, summarize
+from tigris_companion.service.demo import nearest_targets, read_truth, settings_text, summarize
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
@@ -185,8 +185,7 @@ class _Lockstep:
 
     def _confirmation(self, target: ConfirmedTarget, t_s: float, flown_m: float) -> Confirmation:
         t = self.sitl.targets
-        d = np.hypot(t.east_m - target.east_m, t.north_m - target.north_m)
-        true = int(np.argmin(d)) if len(d) and d.min() <= TRUE_DETECTION_RADIUS_M else -1
+        true = int(nearest_targets(np.array([[target.east_m, target.north_m]]), np.column_stack([t.east_m, t.north_m]))[0])
         return Confirmation(round(t_s, 3), round(flown_m, 1), target.east_m, target.north_m, target.lat_deg,
                             target.lon_deg, target.prob, true)
 
@@ -230,8 +229,8 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
 
 def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightOptions, truth_log: Path,
             keep: bool) -> FlightResult:
-    targets, cells, poses, frames = read_truth(truth_log)
-    summary = summarize(sup, targets, cells, frames, lock.clock.unix_s())
+    targets, poses, frames = read_truth(truth_log)
+    summary = summarize(sup, targets, frames, lock.clock.unix_s())
     summary["planner"] = options.planner
     summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.planning_time_s,
                            "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}

@@ -94,13 +94,12 @@ control:
 """
 
 
-def read_truth(path: Path) -> tuple[np.ndarray, np.ndarray, list[dict], list[dict]]:
-    """(targets (K, 2) east/north, their cells (K,), poses, frames) from the SITL's truth log."""
+def read_truth(path: Path) -> tuple[np.ndarray, list[dict], list[dict]]:
+    """(targets (K, 2) east/north, poses, frames) from the SITL's truth log."""
     targets = np.empty((0, 2))
-    cells = np.empty(0, dtype=np.int64)
     poses, frames = [], []
     if not path.exists():
-        return targets, cells, poses, frames
+        return targets, poses, frames
     for line in path.read_text().splitlines():
         try:
             rec = json.loads(line)
@@ -108,23 +107,24 @@ def read_truth(path: Path) -> tuple[np.ndarray, np.ndarray, list[dict], list[dic
             continue  # the SITL was stopped mid-line
         if rec.get("type") == "targets" and rec["east_m"]:
             targets = np.column_stack([rec["east_m"], rec["north_m"]])
-            cells = np.asarray(rec["cell"], dtype=np.int64)
         elif rec.get("type") == "pose":
             poses.append(rec)
         elif rec.get("type") == "frame":
             frames.append(rec)
-    return targets, cells, poses, frames
+    return targets, poses, frames
 
 
-def summarize(sup: Supervisor, targets: np.ndarray, target_cells: np.ndarray, truth_frames: list[dict],
+def summarize(sup: Supervisor, targets: np.ndarray, truth_frames: list[dict],
               start_unix_s: float | None) -> dict:
     """The numbers a search is judged by: targets found, time to first detection, entropy, distance.
 
-    A target is *detected* when the camera reported it at least once, and *found* when the final
-    belief of its cell is at or above the confidence threshold (the service would send a team).
+    A target is *detected* when the camera reported it at least once, and *found* when a confirmed
+    target of the final belief (P >= confirm_threshold) lies within TRUE_DETECTION_RADIUS_M of it:
+    the service would send a team there. (Its own cell need not be the one: geolocation errs.)
     """
     detected = sorted({t["target"] for f in truth_frames for t in f.get("truth", []) if t["target"] >= 0})
-    found = int(np.count_nonzero(sup.belief.prob[target_cells] >= CONFIDENCE_THRESHOLD)) if len(target_cells) else 0
+    confirmed = np.array([[c.east_m, c.north_m] for c in sup.beliefs.confirmed_targets()]).reshape(-1, 2)
+    found = len({int(k) for k in nearest_targets(confirmed, targets) if k >= 0})
     first = next((f for f in truth_frames if any(t["target"] >= 0 for t in f.get("truth", []))), None)
     t0 = truth_frames[0]["capture_time_unix_s"] if truth_frames else start_unix_s
     s = sup.summary()
@@ -157,12 +157,20 @@ def plan_iterations(events_path: Path) -> list[int]:
     return counts
 
 
+def nearest_targets(points_en_m: np.ndarray, targets_en_m: np.ndarray, radius_m: float = TRUE_DETECTION_RADIUS_M) -> np.ndarray:
+    """Per point, the index of the nearest true target within `radius_m` [m], or -1: the truth rule of
+    the report's true detections, the summary's found targets and the campaign's true confirmations."""
+    points, targets = np.asarray(points_en_m, dtype=float).reshape(-1, 2), np.asarray(targets_en_m, dtype=float).reshape(-1, 2)
+    if not len(points) or not len(targets):
+        return np.full(len(points), -1, dtype=np.int64)
+    d = np.linalg.norm(points[:, None, :] - targets[None, :, :], axis=-1)
+    nearest = d.argmin(axis=1)
+    return np.where(d[np.arange(len(points)), nearest] <= radius_m, nearest, -1)
+
+
 def near_a_target(points_en_m: np.ndarray, targets_en_m: np.ndarray, radius_m: float = TRUE_DETECTION_RADIUS_M) -> np.ndarray:
     """Per point, whether a true target lies within `radius_m` [m]: the report's true detections."""
-    if not len(points_en_m) or not len(targets_en_m):
-        return np.zeros(len(points_en_m), dtype=bool)
-    d = np.linalg.norm(points_en_m[:, None, :] - targets_en_m[None, :, :], axis=-1)
-    return d.min(axis=1) <= radius_m
+    return nearest_targets(points_en_m, targets_en_m, radius_m) >= 0
 
 
 def run_demo(opts: DemoOptions, mission: Mission) -> dict:
@@ -234,8 +242,8 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
                 sitl.kill()
     if final is not State.DONE:
         raise DemoError(f"the search stopped in {final.value} (see {out / 'sitl.log'} and {store.run_dir / 'events.jsonl'})")
-    targets, target_cells, poses, frames = read_truth(truth_log)
-    summary = summarize(sup, targets, target_cells, frames, start_unix[0] if start_unix else None)
+    targets, poses, frames = read_truth(truth_log)
+    summary = summarize(sup, targets, frames, start_unix[0] if start_unix else None)
     if opts.planner == "tigris-once":
         summary["planner"] = opts.planner
     summary["wall_clock"] = {"elapsed_s": round(time.monotonic() - wall0, 1), "speedup": opts.speedup}
