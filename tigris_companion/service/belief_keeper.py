@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -86,7 +87,7 @@ class BeliefKeeper:
         if newest is not None and (not self.entropy_track or newest - self.entropy_track[-1][0] >= ENTROPY_TRACK_S):
             self.entropy_track.append((newest, self.entropy_bits()))
 
-    def confirmed_targets(self, announced: list[ConfirmedTarget] = ()) -> list[ConfirmedTarget]:
+    def confirmed_targets(self, announced: Iterable[ConfirmedTarget] = ()) -> list[ConfirmedTarget]:
         """The belief's confirmed targets, one per `confirm_merge_m` cluster, leaving out `announced` ones."""
         obs = self.observations
         return confirmed_targets(self.belief, self.mission.origin.geo(), obs.confirm_threshold, obs.confirm_merge_m,
