@@ -368,13 +368,13 @@ def _expected_targets_problems(m: Mission) -> list[InputProblem]:
     from tigris_companion.belief.grid import prior_map  # the grid module imports this one
 
     prob = prior_map(m)[1]
-    total = float(prob.sum())
+    total, highest = float(prob.sum()), float(prob.max())
     key = "prior.expected_targets"
     if total <= 0:
         return [InputProblem(key, "the prior map is zero in every cell, so there is nothing to scale")]
-    peak = float(prob.max()) * wanted / total
+    peak = highest * wanted / total
     if peak >= 1:
-        limit = total / float(prob.max())
+        limit = total / highest
         return [InputProblem(key, f"{wanted:g} targets would give the map's highest cell P = {peak:.2f}; "
                                   f"this map's shape holds at most {limit:.3g}")]
     return []

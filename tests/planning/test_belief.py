@@ -118,8 +118,8 @@ def test_prior_grid_of_default_mission(default_mission):
 def test_prior_without_expected_targets_is_read_cell_by_cell(default_mission):
     """The paper's form: each map value is that cell's own probability, unscaled."""
     unscaled = default_mission.model_copy(update={"prior": default_mission.prior.model_copy(update={"expected_targets": None})})
-    p = BeliefGrid.from_mission(unscaled).prob
-    inside = BeliefGrid.from_mission(unscaled).inside
+    grid = BeliefGrid.from_mission(unscaled)
+    p, inside = grid.prob, grid.inside
     assert p[inside].min() == pytest.approx(0.02) and p[inside].max() == pytest.approx(0.45, abs=0.01)
     scaled = BeliefGrid.from_mission(default_mission).prob
     np.testing.assert_allclose(scaled[inside], p[inside] / p[inside].sum(), rtol=1e-9)
