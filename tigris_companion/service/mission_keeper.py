@@ -1,10 +1,13 @@
-"""Keeping the mission: upload and verify, re-verify after a link loss, and no AUTO over a mission we do not know."""
+"""Keeping the mission: upload and verify, re-verify after a link loss, and no AUTO over a mission we do not know.
+
+An upload's result is an `Outcome` (verified, or failed with or without a verified mission
+still on the vehicle); the supervisor makes the transition.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,14 +27,16 @@ from tigris_companion.service.journal import Journal
 from tigris_companion.service.replan import SEARCH_WINDOW_M, PathProgress, poses_along_items
 from tigris_companion.service.run_store import Restored
 from tigris_companion.service.settings import Settings, area_margin_m, safety_band_m
-from tigris_companion.service.states import Counters, State
+from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
 from tigris_companion.service.transit import outside_m
+from tigris_companion.service.transitions import Event, Outcome
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 log = logging.getLogger("tigris_companion.service")
 
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
+UPLOAD_EVENTS = (Event.UPLOAD_VERIFIED, Event.UPLOAD_FAILED_RETRY, Event.UPLOAD_FAILED_KEPT)  # `MissionKeeper.upload`
 PROGRESS_SLACK_M = 80.0  # progress may run this far ahead of the distance flown (cross-track, chords)
 
 
@@ -65,14 +70,13 @@ class MissionKeeper:
     """`active` is the verified mission on the vehicle (None: none, or one we no longer know)."""
 
     def __init__(self, settings: Settings, mission: Mission, journal: Journal, counters: Counters,
-                 telemetry: Telemetry, watch: VehicleWatch, to: Callable[[State, str], None]):
+                 telemetry: Telemetry, watch: VehicleWatch):
         self.settings = settings
         self.mission = mission
         self.journal = journal
         self.counters = counters
         self.telemetry = telemetry
         self.watch = watch
-        self.to = to
         self.active: ActiveMission | None = None
         self.last_mission_plan: Path | None = None  # the verified mission as a QGC .plan
 
@@ -86,13 +90,16 @@ class MissionKeeper:
 
     # --- upload -------------------------------------------------------------------------------
 
-    def upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> bool:
-        """UPLOADING: items, the checks, the upload with verification; SEARCHING and True once verified."""
+    def upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome:
+        """UPLOADING: items, the checks, the upload with verification.
+
+        UPLOAD_VERIFIED; or UPLOAD_FAILED_KEPT while a verified mission is still `active`, else
+        UPLOAD_FAILED_RETRY.
+        """
         st, d = session.state, self.watch.dialect
         plan_file = dataclasses.replace(plan_from_dict(doc, source="plan"), poses_enu=path)
         options = MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
                                  home_lon_deg=st.home_lon_deg)
-        self.to(State.UPLOADING, f"{len(path)} poses")
         control, link = self.settings.control, self.settings.link
         try:
             items = plan_to_items(plan_file, options)
@@ -109,7 +116,7 @@ class MissionKeeper:
             log.error("mission refused by the safety checks: %s", err)
             self.journal.event("upload_refused", error=str(err))
             self.journal.say("plan refused by safety checks", "error")
-            return False
+            return self._failed()
         except (MissionTransferError, CommandError, LinkError) as err:
             self.counters.upload_failures += 1
             holds = getattr(err, "vehicle_mission", None)
@@ -120,7 +127,7 @@ class MissionKeeper:
                 self.mission_lost(session, f"upload failed: {err}")  # we no longer know what the vehicle flies
             else:
                 self.journal.say("upload failed: old mission kept", "warning")
-            return False
+            return self._failed()
         self.counters.uploads += 1
         self.active = ActiveMission(items, path)
         self.last_mission_plan = self.journal.store.save_mission(
@@ -129,8 +136,12 @@ class MissionKeeper:
         self.telemetry.odometer.counting = True
         self.journal.event("uploaded", items=len(items), verified=report.verified, mode=report.mode,
                            stages_s=report.stage_s, notes=report.notes)
-        self.to(State.SEARCHING, f"{len(items)} items verified")
-        return True
+        return Outcome(Event.UPLOAD_VERIFIED, f"{len(items)} items verified")
+
+    def _failed(self) -> Outcome:
+        if self.active is None:
+            return Outcome(Event.UPLOAD_FAILED_RETRY, "retrying")
+        return Outcome(Event.UPLOAD_FAILED_KEPT, "keeping the last verified mission")
 
     def _safety_limits(self, session: VehicleSession) -> SafetyLimits:
         return limits_for_mission(self.mission, band_agl_m=safety_band_m(self.settings, self.mission),

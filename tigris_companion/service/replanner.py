@@ -2,6 +2,7 @@
 
 A plan is in one of three places (`Replanner.job`): none is being made (None), one waits for
 its retry time (`RetryAt`), or one is being made (`PendingPlan`, with the mission it starts from).
+What comes of a start or a plan is reported as an `Outcome`; the supervisor makes the transition.
 """
 
 from __future__ import annotations
@@ -22,12 +23,15 @@ from tigris_companion.service.mission_keeper import ActiveMission, MissionKeeper
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
 from tigris_companion.service.replan import ReplanPolicy, join_paths, lookahead_m
 from tigris_companion.service.settings import Settings
-from tigris_companion.service.states import Counters, State
+from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
+from tigris_companion.service.transitions import Event, Outcome
 
 log = logging.getLogger("tigris_companion.service")
 
 FIRST_PLAN_RETRY_S = 5.0  # after a failed first plan or upload, plan again after this long
+START_EVENTS = (Event.PLAN_SUBMITTED, Event.NO_BUDGET, Event.FINAL_LEG)  # what `Replanner.start` reports
+POLL_EVENTS = (*START_EVENTS, Event.BUDGET_SPENT, Event.PLAN_FAILED_RETRY, Event.PLAN_FAILED_KEPT)  # and `poll`
 
 
 @dataclass(frozen=True)
@@ -76,7 +80,7 @@ class Replanner:
 
     def __init__(self, settings: Settings, mission: Mission, journal: Journal, counters: Counters,
                  telemetry: Telemetry, beliefs: BeliefKeeper, keeper: MissionKeeper, worker: PlannerWorker,
-                 seed: int, clock: Callable[[], float], to: Callable[[State, str], None]):
+                 seed: int, clock: Callable[[], float]):
         self.settings = settings
         self.mission = mission
         self.journal = journal
@@ -87,7 +91,6 @@ class Replanner:
         self.worker = worker
         self.seed = seed
         self.clock = clock
-        self.to = to
         self.job: PendingPlan | RetryAt | None = None
         self.mark = PlanMark(None, beliefs.prior_entropy_bits, 0)
         self.final_leg = False  # the budget left is the current mission's: no more replans
@@ -125,13 +128,17 @@ class Replanner:
                                detections_since=self.beliefs.likely_targets() - self.mark.likely_targets,
                                entropy_drop_bits=self.mark.entropy_bits - self.beliefs.entropy_bits())
 
-    def start(self, state: State, why: str) -> None:
-        """Submit a plan from where the aircraft will be once the new mission takes effect, and go to `state`."""
+    def start(self, why: str) -> Outcome | None:
+        """Submit a plan from where the aircraft will be once the new mission takes effect (PLAN_SUBMITTED, with `why`).
+
+        NO_BUDGET or FINAL_LEG when too little budget is left for one edge; None when nothing
+        starts (a plan is being made, no pose yet, or the final leg already flown out).
+        """
         if isinstance(self.job, PendingPlan):
-            return
+            return None
         pose = self.telemetry.history.latest()
         if pose is None:
-            return
+            return None
         rs, vehicle, active = self.settings.replanning, self.mission.vehicle, self.keeper.active
         start = np.array([pose.east_m, pose.north_m, pose.up_m, pose.yaw_rad])
         ahead, committed_m = None, 0.0
@@ -146,11 +153,11 @@ class Replanner:
         budget = self.remaining_budget_m - committed_m
         if budget < self.mission.planner.extend_distance_m / 5:
             if active is None:
-                self.to(State.FINISHING, "no budget to plan with")
-            elif not self.final_leg:
-                self.final_leg = True  # too little budget after the committed path: fly the mission out
-                self.to(State.SEARCHING, "final leg: no more replans")
-            return
+                return Outcome(Event.NO_BUDGET, "no budget to plan with")
+            if self.final_leg:
+                return None
+            self.final_leg = True  # too little budget after the committed path: fly the mission out
+            return Outcome(Event.FINAL_LEG, "final leg: no more replans")
         request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
                               rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
                               rs.planning_time_s, rs.reuse_tree)
@@ -164,20 +171,23 @@ class Replanner:
         self.job = PendingPlan(future, request, active, ahead)
         self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.entropy_bits(),
                              self.beliefs.likely_targets())
-        self.to(state, why)
+        return Outcome(Event.PLAN_SUBMITTED, why)
 
-    def poll(self, state: State) -> ReadyPlan | None:
-        """PLANNING / REPLANNING: the plan once it is back (None meanwhile, or after a failure handled here)."""
+    def poll(self) -> ReadyPlan | Outcome | None:
+        """PLANNING / REPLANNING: the plan once it is back, what came of it otherwise, or None meanwhile.
+
+        A plan due for its retry is started (`start`'s outcome); BUDGET_SPENT drops a plan whose
+        budget ran out while it was made; a failed plan is PLAN_FAILED_RETRY or PLAN_FAILED_KEPT.
+        """
         job = self.job
         if not isinstance(job, PendingPlan):
             if job is None or self.clock() >= job.at_s:
-                self.start(state, "retry")
+                return self.start("retry")
             return None
         if self.remaining_budget_m <= 0:  # spent while the plan was being made: it has nothing left to fly
             self.job = None
             self.journal.event("plan_dropped", why="budget spent while planning")
-            self.to(State.FINISHING, "budget spent")
-            return None
+            return Outcome(Event.BUDGET_SPENT, "budget spent")
         if not job.future.done():
             return None
         self.job = None
@@ -186,17 +196,13 @@ class Replanner:
         except Exception as err:  # the worker died or the planner failed: keep flying what we have
             log.error("planning failed: %s", err)
             self.journal.event("plan_failed", error=repr(err))
-            self._after_failed_plan()
-            return None
+            return self._after_failed_plan()
         if len(plan.poses_enu) < 2:  # no edge: no budget for one, or a start the tree cannot extend
             start = [round(v, 1) for v in job.request.start]
             log.warning("the plan has no edge (budget %.0f m from %s)", job.request.budget_m, start)
             self.journal.event("plan_empty", budget_m=round(job.request.budget_m, 1), start=list(job.request.start))
-            self._after_failed_plan()
-            return None
+            return self._after_failed_plan()
         self.counters.plans += 1
-        if state is State.REPLANNING:
-            self.counters.replans += 1
         self.plans.append(plan.poses_enu)
         doc = plan_json(plan, problem_for(job.request), "prior.npy", str(self.settings.mission_path))
         self.journal.store.save_plan(doc)
@@ -206,18 +212,14 @@ class Replanner:
                            reused_nodes=plan.reused_nodes, committed_poses=len(committed))
         return ReadyPlan(doc, join_paths(committed, plan.poses_enu))
 
-    def _after_failed_plan(self) -> None:
+    def _after_failed_plan(self) -> Outcome:
         """Keep flying the verified mission, or plan again in a while (the aircraft will have moved)."""
         self.counters.plan_failures += 1
         if self.keeper.active is None:
-            self.job = RetryAt(self.clock() + FIRST_PLAN_RETRY_S)
-        else:
-            self.to(State.SEARCHING, "keeping the last verified mission")
+            self.retry_later()
+            return Outcome(Event.PLAN_FAILED_RETRY)
+        return Outcome(Event.PLAN_FAILED_KEPT, "keeping the last verified mission")
 
-    def after_failed_upload(self) -> None:
-        """Keep flying the verified mission, or plan again in a while."""
-        if self.keeper.active is None:
-            self.to(State.PLANNING, "retrying")
-            self.job = RetryAt(self.clock() + FIRST_PLAN_RETRY_S)
-        else:
-            self.to(State.SEARCHING, "keeping the last verified mission")
+    def retry_later(self) -> None:
+        """No plan now: the next one starts FIRST_PLAN_RETRY_S from now."""
+        self.job = RetryAt(self.clock() + FIRST_PLAN_RETRY_S)

@@ -1,16 +1,16 @@
 """The companion service's lifecycle: connect, plan, upload, search, replan, finish.
 
-States (every transition is logged, written to the event log and announced as STATUSTEXT):
-
-CONNECTING -> WAITING_FOR_VEHICLE -> PLANNING -> UPLOADING -> SEARCHING <-> REPLANNING
-                                                                 |
-                                                             FINISHING -> DONE
+The normal flight: CONNECTING -> WAITING_FOR_VEHICLE -> PLANNING -> UPLOADING -> SEARCHING <->
+REPLANNING -> FINISHING -> DONE. Every transition is one row of `transitions.TRANSITIONS`,
+looked up here and nowhere else (`_apply`), then logged, written to the event log and
+announced as STATUSTEXT.
 
 `Supervisor` is the loop and the state; each job is a part with its own data (docs/service.md,
 "Inside the service"): `VehicleWatch` (who the vehicle is, the link, operator control, the
 autopilot's limits), `MissionKeeper` (upload, verify, re-verify, no AUTO over an unknown mission,
 the end action), `BeliefKeeper` (frames into the belief, confirmed targets, snapshots) and
-`Replanner` (triggers, the plan in its worker process, retries, the final leg). The loop never
+`Replanner` (triggers, the plan in its worker process, retries, the final leg). The parts report
+outcomes and never change the state. The loop never
 blocks on planning; nothing the vehicle or the planner does ends it; an unexpected error does,
 as `ServiceFailure` (exit 1, restarted by systemd).
 """
@@ -29,11 +29,12 @@ from tigris_companion.service.notify import Notifier
 from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.ports import Ports
 from tigris_companion.service.pose_history import PoseHistory
-from tigris_companion.service.replanner import Replanner
+from tigris_companion.service.replanner import ReadyPlan, Replanner
 from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings
 from tigris_companion.service.states import IN_SEARCH, Counters, ServiceFailure, State
 from tigris_companion.service.telemetry import Odometer, Telemetry
+from tigris_companion.service.transitions import Event, Outcome, next_state
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 __all__ = ["LOOP_WAIT_S", "ServiceFailure", "State", "Supervisor"]
@@ -64,11 +65,10 @@ class Supervisor:
         self.ports: Ports | None = None  # `open()` opens them
         self.watch = VehicleWatch(settings.link, mission, self.journal, self.counters, clock)
         self.beliefs = BeliefKeeper(mission, settings.observations, self.journal, self.counters)
-        self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch,
-                                    self._to)
+        self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch)
         worker = worker or PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
         self.planner = Replanner(settings, mission, self.journal, self.counters, self.telemetry, self.beliefs,
-                                 self.keeper, worker, mission.planner.seed if seed is None else seed, clock, self._to)
+                                 self.keeper, worker, mission.planner.seed if seed is None else seed, clock)
         if restored is not None:  # an interrupted run carries on (re-verified once the vehicle is known)
             self._restore(restored)
 
@@ -112,7 +112,7 @@ class Supervisor:
         """The main loop; returns the final state (DONE, or where a stop request found it)."""
         if self.ports is None:
             self.open()
-        self._to(State.WAITING_FOR_VEHICLE, f"link {self.settings.link.url}")
+        self._apply(Outcome(Event.LINK_OPENED, f"link {self.settings.link.url}"))
         while self.state is not State.DONE:
             if self.stop_requested():
                 self.journal.event("stop", state=self.state.value)
@@ -130,7 +130,7 @@ class Supervisor:
 
     def finish(self, why: str) -> None:
         """End the search now with the configured end action."""
-        self._to(State.FINISHING, why)
+        self._apply(Outcome(Event.FINISH_REQUESTED, why))
 
     # --- one pass of the loop -----------------------------------------------------------------
 
@@ -141,8 +141,8 @@ class Supervisor:
             self._reverify()
         self.beliefs.fold(self.ports.feed, self.history)
         in_search, verified = self.state in IN_SEARCH, self.keeper.active is not None
-        if self.watch.operator_released(session, in_search=in_search, verified=verified):
-            self.planner.start(State.REPLANNING, "back in AUTO")
+        if self.watch.operator_released(session, in_search=in_search, verified=verified) and in_search:
+            self._start_plan("back in AUTO")  # (in FINISHING the end action comes first)
         self.journal.announce_store_health()
         self.journal.announcer.flush()
         handler = {State.WAITING_FOR_VEHICLE: self._waiting, State.PLANNING: self._planning,
@@ -154,18 +154,25 @@ class Supervisor:
         # Healthy means this loop runs: a lost link is the radio's problem, and a restart would not mend it.
         self.notifier.alive(self.clock())
 
-    def _to(self, state: State, why: str = "") -> None:
+    def _apply(self, outcome: Outcome) -> None:
+        """The one transition: the table's next state for (state, event), announced with the outcome's why."""
+        state, why = next_state(self.state, outcome.event), outcome.why
         if state is self.state and not why:
             return
         log.info("%s -> %s%s", self.state.value, state.value, f" ({why})" if why else "")
-        self.journal.event("state", previous=self.state.value, state=state.value, why=why)
+        self.journal.event("state", previous=self.state.value, state=state.value, why=why, on=outcome.event.name)
         self.state = state
         self.journal.say(state.value if not why else f"{state.value} {why}")
         self.notifier.status(f"{state.value}{': ' + why if why else ''}")
 
+    def _start_plan(self, why: str) -> None:
+        outcome = self.planner.start(why)
+        if outcome is not None:
+            self._apply(outcome)
+
     def _reverify(self) -> None:
         if not self.keeper.reverify(self.session):
-            self.planner.start(State.REPLANNING, "mission changed on the vehicle")
+            self._start_plan("mission changed on the vehicle")
 
     def _waiting(self) -> None:
         """The vehicle known, the planner warm (READY=1 once), the autopilot's limits allowing the mission."""
@@ -181,46 +188,57 @@ class Supervisor:
         if not self.watch.limits.allows(self.session, self.watch.dialect):
             return
         if self.keeper.active is not None:  # restored after a restart
-            self._to(State.SEARCHING, "resuming the restored mission")
+            self._apply(Outcome(Event.MISSION_RESTORED, "resuming the restored mission"))
             self._reverify()
         else:
-            self.planner.start(State.PLANNING, "first plan")
+            self._start_plan("first plan")
 
     def _planning(self) -> None:
-        ready = self.planner.poll(self.state)
-        if ready is None:
+        got = self.planner.poll()
+        if not isinstance(got, ReadyPlan):
+            if got is not None:
+                self._apply(got)
             return
+        if self.state is State.REPLANNING:
+            self.counters.replans += 1
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
-            self._to(State.SEARCHING, "operator has control: plan kept, not uploaded")
-        elif not self.keeper.upload(self.session, ready.doc, ready.path):
-            self.planner.after_failed_upload()
+            self._apply(Outcome(Event.PLAN_KEPT, "operator has control: plan kept, not uploaded"))
+            return
+        self._apply(Outcome(Event.PLAN_READY, f"{len(got.path)} poses"))
+        self._uploading(got)
+
+    def _uploading(self, ready: ReadyPlan) -> None:
+        outcome = self.keeper.upload(self.session, ready.doc, ready.path)
+        if outcome.event is Event.UPLOAD_FAILED_RETRY:
+            self.planner.retry_later()
+        self._apply(outcome)
 
     def _searching(self) -> None:
         active = self.keeper.active
         if active is None:
-            self.planner.start(State.REPLANNING, "no verified mission")
+            self._start_plan("no verified mission")
             return
         active.track(self.history.latest(), self.odometer.flown_m)
         if self.keeper.reverify_due(self.session):
             self._reverify()
             return
         if self.planner.remaining_budget_m <= 0:
-            self._to(State.FINISHING, "budget spent")
+            self._apply(Outcome(Event.BUDGET_SPENT, "budget spent"))
             return
         if active.flown and active.progress.length_m > 0:
-            self._to(State.FINISHING, "mission flown")
+            self._apply(Outcome(Event.MISSION_FLOWN, "mission flown"))
             return
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
         why = self.planner.due()
         if why is not None:
-            self.planner.start(State.REPLANNING, why)
+            self._start_plan(why)
 
     def _finishing(self) -> None:
         self.keeper.end_action(self.session)
         action, flown_m = self.settings.control.end_action, self.odometer.flown_m
         self.journal.event("finished", action=action, flown_m=round(flown_m, 1))
-        self._to(State.DONE, f"{action} after {flown_m:.0f} m")
+        self._apply(Outcome(Event.END_ACTION_DONE, f"{action} after {flown_m:.0f} m"))
 
     def _restore(self, r: Restored) -> None:
         """Carry on an interrupted run: belief, acknowledged frames, budget, verified mission."""
