@@ -11,6 +11,11 @@ error; for mission errors ``vehicle_mission`` says whether the vehicle holds the
 the old one, or an unknown mix. When the outcome of an upload is unknown and the link still
 works, the mission is downloaded to settle it: a lost final ACK with an exact read-back counts
 as uploaded.
+
+Each operation is a procedure (``autopilot/procedure.py``): ``upload``, ``download``,
+``set_current_item`` and ``set_mode`` yield their protocol machines, so the service steps them
+from its loop; ``upload_mission``, ``download_mission``, ``command_current_item`` and
+``set_auto_mode`` run them to their end for the CLI.
 """
 
 from __future__ import annotations
@@ -18,13 +23,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from tigris_companion.autopilot.command_protocol import CommandTimeouts
-from tigris_companion.autopilot.dialect import Dialect, dialect
+from tigris_companion.autopilot.command_protocol import CommandTimeouts, CommandTransaction
+from tigris_companion.autopilot.dialect import Dialect, ModeRequest, dialect
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, VehicleMission
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavResult
-from tigris_companion.autopilot.messages import MissionItem
+from tigris_companion.autopilot.messages import MissionItem, msg
 from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionUploader, Timeouts
+from tigris_companion.autopilot.procedure import Await, Procedure, run
 from tigris_companion.autopilot.session import VehicleSession
 
 
@@ -57,18 +63,15 @@ class UploadReport:
     notes: list[str] = field(default_factory=list)
 
 
-def _download(session: VehicleSession, timeouts: Timeouts, deadline_s: float) -> MissionDownloader:
-    return session.run(
-        MissionDownloader(target_system=session.target_system, target_component=session.target_component,
-                          timeouts=timeouts),
-        deadline_s=deadline_s,
-    )
+def _downloader(session: VehicleSession, timeouts: Timeouts) -> MissionDownloader:
+    return MissionDownloader(target_system=session.target_system, target_component=session.target_component,
+                             timeouts=timeouts)
 
 
-def download_mission(session: VehicleSession, *, timeouts: Timeouts = Timeouts(), timeout_s: float = 60.0) -> list[MissionItem]:
+def download(session: VehicleSession, *, timeouts: Timeouts = Timeouts()) -> Procedure[list[MissionItem]]:
     """The vehicle's mission; MissionTransferError on failure."""
     try:
-        down = _download(session, timeouts, session.clock() + timeout_s)
+        down = yield _downloader(session, timeouts)
     except LinkError as err:
         raise MissionTransferError("download", f"link: {err.reason}") from err
     if down.error is not None:
@@ -76,11 +79,16 @@ def download_mission(session: VehicleSession, *, timeouts: Timeouts = Timeouts()
     return down.items
 
 
+def download_mission(session: VehicleSession, *, timeouts: Timeouts = Timeouts(), timeout_s: float = 60.0) -> list[MissionItem]:
+    """``download`` run to its end."""
+    return run(session, download(session, timeouts=timeouts), deadline_s=session.clock() + timeout_s)
+
+
 def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTransferError, model: Dialect,
-            timeouts: Timeouts, deadline_s: float) -> MissionTransferError | None:
+            timeouts: Timeouts) -> Procedure[MissionTransferError | None]:
     """Download after an unclear failure: None if the vehicle provably holds ``items``."""
     try:
-        down = _download(session, timeouts, deadline_s)
+        down = yield _downloader(session, timeouts)
     except LinkError:
         return error
     if down.error is not None:
@@ -97,7 +105,7 @@ def _abandoned(err: MissionTransferError) -> bool:
 
 
 def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect, config: UploadConfig,
-              deadline_s: float, report: UploadReport, progress: Callable[[str], None]) -> MissionUploader:
+              report: UploadReport, progress: Callable[[str], None]) -> Procedure[MissionUploader]:
     """MISSION_COUNT ... MISSION_ACK; a transfer the vehicle abandoned is started again (a MAVSDK
     server gives up without an ACK after 5 requests for one item, ArduPilot with
     OPERATION_CANCELLED after 8 s without an item)."""
@@ -109,7 +117,7 @@ def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect,
                                    target_component=session.target_component, timeouts=config.timeouts,
                                    dialect=model)
         try:
-            session.run(uploader, deadline_s=deadline_s)
+            yield uploader
         except LinkError as err:
             holds = VehicleMission.OLD if uploader.requests_seen == 0 and attempt == 1 else VehicleMission.UNKNOWN
             raise MissionTransferError("items" if uploader.requests_seen else "count", f"link: {err.reason}",
@@ -122,17 +130,11 @@ def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect,
         progress(f"upload: {err.reason}; starting the transfer again ({attempt + 1} of {config.transfer_attempts})")
 
 
-def upload_mission(
-    session: VehicleSession,
-    items: list[MissionItem],
-    *,
-    kind: str | Dialect,
-    config: UploadConfig = UploadConfig(),
-    progress: Callable[[str], None] = lambda line: None,
-) -> UploadReport:
+def upload(session: VehicleSession, items: list[MissionItem], *, kind: str | Dialect,
+           config: UploadConfig = UploadConfig(),
+           progress: Callable[[str], None] = lambda line: None) -> Procedure[UploadReport]:
     """Upload, verify, set current, set mode (see the module docstring). ``kind`` names the dialect."""
     clock = session.clock
-    deadline = clock() + config.timeout_s
     model = dialect(kind)
     report = UploadReport(items=len(items))
     mode_at_start = session.state.custom_mode
@@ -140,13 +142,13 @@ def upload_mission(
     # 1. upload
     t0 = clock()
     progress(f"upload: sending {len(items)} items")
-    uploader = _transfer(session, items, model, config, deadline, report, progress)
+    uploader = yield from _transfer(session, items, model, config, report, progress)
     report.stage_s["upload"] = clock() - t0
     if uploader.error is not None:
         err = uploader.error
         if err.stage == "ack" and not session.link_lost():
             progress(f"upload: {err.reason}; reading the mission back to see what the vehicle holds")
-            settled = _settle(session, items, err, model, config.timeouts, deadline)
+            settled = yield from _settle(session, items, err, model, config.timeouts)
             if settled is not None:
                 raise settled from None
             report.notes.append("final MISSION_ACK lost; the read-back proves the vehicle holds the new mission")
@@ -162,7 +164,7 @@ def upload_mission(
     if config.verify and not report.verified:
         t0 = clock()
         try:
-            down = _download(session, config.timeouts, deadline)
+            down = yield _downloader(session, config.timeouts)
         except LinkError as err:
             raise MissionTransferError("verify", f"link: {err.reason}", vehicle_mission=VehicleMission.UNKNOWN) from err
         if down.error is not None:
@@ -180,8 +182,8 @@ def upload_mission(
     # 3. set current
     if config.set_current is not None:
         t0 = clock()
-        report.current_seq = command_current_item(session, config.set_current, config.command_timeouts, deadline,
-                                                  reported_up_to=next_nav_seq(items, config.set_current))
+        report.current_seq = yield from set_current_item(session, config.set_current, config.command_timeouts,
+                                                         reported_up_to=next_nav_seq(items, config.set_current))
         report.stage_s["set_current"] = clock() - t0
         progress(f"set current: MISSION_CURRENT = {report.current_seq}")
 
@@ -193,13 +195,21 @@ def upload_mission(
     elif config.set_auto:
         t0 = clock()
         try:
-            report.mode = set_auto_mode(session, model, config.command_timeouts, deadline)
+            report.mode = yield from set_mode(session, model.auto_mode, config.command_timeouts)
         except CommandError as err:
             raise CommandError(err.command, err.stage, f"{err.reason} (the vehicle holds the new, verified "
                                f"mission; only the mode change failed)", result=err.result) from err
         report.stage_s["mode"] = clock() - t0
         progress(f"mode: {report.mode} confirmed by HEARTBEAT")
     return report
+
+
+def upload_mission(session: VehicleSession, items: list[MissionItem], *, kind: str | Dialect,
+                   config: UploadConfig = UploadConfig(),
+                   progress: Callable[[str], None] = lambda line: None) -> UploadReport:
+    """``upload`` run to its end, within ``config.timeout_s``."""
+    return run(session, upload(session, items, kind=kind, config=config, progress=progress),
+               deadline_s=session.clock() + config.timeout_s)
 
 
 def _switched_by_someone_else(session: VehicleSession, model: Dialect, mode_at_start: int | None) -> bool:
@@ -216,8 +226,8 @@ def next_nav_seq(items: list[MissionItem], seq: int) -> int:
     return next((i.seq for i in items if i.seq >= seq and i.command < NAV_COMMAND_LAST), seq)
 
 
-def command_current_item(session: VehicleSession, seq: int, timeouts: CommandTimeouts, deadline_s: float,
-                         reported_up_to: int | None = None) -> int:
+def set_current_item(session: VehicleSession, seq: int, timeouts: CommandTimeouts,
+                     reported_up_to: int | None = None) -> Procedure[int]:
     """Make ``seq`` current; confirmed by MISSION_CURRENT. MissionTransferError on failure.
 
     A vehicle in AUTO runs DO items at once and reports the NAV item after them (ArduPilot does),
@@ -229,19 +239,19 @@ def command_current_item(session: VehicleSession, seq: int, timeouts: CommandTim
         return m.name == "MISSION_CURRENT" and seq <= int(m["seq"]) <= highest
 
     try:
-        txn = session.command(MavCmd.DO_SET_MISSION_CURRENT, (seq,), confirm=confirmed, require_ack=True,
-                              timeouts=timeouts, deadline_s=deadline_s)
+        txn = yield session.transaction(MavCmd.DO_SET_MISSION_CURRENT, (seq,), confirm=confirmed, require_ack=True,
+                                        timeouts=timeouts)
         if txn.succeeded:
             return seq
         if txn.result not in (None, MavResult.UNSUPPORTED):
             raise MissionTransferError("set_current", txn.error.reason, seq=seq, result=txn.error.result,
                                        vehicle_mission=VehicleMission.NEW)
         # fallback for autopilots without the command: the MISSION_SET_CURRENT message
-        for _ in range(timeouts.retries + 1):
-            session.link.send("MISSION_SET_CURRENT", target_system=session.target_system,
-                              target_component=session.target_component, seq=seq)
-            if session.wait_for(confirmed, timeouts.ack_s) is not None:
-                return seq
+        fallback = msg("MISSION_SET_CURRENT", target_system=session.target_system,
+                       target_component=session.target_component, seq=seq)
+        waited = yield Await(fallback, confirmed, period_s=timeouts.ack_s, attempts=timeouts.retries + 1)
+        if waited.matched is not None:
+            return seq
     except LinkError as err:
         raise MissionTransferError("set_current", f"link: {err.reason}", seq=seq,
                                    vehicle_mission=VehicleMission.NEW) from err
@@ -249,18 +259,28 @@ def command_current_item(session: VehicleSession, seq: int, timeouts: CommandTim
                                vehicle_mission=VehicleMission.NEW)
 
 
-def set_auto_mode(session: VehicleSession, kind: str | Dialect, timeouts: CommandTimeouts, deadline_s: float) -> str:
-    """Switch to AUTO; confirmed by the HEARTBEAT's custom_mode. CommandError on failure."""
-    request = dialect(kind).auto_mode
+def command_current_item(session: VehicleSession, seq: int, timeouts: CommandTimeouts, deadline_s: float,
+                         reported_up_to: int | None = None) -> int:
+    """``set_current_item`` run to its end."""
+    return run(session, set_current_item(session, seq, timeouts, reported_up_to), deadline_s=deadline_s)
+
+
+def set_mode(session: VehicleSession, request: ModeRequest, timeouts: CommandTimeouts) -> Procedure[str]:
+    """Switch to ``request``'s mode; confirmed by the HEARTBEAT's custom_mode. CommandError on failure."""
 
     def confirmed(m) -> bool:
         return m.name == "HEARTBEAT" and int(m["custom_mode"]) == request.custom_mode
 
     try:
-        txn = session.command(MavCmd.DO_SET_MODE, request.params, confirm=confirmed, timeouts=timeouts,
-                              deadline_s=deadline_s)
+        txn: CommandTransaction = yield session.transaction(MavCmd.DO_SET_MODE, request.params, confirm=confirmed,
+                                                            timeouts=timeouts)
     except LinkError as err:
         raise CommandError("MAV_CMD_DO_SET_MODE", "link", err.reason) from err
     if txn.error is not None:
         raise txn.error
     return request.name
+
+
+def set_auto_mode(session: VehicleSession, kind: str | Dialect, timeouts: CommandTimeouts, deadline_s: float) -> str:
+    """``set_mode`` to AUTO, run to its end."""
+    return run(session, set_mode(session, dialect(kind).auto_mode, timeouts), deadline_s=deadline_s)

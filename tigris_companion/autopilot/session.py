@@ -130,13 +130,18 @@ class VehicleSession:
                 raise LinkError(self.link.url, f"vehicle silent for more than {self.link_timeout_s:g} s")
         return machine
 
+    def transaction(self, command: int, params=(), *, confirm=None, require_ack=False,
+                    timeouts=CommandTimeouts()) -> CommandTransaction:
+        """A COMMAND_LONG transaction to the vehicle, not yet started."""
+        return CommandTransaction(command, params, target_system=self.target_system,
+                                  target_component=self.target_component, confirm=confirm,
+                                  require_ack=require_ack, timeouts=timeouts)
+
     def command(self, command: int, params=(), *, confirm=None, require_ack=False, timeouts=CommandTimeouts(),
                 deadline_s=None):
         """Run one COMMAND_LONG transaction; returns the finished CommandTransaction."""
-        txn = CommandTransaction(command, params, target_system=self.target_system,
-                                 target_component=self.target_component, confirm=confirm,
-                                 require_ack=require_ack, timeouts=timeouts)
-        return self.run(txn, deadline_s=deadline_s)
+        return self.run(self.transaction(command, params, confirm=confirm, require_ack=require_ack,
+                                         timeouts=timeouts), deadline_s=deadline_s)
 
     def request_streams(self, rates_hz: dict[int, float] = DEFAULT_RATES_HZ) -> str:
         """MAV_CMD_SET_MESSAGE_INTERVAL per message; REQUEST_DATA_STREAM if refused or unanswered.
