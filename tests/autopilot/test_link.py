@@ -183,7 +183,8 @@ def test_stream_bogus_header_does_not_hold_back_real_frames():
 def test_framer_recovers_every_frame_from_a_chunked_stream_with_garbage(data):
     """Property: frames interleaved with random garbage and cut into random chunks all come
     out, in order (a stream, fed as it would arrive)."""
-    from tigris_companion.autopilot.link import LinkCounters, _dialect, _Framer
+    from tigris_companion.autopilot.framing import _Framer, new_decoder
+    from tigris_companion.autopilot.link_counters import LinkCounters
 
     frames = [_frame(mavlink.MAVLink_heartbeat_message(1, 3, 0, k, 4, 3)) for k in range(8)]
     stream = bytearray()
@@ -192,8 +193,7 @@ def test_framer_recovers_every_frame_from_a_chunked_stream_with_garbage(data):
         stream += f
     cuts = sorted(data.draw(st.lists(st.integers(0, len(stream)), max_size=10)))
     framer, counters = _Framer(), LinkCounters()
-    decoder = _dialect.MAVLink(None)
-    decoder.robust_parsing = True
+    decoder = new_decoder()
     got = []
     for a, b in zip([0, *cuts], [*cuts, len(stream)]):
         got += framer.feed(bytes(stream[a:b]), decoder, counters, now_s=0.0)
@@ -206,11 +206,11 @@ def test_framer_recovers_every_frame_from_a_chunked_stream_with_garbage(data):
 def test_a_bogus_header_of_an_unknown_id_does_not_swallow_the_next_frame():
     """Found by the property test above: garbage b'\\xfd\\x00\\x00' right before a frame decodes
     (robust parsing) as a 12-byte message of an unknown id, whose CRC cannot be checked."""
-    from tigris_companion.autopilot.link import LinkCounters, _dialect, _Framer
+    from tigris_companion.autopilot.framing import _Framer, new_decoder
+    from tigris_companion.autopilot.link_counters import LinkCounters
 
     frame = _frame(mavlink.MAVLink_heartbeat_message(1, 3, 0, 7, 4, 3))
     framer, counters = _Framer(), LinkCounters()
-    decoder = _dialect.MAVLink(None)
-    decoder.robust_parsing = True
+    decoder = new_decoder()
     got = framer.feed(b"\xfd\x00\x00" + frame, decoder, counters, now_s=0.0)
     assert [m.custom_mode for m in got] == [7]

@@ -18,8 +18,10 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tigris_companion.access import AddressRule
-from tigris_companion.autopilot.link import _MAX_BAD_CANDIDATES, _MAX_DATAGRAMS_PER_PUMP, Link
+from tigris_companion.autopilot.framing import _MAX_BAD_CANDIDATES
+from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.autopilot.transports import _MAX_DATAGRAMS_PER_PUMP
 
 KEY = bytes(range(1, 33))
 AUTO, MANUAL = 10, 0
