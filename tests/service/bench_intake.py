@@ -22,7 +22,8 @@ from tigris_companion.belief.frame_update import Detection, Pose, apply_frame
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import load_mission
-from tigris_companion.service.observations import PosedFrame, parse_frame
+from tigris_companion.feed.wire import parse_frame
+from tigris_companion.service.observations import PosedFrame
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.run_store import RunStore
 

@@ -11,7 +11,7 @@ import pytest
 
 from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.errors import ConfigError, ExitCode
-from tigris_companion.service.observations import DropReason, open_datagram, parse_frame
+from tigris_companion.feed.wire import DropReason, open_datagram, parse_frame
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 

@@ -19,8 +19,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from tigris_companion.config import load_mission
+from tigris_companion.feed.wire import DropReason
 from tigris_companion.free_ports import free_udp_ports
-from tigris_companion.service.observations import DropReason
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor

@@ -11,18 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tigris_companion.access import AddressRule
-from tigris_companion.service.observations import (
-    BAD_TAGS_TO_BLOCK,
-    BLOCK_S,
-    MAX_DETECTIONS,
-    DropReason,
-    FeedPolicy,
-    Frame,
-    ObservationFeed,
-    Rejected,
-    parse_frame,
-    sign_datagram,
-)
+from tigris_companion.feed.wire import MAX_DETECTIONS, DropReason, Frame, Rejected, parse_frame, sign_datagram
+from tigris_companion.service.observations import BAD_TAGS_TO_BLOCK, BLOCK_S, FeedPolicy, ObservationFeed
 from tests.service.test_observations import T0, Clock, doc_example, frame_bytes, message, poll_until, raw, telemetry
 from tests.service.test_observations import history  # noqa: F401  (a fixture)
 

@@ -13,15 +13,9 @@ from pathlib import Path
 import pytest
 
 from tigris_companion.belief.frame_update import Detection
+from tigris_companion.feed.wire import DropReason, Frame, Rejected, parse_frame
 from tigris_companion.geo import Origin
-from tigris_companion.service.observations import (
-    DropReason,
-    Frame,
-    ObservationFeed,
-    PosedFrame,
-    Rejected,
-    parse_frame,
-)
+from tigris_companion.service.observations import ObservationFeed, PosedFrame
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.sitl.runner import frame_json
 from tigris_companion.sitl.world import SimulatedDetection

@@ -1,7 +1,8 @@
 """One camera frame into the belief grid (pure numpy; updates the grid in place).
 
 The inputs are pure values: the `Pose` the vehicle had at the capture time and the frame's
-`Detection`s (the service's observation feed parses and poses them, `service/observations.py`).
+`Detection`s (the observation feed parses them, `feed/wire.py`; the service poses them,
+`service/observations.py`).
 Given the vehicle pose and attitude at the capture time:
 1. the footprint: the cells whose centres the image covers within the sensor cutoff, each at
    its slant range (`Coverage.frame`);

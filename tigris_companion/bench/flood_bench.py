@@ -48,8 +48,9 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
+from tigris_companion.feed.wire import Frame
 from tigris_companion.free_ports import free_udp_ports
-from tigris_companion.service.observations import FeedPolicy, Frame, ObservationFeed
+from tigris_companion.service.observations import FeedPolicy, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.supervisor import LOOP_WAIT_S
 from tigris_companion.service.telemetry import Odometer, Telemetry

@@ -11,10 +11,11 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.config import Mission
+from tigris_companion.feed.wire import DropReason
 from tigris_companion.belief.frame_update import apply_frame
 from tigris_companion.service.confirmed import ConfirmedTarget, confirmed_targets
 from tigris_companion.service.journal import Journal
-from tigris_companion.service.observations import DropReason, ObservationFeed, replayable
+from tigris_companion.service.observations import ObservationFeed, replayable
 from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.run_store import Restored
 from tigris_companion.service.settings import ObservationSettings

@@ -1,90 +1,47 @@
-"""The observation feed: camera frames as JSON datagrams (docs/observation-feed.md, version 1).
+"""The observation feed's receiver in the service: the socket, its access checks and pose matching.
 
-`parse_frame(datagram)` is a strict, pure parser: it returns a `Frame` or a `Rejected` with a
-`DropReason`, and never raises on any bytes (sizes, integer digits and nesting are bounded).
-`ObservationFeed` owns the non-blocking UDP socket: `poll(history)` drains it within a budget
-(datagrams and time per call), checks the `FeedPolicy` (source allowlist, HMAC tag, camera
-allowlist, replay window), parses, drops repeats, poses each frame from the `PoseHistory` and
-returns the frames ready for the belief, oldest capture first. A frame later than the newest
-telemetry (but by less than the pose gap) waits, at most `pending_timeout_s`, for the telemetry
-that brackets it, in its source's own queue: each source address has a quota, so one flooding
-source cannot push the others' frames out. Every drop is counted by reason (`counters`) and
-logged, at most one line per reason every `log_interval_s`, so a flood cannot flood the journal.
+The datagram format (`parse_frame`, `Frame`, the tag) is feed/wire.py; the repeats and the
+per-source queues are service/feed_queues.py. `ObservationFeed` owns the non-blocking UDP socket:
+`poll(history)` drains it within a budget (datagrams and time per call), checks the `FeedPolicy`
+(source allowlist, HMAC tag, camera allowlist, replay window), parses, drops repeats, poses each
+frame from the `PoseHistory` and returns the frames ready for the belief, oldest capture first. A
+frame later than the newest telemetry (but by less than the pose gap) waits, at most
+`pending_timeout_s`, for the telemetry that brackets it, in its source's own queue: each source
+address has a quota, so one flooding source cannot push the others' frames out. Every drop is
+counted by reason (`counters`) and logged, at most one line per reason every `log_interval_s`, so
+a flood cannot flood the journal.
 """
 
 from __future__ import annotations
 
-import hmac
-import json
 import logging
 import math
 import socket
 import time
-from collections import OrderedDict, deque
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
-from typing import Any
 
 from tigris_companion.access import AddressRule
-from tigris_companion.belief.frame_update import Detection, Pose
+from tigris_companion.belief.frame_update import Pose
+from tigris_companion.feed.wire import (
+    MAX_DATAGRAM_BYTES,
+    TAG_BYTES,
+    DropReason,
+    Frame,
+    Rejected,
+    _keyed,
+    _untag,
+    parse_frame,
+)
+from tigris_companion.service.feed_queues import _Dedup, _SourceQueues, _Verdict
 from tigris_companion.service.pose_history import PoseHistory, Refusal
 
-FORMAT_VERSION = 1
-MAX_DATAGRAM_BYTES = 65_000  # the JSON message, without the tag
-MAX_TEXT_CHARS = 256  # camera_id and label
-MAX_INT_DIGITS = 20  # an integer literal longer than this is rejected before it is converted
-MAX_DETECTIONS = 256  # per frame
-TAG_BYTES = 32  # HMAC-SHA256 tag after the JSON message, with a feed key
 BAD_TAGS_TO_BLOCK = 64  # datagrams in a row without a valid tag from one address: it is ignored for BLOCK_S
 BLOCK_S = 10.0  # [s]
 _MAX_TRACKED_SOURCES = 256  # addresses with bad-tag counts or blocks remembered
-_FRAME_KEYS = {"capture_time_unix_s", "frame_id", "camera_id", "detections"}
-_DETECTION_KEYS = {"u", "v", "score", "label"}
 
 log = logging.getLogger(__name__)
-
-
-class DropReason(str, Enum):
-    NOT_ALLOWED = "not_allowed"  # a source address or camera_id outside the configured allowlist
-    UNAUTHENTICATED = "unauthenticated"  # with a feed key: no tag, or a tag that does not match
-    MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, nested too deep, or larger than 65,000 bytes
-    WRONG_VERSION = "wrong_version"  # an integer version other than 1
-    SCHEMA = "schema"  # missing, unknown, duplicate or wrong-typed keys
-    OUT_OF_RANGE = "out_of_range"  # u, v outside [-1, 1], score outside [0, 1], negative ids or times,
-    # integers of more than 20 digits, more than 256 detections, strings over 256 characters
-    NOT_FINITE = "not_finite"  # NaN or infinite numbers
-    DUPLICATE = "duplicate"  # a frame_id (with the same capture time) already received from this camera
-    REPLAY = "replay"  # older than the camera's newest posed frame by more than the replay window
-    FLOOD = "flood"  # its source already had its quota of frames waiting for telemetry (the oldest goes)
-    STALE = "stale"  # older than the pose history
-    FUTURE = "future"  # later than the newest telemetry by more than the pose gap
-    NO_POSE = "no_pose"  # no telemetry close enough on both sides (or none at all, or no vehicle clock)
-    OUTSIDE_AREA = "outside_area"  # the footprint holds no cell of the search area (counted by the caller)
-
-
-@dataclass(frozen=True)
-class Frame:
-    capture_time_unix_s: float  # vehicle clock [s]
-    frame_id: int
-    camera_id: str
-    detections: tuple[Detection, ...]
-
-    def to_json(self) -> dict:
-        """The datagram's "frame" object."""
-        return {"capture_time_unix_s": self.capture_time_unix_s, "frame_id": self.frame_id,
-                "camera_id": self.camera_id, "detections": [d.to_json() for d in self.detections]}
-
-    def datagram_json(self) -> dict:
-        """The whole datagram's JSON object (docs/observation-feed.md, version 1), what a camera sends."""
-        return {"version": FORMAT_VERSION, "frame": self.to_json()}
-
-    @classmethod
-    def from_json(cls, doc: dict) -> "Frame":
-        """Inverse of `to_json` (for the run store's own log; the feed goes through `parse_frame`)."""
-        return cls(float(doc["capture_time_unix_s"]), int(doc["frame_id"]), str(doc["camera_id"]),
-                   tuple(Detection(float(d["u"]), float(d["v"]), float(d["score"]), str(d["label"]))
-                         for d in doc["detections"]))
 
 
 @dataclass(frozen=True)
@@ -116,146 +73,6 @@ def replayable(records: list[dict]) -> tuple[list[tuple[int, PosedFrame]], int]:
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
             skipped += 1
     return frames, skipped
-
-
-@dataclass(frozen=True)
-class Rejected:
-    reason: DropReason
-    detail: str
-
-
-class _Reject(Exception):
-    def __init__(self, reason: DropReason, detail: str):
-        self.rejected = Rejected(reason, detail)
-
-
-def _no_constants(name: str):
-    raise _Reject(DropReason.NOT_FINITE, f"{name} is not a finite number")
-
-
-def _bounded_int(literal: str) -> int:
-    if len(literal) > MAX_INT_DIGITS + 1:  # +1 for a sign
-        raise _Reject(DropReason.OUT_OF_RANGE, f"an integer of {len(literal)} characters (at most {MAX_INT_DIGITS} digits)")
-    return int(literal)
-
-
-def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
-    doc = dict(pairs)
-    if len(doc) != len(pairs):
-        raise _Reject(DropReason.SCHEMA, "duplicate key")
-    return doc
-
-
-def _keys(obj: Any, where: str, keys: set[str]) -> dict:
-    if not isinstance(obj, dict):
-        raise _Reject(DropReason.SCHEMA, f"{where} must be an object, got {type(obj).__name__}")
-    missing, unknown = keys - obj.keys(), obj.keys() - keys
-    if missing:
-        raise _Reject(DropReason.SCHEMA, f"{where}: missing {', '.join(sorted(missing))}")
-    if unknown:
-        raise _Reject(DropReason.SCHEMA, f"{where}: unknown key {', '.join(sorted(unknown))}")
-    return obj
-
-
-def _number(value: Any, where: str, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Reject(DropReason.SCHEMA, f"{where} must be a number, got {type(value).__name__}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise _Reject(DropReason.NOT_FINITE, f"{where} is not a finite number")
-    if not lo <= x <= hi:
-        raise _Reject(DropReason.OUT_OF_RANGE, f"{where} = {value!r} is outside [{lo:g}, {hi:g}]")
-    return x
-
-
-def _text(value: Any, where: str) -> str:
-    if not isinstance(value, str):
-        raise _Reject(DropReason.SCHEMA, f"{where} must be a string, got {type(value).__name__}")
-    if len(value) > MAX_TEXT_CHARS:
-        raise _Reject(DropReason.OUT_OF_RANGE, f"{where} is longer than {MAX_TEXT_CHARS} characters")
-    return value
-
-
-def _parse(data: bytes) -> Frame:
-    if len(data) > MAX_DATAGRAM_BYTES:
-        raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {MAX_DATAGRAM_BYTES}")
-    try:
-        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
-                         object_pairs_hook=_unique_keys)
-    except RecursionError:
-        raise _Reject(DropReason.MALFORMED_JSON, "nested too deep") from None
-    except ValueError as err:  # UnicodeDecodeError, JSONDecodeError
-        raise _Reject(DropReason.MALFORMED_JSON, (str(err).splitlines() or [type(err).__name__])[0][:120]) from None
-    if not isinstance(doc, dict) or "version" not in doc:
-        raise _Reject(DropReason.SCHEMA, "not an object with a version")
-    version = doc["version"]
-    if isinstance(version, bool) or not isinstance(version, int):
-        raise _Reject(DropReason.SCHEMA, f"version must be an integer, got {type(version).__name__}")
-    if version != FORMAT_VERSION:
-        raise _Reject(DropReason.WRONG_VERSION, f"version {version}, expected {FORMAT_VERSION}")
-    _keys(doc, "message", {"version", "frame"})
-    f = _keys(doc["frame"], "frame", _FRAME_KEYS)
-    t = _number(f["capture_time_unix_s"], "frame.capture_time_unix_s", 0.0, math.inf)
-    fid = f["frame_id"]
-    if isinstance(fid, bool) or not isinstance(fid, int):
-        raise _Reject(DropReason.SCHEMA, f"frame.frame_id must be an integer, got {type(fid).__name__}")
-    if not 0 <= fid < 2**63:
-        raise _Reject(DropReason.OUT_OF_RANGE, f"frame.frame_id = {fid} is negative or too large"[:120])
-    camera_id = _text(f["camera_id"], "frame.camera_id")
-    raw = f["detections"]
-    if not isinstance(raw, list):
-        raise _Reject(DropReason.SCHEMA, f"frame.detections must be a list, got {type(raw).__name__}")
-    if len(raw) > MAX_DETECTIONS:
-        raise _Reject(DropReason.OUT_OF_RANGE, f"{len(raw)} detections (at most {MAX_DETECTIONS})")
-    detections = []
-    for k, d in enumerate(raw):
-        where = f"detections[{k}]"
-        d = _keys(d, where, _DETECTION_KEYS)
-        detections.append(Detection(_number(d["u"], f"{where}.u", -1.0, 1.0), _number(d["v"], f"{where}.v", -1.0, 1.0),
-                                    _number(d["score"], f"{where}.score", 0.0, 1.0), _text(d["label"], f"{where}.label")))
-    return Frame(t, fid, camera_id, tuple(detections))
-
-
-def parse_frame(data: bytes) -> Frame | Rejected:
-    """One datagram (the JSON message, without a tag) -> a Frame, or why it is rejected. Never raises."""
-    try:
-        return _parse(data)
-    except _Reject as rej:
-        return rej.rejected
-
-
-def feed_tag(key: bytes, message: bytes) -> bytes:
-    """The datagram's tag: HMAC-SHA256(key, message), 32 bytes (docs/observation-feed.md, "Authentication")."""
-    return hmac.digest(key, message, "sha256")
-
-
-def _keyed(key: bytes) -> hmac.HMAC:
-    """An HMAC-SHA256 object holding the key schedule, to be copied per message."""
-    return hmac.new(key, digestmod="sha256")
-
-
-def _untag(keyed: hmac.HMAC, datagram: bytes) -> bytes | None:
-    """The message before a valid tag (compared in constant time), or None. ``keyed`` is
-    ``_keyed(key)``: copying it saves the key schedule per datagram."""
-    if len(datagram) <= TAG_BYTES:
-        return None
-    message = datagram[:-TAG_BYTES]
-    mac = keyed.copy()
-    mac.update(message)
-    return message if hmac.compare_digest(datagram[-TAG_BYTES:], mac.digest()) else None
-
-
-def sign_datagram(key: bytes, message: bytes) -> bytes:
-    """What a camera sends with a feed key: the JSON message followed by its tag."""
-    return message + feed_tag(key, message)
-
-
-def open_datagram(key: bytes | None, datagram: bytes) -> bytes | Rejected:
-    """The JSON message of a datagram, its tag checked (constant time) when there is a key."""
-    if key is None:
-        return datagram
-    message = _untag(_keyed(key), datagram)
-    return Rejected(DropReason.UNAUTHENTICATED, "no tag that matches the feed key") if message is None else message
 
 
 @dataclass(frozen=True)
@@ -292,97 +109,6 @@ _REFUSAL_DROP = {
     Refusal.NO_CLOCK: DropReason.NO_POSE,
     Refusal.NO_TELEMETRY: DropReason.NO_POSE,
 }
-
-
-class _Dedup:
-    """Recent (camera, frame_id) -> capture time, bounded in cameras and in ids per camera."""
-
-    def __init__(self, ids_per_camera: int = 4096, cameras: int = 16):
-        self.ids_per_camera = ids_per_camera
-        self.cameras = cameras
-        self._seen: OrderedDict[str, OrderedDict[int, float]] = OrderedDict()
-
-    def is_repeat(self, frame: Frame) -> bool:
-        """True for a frame_id seen before with the same capture time; records the frame otherwise.
-
-        The same id with another capture time is a new frame (the camera restarted its count).
-        """
-        ids = self._seen.get(frame.camera_id)
-        if ids is None:
-            ids = self._seen[frame.camera_id] = OrderedDict()
-            if len(self._seen) > self.cameras:
-                self._seen.popitem(last=False)
-        self._seen.move_to_end(frame.camera_id)
-        previous = ids.get(frame.frame_id)
-        if previous is not None and abs(previous - frame.capture_time_unix_s) < 1e-3:
-            return True
-        ids[frame.frame_id] = frame.capture_time_unix_s
-        ids.move_to_end(frame.frame_id)
-        if len(ids) > self.ids_per_camera:
-            ids.popitem(last=False)
-        return False
-
-
-class _Verdict(Enum):
-    TAKE = "take"  # posed: out of the queue, to the belief
-    WAIT = "wait"  # not yet posable: stays at the front, the source waits for the next pass
-    DROP = "drop"  # never posable: out of the queue
-
-
-class _SourceQueues:
-    """Frames waiting for telemetry, one queue per source address: a quota each, a bounded number of sources.
-
-    A source over its quota loses its own oldest frame; a new source when `max_sources` are waiting
-    evicts the longest queue. `serve` looks at the queues' fronts in turn, so each pass costs a
-    bounded number of pose lookups and every source gets its share. A flood from one address
-    therefore costs the other sources nothing.
-    """
-
-    def __init__(self, quota: int, max_sources: int):
-        self.quota = quota
-        self.max_sources = max_sources
-        self._queues: dict[tuple[str, int], deque[tuple[float, Frame]]] = {}
-        self._turn = 0
-
-    def __len__(self) -> int:
-        return sum(len(q) for q in self._queues.values())
-
-    def push(self, source: tuple[str, int], arrived_s: float, frame: Frame) -> list[Frame]:
-        """Queue a frame; returns the frames pushed out to make room."""
-        evicted: list[Frame] = []
-        queue = self._queues.get(source)
-        if queue is None:
-            if len(self._queues) >= self.max_sources:
-                longest = max(self._queues, key=lambda k: len(self._queues[k]))
-                evicted += [f for _, f in self._queues.pop(longest)]
-            queue = self._queues[source] = deque()
-        queue.append((arrived_s, frame))
-        if len(queue) > self.quota:
-            evicted.append(queue.popleft()[1])
-        return evicted
-
-    def serve(self, verdict: Callable[[float, Frame], _Verdict], budget: int) -> None:
-        """Offer queue fronts to `verdict`, one source after the other, at most `budget` frames in all."""
-        sources = list(self._queues)
-        k = self._turn % len(sources) if sources else 0
-        active = sources[k:] + sources[:k]  # a different source goes first each pass
-        self._turn += 1
-        while active and budget > 0:
-            still = []
-            for source in active:
-                if budget == 0:
-                    break
-                budget -= 1
-                queue = self._queues[source]
-                arrived_s, frame = queue[0]
-                if verdict(arrived_s, frame) is _Verdict.WAIT:
-                    continue
-                queue.popleft()
-                if queue:
-                    still.append(source)
-                else:
-                    del self._queues[source]
-            active = still
 
 
 class ObservationFeed:

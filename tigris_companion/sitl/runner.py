@@ -31,7 +31,7 @@ from tigris_companion.belief.frame_update import Detection
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError
-from tigris_companion.service.observations import Frame, sign_datagram
+from tigris_companion.feed.wire import Frame, sign_datagram
 from tigris_companion.sitl.flight_controller import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
