@@ -1,18 +1,16 @@
 """The operator's files behind ``mission`` and ``upload``: their safety limits never come from the plan alone.
 
 plan.json records the mission file it was made from (``mission_file``) and the SHA-256 of that
-file (``mission_sha256``). ``resolve(plan, mission_path, settings_path)`` loads the mission file
-(``--mission FILE``, else the recorded path, tried as written and then beside the plan) and
-refuses, with ``MissionFileError``, a plan without a hash or a file whose hash differs. It
-returns the plan with the mission's origin, area, altitude band, airspeed and turn radius put
-in place of the plan's own copies, and the safety limits: the mission's, tightened by the
-settings' ``limits`` (the same as serve applies) when ``--settings`` is given, and by the
-command-line margin and item count (which can only tighten them).
+file (``mission_sha256``). ``load_plan_mission(plan, explicit)`` loads the mission file (the
+explicit path, else the recorded path, tried as written and then beside the plan) and refuses,
+with ``MissionFileError``, a plan without a hash or a file whose hash differs;
+``with_mission_values`` puts the mission's origin, area, altitude band, airspeed and turn radius
+in place of the plan's own copies. ``OperatorLimits`` holds the result and gives the safety
+limits. The command line (``--mission``, ``--settings``) is commands/operator_args.py.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +20,6 @@ from tigris_companion.autopilot.plan_file import PlanFile
 from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission
 from tigris_companion.config import Mission, load_mission
 from tigris_companion.errors import ExitCode, TigrisError
-from tigris_companion.service.settings import area_margin_m, check_against_mission, load_settings, safety_band_m
 
 
 class MissionFileError(TigrisError):
@@ -33,15 +30,6 @@ class MissionFileError(TigrisError):
     def __init__(self, plan_source: str, reason: str):
         self.reason = reason
         super().__init__(f"{plan_source}: refused, nothing sent: {reason}")
-
-
-def add_operator_arguments(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("operator files (the source of the safety limits)")
-    g.add_argument("--mission", type=Path, metavar="FILE",
-                   help="the mission file the plan was made from (default: the one recorded in the plan); "
-                        "it must hash to the plan's mission_sha256")
-    g.add_argument("--settings", type=Path, metavar="FILE",
-                   help="serve's settings file: its limits (altitude band, area margin, item count) apply too")
 
 
 @dataclass(frozen=True)
@@ -93,18 +81,3 @@ def with_mission_values(plan: PlanFile, mission: Mission) -> PlanFile:
         plan, origin=mission.origin.geo(), polygon_en_m=mission.area_en_m, airspeed_m_s=mission.vehicle.airspeed_m_s,
         min_turn_radius_m=mission.vehicle.min_turn_radius_m, alt_min_agl_m=band.min_m, alt_max_agl_m=band.max_m,
     )
-
-
-def resolve(plan: PlanFile, args: argparse.Namespace) -> OperatorLimits:
-    """The operator's limits for ``plan`` from ``args.mission`` / ``args.settings`` / ``args.margin_m`` / ``args.max_items``."""
-    mission, path = load_plan_mission(plan, args.mission)
-    band = (mission.vehicle.altitude_agl_m.min_m, mission.vehicle.altitude_agl_m.max_m)
-    margin = mission.area.margin_m
-    max_items = args.max_items
-    if args.settings is not None:
-        settings = load_settings(args.settings)
-        check_against_mission(settings, mission, str(args.settings))
-        band, margin = safety_band_m(settings, mission), area_margin_m(settings, mission)
-        max_items = min(max_items, settings.limits.max_items)
-    return OperatorLimits(plan=with_mission_values(plan, mission), mission=mission, mission_path=path,
-                          band_agl_m=band, margin_m=min(margin, args.margin_m), max_items=max_items)

@@ -10,8 +10,8 @@ from tigris_companion.autopilot.dialect import DIALECTS, dialect
 from tigris_companion.autopilot.export import qgc_plan_text, wpl_text
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import plan_to_items
-from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
 from tigris_companion.autopilot.plan_file import load_plan
+from tigris_companion.commands.operator_args import add_operator_arguments, resolve
 from tigris_companion.commands.vehicle_args import add_mission_arguments, mission_options
 from tigris_companion.errors import ExitCode, TigrisError
 

@@ -11,8 +11,8 @@ from tigris_companion.autopilot.dialect import ARDUPILOT, DIALECTS
 from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
-from tigris_companion.autopilot.operator_files import add_operator_arguments, resolve
 from tigris_companion.autopilot.plan_file import load_plan
+from tigris_companion.commands.operator_args import add_operator_arguments, resolve
 from tigris_companion.commands.vehicle_args import (
     add_link_arguments,
     add_mission_arguments,
