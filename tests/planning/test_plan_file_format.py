@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION, plan_from_dict
+from tigris_companion.autopilot.plan_file import plan_from_dict
+from tigris_companion.plan_format import PLAN_FORMAT, PLAN_VERSION
 from tigris_companion.planning.plan import plan_json, run_planner
 from tigris_companion.planning.problem import Problem
 

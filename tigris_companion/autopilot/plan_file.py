@@ -24,9 +24,8 @@ import numpy as np
 from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.geometry import signed_area_m2
+from tigris_companion.plan_format import PLAN_FORMAT, PLAN_VERSION
 
-PLAN_FORMAT = "tigris-companion/plan"  # planning/plan.py writes these two; this module reads them
-PLAN_VERSION = 1
 MAX_PLAN_BYTES = 64 << 20  # 64 MiB: a 100 km path at 1 m spacing is about 20 MB
 MAX_POSES = 500_000
 MAX_POLYGON_VERTICES = 2_000  # as config.MAX_POLYGON_VERTICES

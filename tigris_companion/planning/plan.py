@@ -16,7 +16,7 @@ import numpy as np
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion.atomic import write_atomic
-from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION
+from tigris_companion.plan_format import PLAN_FORMAT, PLAN_VERSION
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES
