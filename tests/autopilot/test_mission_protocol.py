@@ -96,8 +96,11 @@ def test_upload_and_download_survive_20_percent_loss(options, seed):
     expected = [options.flavour.read_back(i) for i in items]
     if up.error is not None and up.error.stage == "items":
         # MAVSDK's server gives up silently after 5 requests for one item (process_timeout,
-        # retries = 5); the mission it holds is still the old one (upload_mission starts again)
-        assert options.flavour.requests_per_item == 5 and not vehicle.receiving and vehicle.mission == []
+        # retries = 5) and hands what arrived to its result callback, which keeps it as the mission
+        # whatever the result (mavlink_mission_transfer_server.cpp callback_and_reset ->
+        # _callback(result, _items); mission_raw_server_impl.cpp: _current_mission = items)
+        assert options.flavour.requests_per_item == 5 and not vehicle.receiving
+        assert vehicle.mission == expected[:len(vehicle.mission)] and len(vehicle.mission) < len(items)
         return
     # a lost final ACK is the one loss the upload cannot recover from on its own
     if up.error is not None:
@@ -216,10 +219,16 @@ def test_uploader_serves_out_of_order_and_legacy_requests():
 
 
 @pytest.mark.parametrize("model", [ARDUPILOT, PX4], ids=["ardupilot", "px4"])
-def test_uploader_sends_no_item_nobody_asked_for_and_times_out_on_the_vehicle_cadence(model):
+def test_uploader_times_out_on_the_vehicle_cadence_and_never_sends_the_last_item_unasked(model):
     """ArduPilot re-requests after 1 s (GCS_MAVLink/MissionItemProtocol.cpp update()), PX4 after
     250 ms (mavlink_mission.h MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT): the uploader waits retries + 1
-    of those periods plus item_s, silently, then gives up."""
+    of those periods plus item_s, then gives up. PX4 ignores an item it did not ask for, MAVSDK
+    appends it (handle_mission_item_both; process_mission_item_int): nothing unasked is sent. ArduPilot
+    stores any item whose seq is its request_i, asked for or not, and answers another seq with
+    INVALID_SEQUENCE, the transfer open (MissionItemProtocol.cpp handle_mission_item): after
+    ahead_s of silence the uploader sends the last item it sent and the next, up to the one
+    before the last (a duplicate of the last, after the transfer ended, is answered with
+    MAV_MISSION_ERROR: GCS_Common.cpp handle_mission_item)."""
     timeouts = Timeouts(retries=3)
     up = MissionUploader(_items(3), target_system=1, target_component=1, timeouts=timeouts, dialect=model)
     up.start(0.0)
@@ -227,8 +236,12 @@ def test_uploader_sends_no_item_nobody_asked_for_and_times_out_on_the_vehicle_ca
     sent, now = [], 0.0
     while not up.done:
         now = round(now + 0.01, 2)
-        sent += up.tick(now)
-    assert sent == [] and up.resends == 0
+        sent += [(now, m["seq"]) for m in up.tick(now)]
+    if model.takes_next_unasked:
+        assert sent == [(timeouts.ahead_s, 0), (timeouts.ahead_s, 1)] and up.ahead_sends == 1
+    else:
+        assert sent == [] and up.ahead_sends == 0
+    assert up.resends == 0
     assert now == pytest.approx(4 * (model.rerequest_s + timeouts.item_s), abs=0.02)
     assert up.error.stage == "items" and "the vehicle stopped requesting items" in up.error.reason
 

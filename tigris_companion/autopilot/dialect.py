@@ -233,6 +233,11 @@ class Dialect:
     qgc_firmware: int  # QGC .plan firmwareType (MAV_AUTOPILOT)
     waypoint_acceptance_m: float  # NAV_WAYPOINT param2 the companion sends [m]; 0: the autopilot's own rule
     unsolicited_resends: bool = False  # the uploader must resend an item nobody asked for (no known firmware)
+    partial_write: bool = False  # MISSION_WRITE_PARTIAL_LIST overwrites items start..end in place, nothing else
+    reads_any_item: bool = False  # answers MISSION_REQUEST(_INT) for any seq outside a download transfer
+    takes_next_unasked: bool = False  # stores an unrequested item whose seq is the one it waits for
+    current_from_upload: bool = False  # an uploaded item with current=1 becomes current as the mission switches
+    keeps_partial_upload: bool = False  # a failed upload leaves the items received so far as the mission
 
     @property
     def first_new_item(self) -> int:
@@ -291,6 +296,11 @@ ARDUPILOT = Dialect(
     # given (no turn anticipation: L1 then runs outside every arc); 0 is
     # turn_distance(WP_RADIUS, next_turn_angle), which starts each chord of an arc in time.
     waypoint_acceptance_m=0.0,
+    # MissionItemProtocol.cpp handle_mission_write_partial_list: start and end within the stored
+    # count, items requested from start to end and written in place (replace_item), no truncate;
+    # handle_mission_request_int answers any seq while no upload is being received;
+    # handle_mission_item stores any item whose seq is request_i, asked for or not.
+    partial_write=True, reads_any_item=True, takes_next_unasked=True,
 )
 PX4 = Dialect(
     name="px4", autopilot=int(MavAutopilot.PX4), home_at_seq0=False,
@@ -305,6 +315,11 @@ PX4 = Dialect(
     loiter_mode=_px4_auto_mode("AUTO.LOITER", PX4_SUB_MODE_AUTO_LOITER),
     mode_names=_px4_mode_name, qgc_firmware=int(MavAutopilot.PX4),
     waypoint_acceptance_m=10.0,  # param2 0 would mean NAV_ACC_RAD; say it explicitly
+    # mavlink_mission.cpp handle_mission_item_both: an item with current=1 sets _transfer_current_seq,
+    # handed to update_active_mission with the completed mission (navigator/mission_base.cpp
+    # updateMavlinkMission keeps the old index, constrained to the new count, when none is marked).
+    # MavlinkMissionManager::handle_message has no case for MISSION_WRITE_PARTIAL_LIST: ignored.
+    current_from_upload=True,
 )
 MAVSDK = replace(
     PX4, name="mavsdk", read_back=mavsdk_read_back,
@@ -312,6 +327,9 @@ MAVSDK = replace(
     # re-requests after timeout_s (MAVSDK's default 0.5 s) and gives up (no ACK) after `retries` (5)
     # requests for one item; process_mission_item_int appends every item, next seq = seq + 1.
     rerequest_s=0.5, upload_timeout_s=None, requests_per_item=5, wrong_seq=WrongSeq.APPEND,
+    # mission_raw_server_impl.cpp: the transfer's result callback sets _current_mission = items,
+    # whatever the result (a timed-out transfer leaves what arrived); current items are not read.
+    current_from_upload=False, keeps_partial_upload=True,
 )
 
 DIALECTS: dict[str, Dialect] = {d.name: d for d in (ARDUPILOT, PX4)}  # the companion-side dialects

@@ -59,9 +59,11 @@ class Timeouts:
     item_s: float = 0.25  # download: re-request an item; upload: slack per vehicle re-request [s]
     retries: int = 5  # resends (or missed vehicle re-requests) without any answer before giving up
     stall_s: float = 8.0  # upload: give up when no new item was requested for this long [s]
+    ahead_s: float = 0.2  # upload to a vehicle that takes the next item unasked: send it after this silence [s]
 
     def __post_init__(self) -> None:
-        if not (self.default_s > 0 and self.item_s > 0 and self.retries >= 0 and self.stall_s > 0):
+        if not (self.default_s > 0 and self.item_s > 0 and self.retries >= 0 and self.stall_s > 0
+                and self.ahead_s > 0):
             raise ValueError(f"bad mission timeouts {self}")
 
 
@@ -77,7 +79,15 @@ def _mission_type(message: Message) -> int:
 
 
 class MissionUploader:
-    """GCS side of a mission upload (see the module docstring)."""
+    """GCS side of a mission upload (see the module docstring).
+
+    With ``first_seq`` the upload is a partial write (MISSION_WRITE_PARTIAL_LIST of the items'
+    seqs ``first_seq`` ... ``first_seq + len(items) - 1``, written in place) instead of MISSION_COUNT;
+    the dialect must support it. To a vehicle that takes the next item unasked
+    (``Dialect.takes_next_unasked``), a silence of ``timeouts.ahead_s`` after an item is answered
+    by that item and the next (never the last, whose request ends the transfer): a lost request or
+    item then costs ``ahead_s`` instead of the vehicle's re-request period.
+    """
 
     def __init__(
         self,
@@ -88,9 +98,16 @@ class MissionUploader:
         mission_type: int = MavMissionType.MISSION,
         timeouts: Timeouts = Timeouts(),
         dialect: Dialect = ARDUPILOT,
+        first_seq: int | None = None,
     ):
         """``dialect`` gives the vehicle's re-request cadence (default ArduPilot's, the slowest)."""
-        self.items = [item.with_seq(i) if item.seq != i else item for i, item in enumerate(items)]
+        if first_seq is not None and not dialect.partial_write:
+            raise ValueError(f"{dialect.name} has no partial writes")
+        base = 0 if first_seq is None else first_seq
+        self.first_seq, self.partial = base, first_seq is not None
+        self.items = [item.with_seq(base + i) if item.seq != base + i else item for i, item in enumerate(items)]
+        self.last_seq = base + len(self.items) - 1
+        self.ahead = dialect.takes_next_unasked
         self.dialect = dialect
         self.request_wait_s = dialect.rerequest_s + timeouts.item_s  # longest expected gap between requests [s]
         self.target_system = target_system
@@ -105,27 +122,36 @@ class MissionUploader:
         self.last_requested = -1
         self.resends = 0
         self.invalid_sequence_acks = 0
+        self.ahead_sends = 0
         self._retries_left = timeouts.retries
         self._progress_s = 0.0
+        self._retry_at_s = float("inf")
+        self._ahead_at_s = float("inf")
+        self._last_sent = -1
 
     @property
     def succeeded(self) -> bool:
         return self.done and self.error is None
 
     def _count_message(self) -> Message:
-        return msg(
-            "MISSION_COUNT",
-            target_system=self.target_system,
-            target_component=self.target_component,
-            count=len(self.items),
-            mission_type=self.mission_type,
-        )
+        ids = {"target_system": self.target_system, "target_component": self.target_component,
+               "mission_type": self.mission_type}
+        if self.partial:
+            return msg("MISSION_WRITE_PARTIAL_LIST", start_index=self.first_seq, end_index=self.last_seq, **ids)
+        return msg("MISSION_COUNT", count=len(self.items), **ids)
 
-    def _item_message(self, seq: int) -> Message:
-        return msg("MISSION_ITEM_INT", **self.items[seq].to_int_fields(self.target_system, self.target_component))
+    def _item_message(self, seq: int, now_s: float) -> Message:
+        self._last_sent = seq
+        self._ahead_at_s = now_s + self.timeouts.ahead_s if self.ahead else float("inf")
+        return msg("MISSION_ITEM_INT",
+                   **self.items[seq - self.first_seq].to_int_fields(self.target_system, self.target_component))
+
+    def _wait(self, retry_at_s: float) -> None:
+        self._retry_at_s = retry_at_s
+        self.next_deadline_s = min(retry_at_s, self._ahead_at_s)
 
     def start(self, now_s: float) -> list[Message]:
-        self.next_deadline_s = now_s + self.timeouts.default_s
+        self._wait(now_s + self.timeouts.default_s)
         self._progress_s = now_s
         return [self._count_message()]
 
@@ -139,14 +165,14 @@ class MissionUploader:
     def _stage(self) -> str:
         if self.requests_seen == 0:
             return "count"
-        return "ack" if self.highest_requested >= len(self.items) - 1 else "items"
+        return "ack" if self.highest_requested >= self.last_seq else "items"
 
     def handle(self, message: Message, now_s: float) -> list[Message]:
         if self.done or _mission_type(message) != self.mission_type:
             return []
         if message.name in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             seq = int(message["seq"])
-            if not 0 <= seq < len(self.items):
+            if not self.first_seq <= seq <= self.last_seq:
                 return []
             self.requests_seen += 1
             self._retries_left = self.timeouts.retries  # the vehicle is alive and in the transfer
@@ -154,12 +180,13 @@ class MissionUploader:
                 self.highest_requested = seq
                 self._progress_s = now_s
             self.last_requested = seq
-            self.next_deadline_s = now_s + self.request_wait_s
-            return [self._item_message(seq)]
+            out = [self._item_message(seq, now_s)]
+            self._wait(now_s + self.request_wait_s)
+            return out
         if message.name == "MISSION_ACK":
             result = int(message["type"])
             if result == MavMissionResult.ACCEPTED:
-                if self.highest_requested < len(self.items) - 1:
+                if self.highest_requested < self.last_seq:
                     return []  # a stale ACK of an earlier operation: not ours
                 self.done = True
                 self.next_deadline_s = float("inf")
@@ -174,10 +201,24 @@ class MissionUploader:
             return self._fail(stage, "the vehicle ended the upload", seq=seq, result=_result_name(result))
         return []
 
+    def _ahead(self, now_s: float) -> list[Message]:
+        """The last item sent and the next, unasked (the vehicle stores whichever it waits for)."""
+        self.ahead_sends += 1
+        repeat = self._item_message(self._last_sent, now_s)
+        out = [repeat, self._item_message(self._last_sent + 1, now_s)]
+        self._wait(self._retry_at_s)
+        return out
+
     def tick(self, now_s: float) -> list[Message]:
         if self.done or now_s < self.next_deadline_s:
             return []
         stage = self._stage()
+        if now_s < self._retry_at_s:  # the ahead timer
+            if stage == "items" and self.first_seq <= self._last_sent < self.last_seq - 1:
+                return self._ahead(now_s)
+            self._ahead_at_s = float("inf")
+            self._wait(self._retry_at_s)
+            return []
         if stage == "items" and now_s - self._progress_s > self.timeouts.stall_s:
             return self._fail(stage, f"timeout: no new item requested for {self.timeouts.stall_s:g} s",
                               seq=self.last_requested)
@@ -193,13 +234,15 @@ class MissionUploader:
         self._retries_left -= 1
         if stage == "count":
             self.resends += 1
-            self.next_deadline_s = now_s + self.timeouts.default_s
+            self._wait(now_s + self.timeouts.default_s)
             return [self._count_message()]
-        self.next_deadline_s = now_s + self.request_wait_s
+        self._wait(now_s + self.request_wait_s)
         if not self.dialect.unsolicited_resends:
             return []  # the vehicle asks again on its own; an item nobody asked for can corrupt it
         self.resends += 1
-        return [self._item_message(self.last_requested)]
+        out = [self._item_message(self.last_requested, now_s)]
+        self._wait(self._retry_at_s)
+        return out
 
 
 class MissionDownloader:
@@ -304,6 +347,88 @@ class MissionDownloader:
         return [self._item_request()]
 
 
+class MissionReader:
+    """GCS side: read the items ``seqs`` with MISSION_REQUEST_INT, without a download transfer.
+
+    For a vehicle that answers any seq outside a download (``Dialect.reads_any_item``): the
+    check of a partial write reads back only what it wrote. Up to ``window`` requests are out
+    at once; each is asked again after ``timeouts.item_s``, ``timeouts.retries`` times.
+    ``items`` holds the result in the order of ``seqs``.
+    """
+
+    def __init__(self, seqs: Sequence[int], *, target_system: int, target_component: int,
+                 timeouts: Timeouts = Timeouts(), window: int = 4):
+        self.seqs = list(seqs)
+        self.target_system, self.target_component, self.timeouts, self.window = (
+            target_system, target_component, timeouts, window)
+        self.got: dict[int, MissionItem] = {}
+        self.done = not self.seqs
+        self.error: MissionTransferError | None = None
+        self.next_deadline_s = float("inf")
+        self.resends = 0
+        self._asked: dict[int, tuple[float, int]] = {}  # seq -> (asked at [s], retries left)
+
+    @property
+    def items(self) -> list[MissionItem]:
+        return [self.got[s] for s in self.seqs if s in self.got]
+
+    def _ask(self, now_s: float) -> list[Message]:
+        out = []
+        for seq in self.seqs:
+            if len(self._asked) >= self.window:
+                break
+            if seq not in self.got and seq not in self._asked:
+                self._asked[seq] = (now_s, self.timeouts.retries)
+                out.append(self._request(seq))
+        self._deadline()
+        return out
+
+    def _request(self, seq: int) -> Message:
+        return msg("MISSION_REQUEST_INT", target_system=self.target_system, target_component=self.target_component,
+                   seq=seq, mission_type=int(MavMissionType.MISSION))
+
+    def _deadline(self) -> None:
+        self.next_deadline_s = min((t + self.timeouts.item_s for t, _ in self._asked.values()), default=float("inf"))
+
+    def start(self, now_s: float) -> list[Message]:
+        return self._ask(now_s)
+
+    def handle(self, message: Message, now_s: float) -> list[Message]:
+        if self.done or _mission_type(message) != MavMissionType.MISSION:
+            return []
+        if message.name == "MISSION_ITEM_INT" and int(message["seq"]) in self._asked:
+            seq = int(message["seq"])
+            del self._asked[seq]
+            self.got[seq] = MissionItem.from_message(message)
+            if len(self.got) == len(self.seqs):
+                self.done, self.next_deadline_s = True, float("inf")
+                return []
+            return self._ask(now_s)
+        if message.name == "MISSION_ACK" and int(message["type"]) != MavMissionResult.ACCEPTED and self._asked:
+            self.error = MissionTransferError("read", "the vehicle refused to send an item", seq=min(self._asked),
+                                              result=_result_name(int(message["type"])))
+            self.done, self.next_deadline_s = True, float("inf")
+        return []
+
+    def tick(self, now_s: float) -> list[Message]:
+        if self.done or now_s < self.next_deadline_s:
+            return []
+        out = []
+        for seq, (asked_s, left) in list(self._asked.items()):
+            if now_s < asked_s + self.timeouts.item_s:
+                continue
+            if left <= 0:
+                self.error = MissionTransferError("read", f"timeout: item not received ({self.timeouts.retries} "
+                                                  f"resends)", seq=seq)
+                self.done, self.next_deadline_s = True, float("inf")
+                return []
+            self._asked[seq] = (now_s, left - 1)
+            self.resends += 1
+            out.append(self._request(seq))
+        self._deadline()
+        return out
+
+
 @dataclass(frozen=True)
 class ReceiverOptions:
     """Behaviour of the vehicle side: ``of(flavour)`` takes it from a ``Dialect`` (defaults: PX4)."""
@@ -362,6 +487,8 @@ class MissionReceiver:
         self._peer: tuple[int, int] = (0, 0)
         self._expected = 0
         self._count = 0
+        self._last = -1  # the last seq of the transfer (count - 1, or a partial write's end_index)
+        self._marked_current: int | None = None  # an item received with current=1 (PX4)
         self._requests_for_expected = 0
         self._buffer: list[MissionItem] = []
         self._last_rx_s = 0.0
@@ -413,13 +540,24 @@ class MissionReceiver:
         self._update_deadline()
 
     def _complete(self, peer: tuple[int, int]) -> list[Message]:
-        if not self.options.flavour.store_incrementally:
+        flavour = self.options.flavour
+        if not flavour.store_incrementally:
             self.mission = list(self._buffer)
         self.generation += 1
-        if self.current_seq >= len(self.mission):
+        if flavour.current_from_upload:  # PX4: the marked item, else the old index within the new count
+            marked = self._marked_current
+            self.current_seq = marked if marked is not None else min(self.current_seq, max(len(self.mission) - 1, 0))
+        elif self.current_seq >= len(self.mission):
             self.current_seq = 0
         self._stop_receiving()
         return [self._ack(peer, MavMissionResult.ACCEPTED)]
+
+    def _give_up(self) -> None:
+        """An abandoned upload: MAVSDK's server keeps what arrived (mission_raw_server_impl.cpp)."""
+        if self.options.flavour.keeps_partial_upload:
+            self.mission = list(self._buffer)
+            self.generation += 1
+        self._stop_receiving()
 
     # -- protocol ------------------------------------------------------------------------
     def handle(self, message: Message, now_s: float) -> list[Message]:
@@ -434,6 +572,8 @@ class MissionReceiver:
                 return [self._ack(peer, MavMissionResult.UNSUPPORTED, mtype)]
         if name == "MISSION_COUNT":
             return self._on_count(peer, int(message["count"]), now_s)
+        if name == "MISSION_WRITE_PARTIAL_LIST" and _mission_type(message) == MavMissionType.MISSION:
+            return self._on_partial(peer, int(message["start_index"]), int(message["end_index"]), now_s)
         if name in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._item(peer, message, now_s)
         if name == "MISSION_REQUEST_LIST":
@@ -454,7 +594,7 @@ class MissionReceiver:
             return [self._ack(peer, MavMissionResult.NO_SPACE)]
         self._peer = peer
         self._count = count
-        self._expected = 0
+        self._expected, self._last, self._marked_current = 0, count - 1, None
         self._buffer = []
         if self.options.flavour.store_incrementally:
             self.mission = self.mission[:count]
@@ -465,9 +605,31 @@ class MissionReceiver:
         self._last_rx_s = now_s
         return self._request_next(now_s)
 
+    def _on_partial(self, peer: tuple[int, int], start: int, end: int, now_s: float) -> list[Message]:
+        """ArduPilot's partial write: items start..end (within the stored count) overwritten in place.
+
+        MissionItemProtocol.cpp handle_mission_write_partial_list: ERROR when start or end lies
+        beyond the count or end < start; init_send_requests(start, end); no truncation after.
+        PX4 and MAVSDK have no handler: the message is ignored.
+        """
+        if not self.options.flavour.partial_write:
+            return []
+        if self.receiving:
+            return [self._ack(peer, MavMissionResult.DENIED)]
+        if start > len(self.mission) or end > len(self.mission) or end < start:
+            return [self._ack(peer, MavMissionResult.ERROR)]
+        self._peer, self._count = peer, len(self.mission)
+        self._expected, self._last, self._marked_current = start, end, None
+        self._buffer = []
+        self.receiving = True
+        self._last_rx_s = now_s
+        return self._request_next(now_s)
+
     def _item(self, peer: tuple[int, int], message: Message, now_s: float) -> list[Message]:
         if not self.receiving:
-            return []  # a late duplicate after the transfer ended (ArduPilot stays silent)
+            # GCS_Common.cpp handle_mission_item: no upload under way -> MISSION_ACK ERROR (ArduPilot);
+            # PX4 and MAVSDK answer nothing
+            return [self._ack(peer, MavMissionResult.ERROR)] if self.options.flavour.partial_write else []
         seq = int(message["seq"])
         rule = self.options.flavour.wrong_seq
         if seq != self._expected and rule is not WrongSeq.APPEND:
@@ -478,7 +640,8 @@ class MissionReceiver:
         if peer != self._peer:
             return [self._ack(peer, MavMissionResult.DENIED)]
         try:
-            item = self.options.flavour.read_back(MissionItem.from_message(message))
+            received = MissionItem.from_message(message)
+            item = self.options.flavour.read_back(received)
         except ItemRefused as refused:
             self._stop_receiving()
             return [self._ack(peer, refused.result)]
@@ -497,8 +660,10 @@ class MissionReceiver:
                 self.mission.append(item)
         else:
             self._buffer.append(item)
+        if received.current == 1:
+            self._marked_current = seq
         self._expected += 1
-        if self._expected >= self._count:
+        if self._expected > self._last:
             return self._complete(peer)
         return self._request_next(now_s)
 
@@ -536,7 +701,7 @@ class MissionReceiver:
         if (timeout_s is not None and now_s - self._last_rx_s >= timeout_s) or (
                 limit is not None and self._requests_for_expected >= limit):
             peer = self._peer
-            self._stop_receiving()
+            self._give_up()
             return [self._ack(peer, MavMissionResult.OPERATION_CANCELLED)] if self.options.flavour.cancel_ack else []
         out = [self._request(now_s)]
         self._update_deadline()
