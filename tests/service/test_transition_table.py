@@ -13,7 +13,6 @@ import ast
 import inspect
 from pathlib import Path
 from types import SimpleNamespace
-from unittest.mock import MagicMock
 
 import numpy as np
 import pytest
@@ -59,6 +58,16 @@ def _outcomes(events) -> list[Outcome]:
     return [Outcome(e, e.value) for e in events]
 
 
+class _Anything:
+    """Every attribute is another _Anything, and calling one returns one (the parts the walk does not steer)."""
+
+    def __getattr__(self, name):
+        return _Anything()
+
+    def __call__(self, *args, **kwargs):
+        return _Anything()
+
+
 def _without(keeper) -> Event:
     """The start event that cannot come with the keeper's mission (or lack of one)."""
     return Event.FINAL_LEG if keeper.active is None else Event.NO_BUDGET
@@ -85,7 +94,7 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
         end_action = "loiter"
         may_retake_control = property(lambda self: pick(both))
 
-    class Notifier(MagicMock):
+    class Notifier(_Anything):
         is_ready = property(lambda self: pick(both))
 
     class Watch:
@@ -112,18 +121,36 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
                 self._active = pick((None, Active()))
             return self._active
 
-        def upload(self, *args):  # an upload that fails over an unknown mission leaves none
+        def _upload(self):  # an upload that fails over an unknown mission leaves none
             verified = self.active is not None
             return pick(_outcomes(e for e in UPLOAD_EVENTS if verified or e is not Event.UPLOAD_FAILED_KEPT))
 
-        def reverify(self, *args):
-            return pick(both)
+        def begin_upload(self, *args):  # refused by the safety checks at once, or under way
+            return pick((None, self._upload()))
 
-        def reverify_due(self, *args):
-            return pick(both)
+        def upload_outcome(self):  # done, or still under way
+            return pick((None, self._upload()))
+
+        def step(self, *args):
+            return None
+
+        def reverify_result(self):  # (True is no transition, as None)
+            return pick((None, False))
+
+        def begin_reverify(self, *args):
+            return None
+
+        def reverify_due(self, *args):  # (either way no transition: constant, to keep the walk short)
+            return False
+
+        def extension_due(self, *args):
+            return False
+
+        def begin_extension(self, *args):
+            return None
 
         def end_action(self, *args):
-            return None
+            return pick(both)
 
     class Planner:
         remaining_budget_m = property(lambda self: pick((100.0, 0.0)))
@@ -148,9 +175,9 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
     sup.settings = SimpleNamespace(control=Control(), link=SimpleNamespace(url="udp:x"))
     sup.state, sup.counters, sup.clock = state, Counters(), lambda: 0.0
     sup.stop_requested = lambda: True
-    sup.journal, sup.notifier, sup.beliefs, sup.telemetry = MagicMock(), Notifier(), MagicMock(), MagicMock()
-    sup.telemetry.odometer.flown_m = 500.0
-    sup.ports = SimpleNamespace(session=MagicMock(), feed=MagicMock())
+    sup.journal, sup.notifier, sup.beliefs = _Anything(), Notifier(), _Anything()
+    sup.telemetry = SimpleNamespace(odometer=SimpleNamespace(flown_m=500.0), history=_Anything())
+    sup.ports = SimpleNamespace(session=_Anything(), feed=_Anything())
     keeper = Keeper()
     sup.watch, sup.keeper, sup.planner = Watch(), keeper, Planner()
 

@@ -64,3 +64,19 @@ def differences(expected: list[MissionItem], got: list[MissionItem], *, kind: st
             continue
         out += item_differences(model, sent, held)
     return out
+
+
+def known_differences(known: list[MissionItem], got: list[MissionItem], *, kind: str | Dialect) -> list[str]:
+    """``differences`` for the items the companion knows the vehicle holds, each at its own seq
+    (a mission of two regions, one of them partly written by a failed transfer); empty when
+    every known item is held."""
+    model = dialect(kind)
+    by_seq = {item.seq: item for item in got}
+    out: list[str] = []
+    for sent in known:
+        if model.home_at_seq0 and sent.seq == 0:
+            continue
+        held = by_seq.get(sent.seq)
+        out += [f"seq {sent.seq}: missing (vehicle holds {len(got)} items)"] if held is None else \
+            item_differences(model, sent, held)
+    return out

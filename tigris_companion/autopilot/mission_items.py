@@ -146,32 +146,37 @@ def loiter_centre(plan: PlanFile, radius_m: float) -> tuple[np.ndarray, bool]:
 
 def plan_to_items(plan: PlanFile, options: MissionOptions = MissionOptions()) -> list[MissionItem]:
     """The mission for ``plan`` (see the module docstring)."""
-    poses = plan.poses_enu
-    tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
-    keep = chord_indices(poses[:, :3], tol)
-    frame = ALTITUDE_FRAMES[options.altitude_frame]
-    lat, lon, _ = plan.origin.to_geodetic(poses[keep, 0], poses[keep, 1], poses[keep, 2])
-    z = _z(poses[keep, 2], plan, options)
-
     items: list[MissionItem] = []
     if dialect(options.kind).home_at_seq0:
         home_lat = plan.origin.lat_deg if options.home_lat_deg is None else options.home_lat_deg
         home_lon = plan.origin.lon_deg if options.home_lon_deg is None else options.home_lon_deg
         home_alt = plan.origin.alt_amsl_m if options.home_alt_amsl_m is None else options.home_alt_amsl_m
         items.append(_item(0, MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL, home_lat, home_lon, home_alt))
+    body, _ = mission_body(plan, options, first_seq=len(items))
+    return items + body
+
+
+def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tuple[list[MissionItem], list[int]]:
+    """The items after home, numbered from ``first_seq``: DO_CHANGE_SPEED, the chord waypoints and
+    the final loiter; and for each waypoint, the index of its pose in ``plan.poses_enu``."""
+    poses = plan.poses_enu
+    tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
+    keep = chord_indices(poses[:, :3], tol)
+    frame = ALTITUDE_FRAMES[options.altitude_frame]
+    lat, lon, _ = plan.origin.to_geodetic(poses[keep, 0], poses[keep, 1], poses[keep, 2])
+    z = _z(poses[keep, 2], plan, options)
     airspeed = plan.airspeed_m_s if options.airspeed_m_s is None else options.airspeed_m_s
     acceptance = waypoint_acceptance_m(options)
-    items.append(MissionItem(seq=len(items), command=int(MavCmd.DO_CHANGE_SPEED), frame=int(MavFrame.MISSION),
-                             param1=0.0, param2=float(airspeed), param3=-1.0))
+    items = [MissionItem(seq=first_seq, command=int(MavCmd.DO_CHANGE_SPEED), frame=int(MavFrame.MISSION),
+                         param1=0.0, param2=float(airspeed), param3=-1.0)]
     for la, lo, zz in zip(lat, lon, z):
-        items.append(_item(len(items), MavCmd.NAV_WAYPOINT, frame, la, lo, zz, param2=acceptance))
-
+        items.append(_item(first_seq + len(items), MavCmd.NAV_WAYPOINT, frame, la, lo, zz, param2=acceptance))
     radius = float(round(options.loiter_radius_m or 1.2 * plan.min_turn_radius_m))
     centre, clockwise = loiter_centre(plan, radius)
     c_lat, c_lon, _ = plan.origin.to_geodetic(centre[0], centre[1], poses[-1, 2])
-    items.append(_item(len(items), MavCmd.NAV_LOITER_UNLIM, frame, float(c_lat), float(c_lon), float(z[-1]),
-                       param3=float(radius if clockwise else -radius)))
-    return items
+    items.append(_item(first_seq + len(items), MavCmd.NAV_LOITER_UNLIM, frame, float(c_lat), float(c_lon),
+                       float(z[-1]), param3=float(radius if clockwise else -radius)))
+    return items, list(keep)
 
 
 def first_new_item(kind: str) -> int:

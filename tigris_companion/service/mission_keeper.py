@@ -1,27 +1,35 @@
-"""Keeping the mission: upload and verify, re-verify after a link loss, and no AUTO over a mission we do not know.
+"""Keeping the mission: stretches written in flight and verified, re-verification, no AUTO over a mission we do not know.
 
-An upload's result is an `Outcome` (verified, or failed with or without a verified mission
-still on the vehicle); the supervisor makes the transition.
+Every exchange with the vehicle is a procedure (autopilot/procedure.py) stepped from the
+service's loop, one at a time (`job`): an upload of a new plan's first stretch, the next
+stretch of the plan being flown, a re-verification, a mode command. The loop never waits for
+the vehicle. An upload's result is an `Outcome` (verified, or failed with or without a
+verified mission still on the vehicle); the supervisor makes the transition.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, SafetyError, VehicleMission
 from tigris_companion.autopilot.limits import enforce_flyable
 from tigris_companion.autopilot.mavlink_ids import NAV_COMMANDS, MavCmd
-from tigris_companion.autopilot.mission_compare import differences
+from tigris_companion.autopilot.mission_compare import known_differences
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
-from tigris_companion.autopilot.mission_upload import UploadConfig, download_mission, upload_mission
-from tigris_companion.autopilot.plan_file import plan_from_dict
+from tigris_companion.autopilot.mission_slots import Slots, Stretch, cut_stretch
+from tigris_companion.autopilot.mission_upload import download, set_mode
+from tigris_companion.autopilot.plan_file import PlanFile, plan_from_dict
+from tigris_companion.autopilot.procedure import Procedure, Stepper
 from tigris_companion.autopilot.safety import SafetyLimits, limits_for_mission, violations
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.autopilot.stretch_upload import StretchConfig, StretchReport, write_stretch
 from tigris_companion.config import Mission
 from tigris_companion.service.journal import Journal
 from tigris_companion.service.replan import SEARCH_WINDOW_M, PathProgress, poses_along_items
@@ -36,34 +44,80 @@ from tigris_companion.service.vehicle_watch import VehicleWatch
 log = logging.getLogger("tigris_companion.service")
 
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
-UPLOAD_EVENTS = (Event.UPLOAD_VERIFIED, Event.UPLOAD_FAILED_RETRY, Event.UPLOAD_FAILED_KEPT)  # `MissionKeeper.upload`
+EXTEND_RETRY_S = 3.0  # a failed write of the next stretch is tried again after this long
+UPLOAD_EVENTS = (Event.UPLOAD_VERIFIED, Event.UPLOAD_FAILED_RETRY, Event.UPLOAD_FAILED_KEPT)  # `upload_outcome`
 PROGRESS_SLACK_M = 80.0  # progress may run this far ahead of the distance flown (cross-track, chords)
 
 
-@dataclass
-class ActiveMission:
-    """The mission the vehicle holds and we verified: its items, the dense path they follow, and when to re-verify."""
+class Tracked:
+    """Progress along a dense path for the aircraft, advancing no farther than it flew."""
 
-    items: list
-    poses_enu: np.ndarray
-    reverify_at_s: float | None = None  # a failed re-verification is tried again then
-    progress: PathProgress = field(init=False)
-    _flown_at_update_m: float | None = field(default=None, init=False)
-
-    def __post_init__(self):
-        self.progress = PathProgress(self.poses_enu)
+    def __init__(self, poses_enu: np.ndarray):
+        self.poses_enu = poses_enu
+        self.progress = PathProgress(poses_enu)
+        self._flown_at_update_m: float | None = None
 
     def track(self, pose, flown_m: float) -> int:
-        """Progress along the path for the aircraft at `pose`, advancing no farther than it flew."""
+        """Progress along the path for the aircraft at `pose`."""
         if pose is None:
             return self.progress.index
         advance = SEARCH_WINDOW_M if self._flown_at_update_m is None else flown_m - self._flown_at_update_m + PROGRESS_SLACK_M
         self._flown_at_update_m = flown_m
         return self.progress.update(pose.east_m, pose.north_m, advance)
 
+
+class ActiveMission(Tracked):
+    """The verified plan the vehicle flies: its dense path, what the vehicle holds, the stretch it flies.
+
+    `known` is the vehicle's mission as verified, each item at its seq (slots a failed write may
+    have touched are left out); `flown` the stretch's items, from its first to its loiter.
+    `stretch` and `plan` are None for a mission restored after a restart (it is flown out as it is).
+    """
+
+    def __init__(self, poses_enu: np.ndarray, known: list, flown: list, *, stretch: Stretch | None = None,
+                 region: int | None = None, plan: PlanFile | None = None, options: MissionOptions | None = None):
+        super().__init__(poses_enu)
+        self.known, self.flown_items, self.stretch, self.region = known, flown, stretch, region
+        self.plan, self.options = plan, options
+        self.reverify_at_s: float | None = None  # a failed re-verification is tried again then
+        self.extend_at_s = 0.0  # a failed write of the next stretch is tried again then
+
+    @property
+    def items(self) -> list:
+        return self.flown_items
+
     @property
     def flown(self) -> bool:
         return self.progress.remaining_m() < 1.0
+
+    def left_on_stretch_m(self) -> float:
+        end = len(self.poses_enu) - 1 if self.stretch is None else self.stretch.end_index
+        return float(self.progress.s_m[end] - self.progress.s_m[self.progress.index])
+
+    def forget(self, seqs) -> None:
+        """Slots a failed write may have changed: no longer known."""
+        gone = set(seqs)
+        self.known = [i for i in self.known if i.seq not in gone]
+
+
+@dataclass
+class _Job:
+    """One exchange with the vehicle, stepped by the loop; `finish` turns the done stepper into the result."""
+
+    kind: str  # "upload" | "extend" | "reverify" | "mode"
+    stepper: Stepper
+    finish: Callable[[Stepper], Any]
+
+
+@dataclass
+class _Write:
+    """A stretch being written: the plan it belongs to and the aircraft's progress along that plan meanwhile."""
+
+    tracked: Tracked
+    plan: PlanFile
+    options: MissionOptions
+    stretch: Stretch
+    seqs: list[int]  # the slots the write touches
 
 
 class MissionKeeper:
@@ -79,64 +133,181 @@ class MissionKeeper:
         self.watch = watch
         self.active: ActiveMission | None = None
         self.last_mission_plan: Path | None = None  # the verified mission as a QGC .plan
+        self.job: _Job | None = None
+        self.results: dict[str, Any] = {}  # a finished job's result, by kind, until taken
+        self._queued: list[tuple[str, Callable[[], Procedure], Callable[[Stepper], Any]]] = []
+        self._pending: _Write | None = None
+
+    @property
+    def busy(self) -> bool:
+        return self.job is not None or bool(self._queued)
 
     def restore(self, restored: Restored) -> None:
         """The verified mission of an interrupted run, tracked along its waypoints (re-verified once the vehicle is known)."""
         if restored.verified_mission is not None:
             items = restored.verified_mission
-            self.active = ActiveMission(items, poses_along_items(items, self.mission.origin.geo()))
+            slots = self._slots()
+            region = None if slots is None or not items else slots.region_of(items[-1].seq)
+            self.active = ActiveMission(poses_along_items(items, self.mission.origin.geo()), list(items), list(items),
+                                        region=region)
             self.last_mission_plan = restored.verified_mission_file
             self.telemetry.odometer.counting = True
 
-    # --- upload -------------------------------------------------------------------------------
+    # --- the job slot -------------------------------------------------------------------------
 
-    def upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome:
-        """UPLOADING: items, the checks, the upload with verification.
+    def step(self, session: VehicleSession, messages: list) -> None:
+        """Advance the running exchange by this pass's messages; start the next queued one when it is done."""
+        if self._pending is not None:
+            self._pending.tracked.track(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
+        if self.job is None and self._queued:
+            kind, procedure, finish = self._queued.pop(0)
+            self.job = _Job(kind, Stepper(session, procedure(), deadline_s=session.clock() + self.settings.link.upload_timeout_s),
+                            finish)
+        if self.job is None:
+            return
+        self.job.stepper.step(messages)
+        if self.job.stepper.done:
+            job, self.job = self.job, None
+            self.results[job.kind] = job.finish(job.stepper)
 
-        UPLOAD_VERIFIED; or UPLOAD_FAILED_KEPT while a verified mission is still `active`, else
-        UPLOAD_FAILED_RETRY.
-        """
+    def _run(self, kind: str, procedure: Callable[[], Procedure], finish: Callable[[Stepper], Any]) -> None:
+        self._queued.append((kind, procedure, finish))
+
+    def take(self, kind: str) -> Any:
+        """The result of the finished job of `kind` (once), or None."""
+        return self.results.pop(kind, None)
+
+    def cancel(self) -> None:
+        """Abandon the running exchange (a stop): nothing more is sent."""
+        if self.job is not None:
+            self.job.stepper.cancel()
+        self.job, self._queued, self._pending = None, [], None
+
+    # --- writing stretches --------------------------------------------------------------------
+
+    def _slots(self) -> Slots | None:
+        d = self.watch.dialect
+        if d is None or not (d.store_incrementally and d.partial_write):
+            return None
+        return Slots(base=1 if d.home_at_seq0 else 0, region_items=self.settings.uplink.region_items)
+
+    def _options(self, session: VehicleSession) -> MissionOptions:
         st, d = session.state, self.watch.dialect
-        plan_file = dataclasses.replace(plan_from_dict(doc, source="plan"), poses_enu=path)
-        options = MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
-                                 home_lon_deg=st.home_lon_deg)
-        control, link = self.settings.control, self.settings.link
+        return MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
+                              home_lon_deg=st.home_lon_deg, max_deviation_m=self.settings.uplink.chord_tolerance_m)
+
+    def begin_upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome | None:
+        """UPLOADING: the first stretch of a new plan, checked and written; None while it is written, else the refusal."""
+        plan = dataclasses.replace(plan_from_dict(doc, source="plan"), poses_enu=path)
+        tracked = Tracked(path)
+        tracked.track(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
+        return self._begin_write(session, "upload", tracked, plan, self._options(session), tracked.progress.index)
+
+    def extension_due(self, session: VehicleSession) -> bool:
+        """SEARCHING: the stretch being flown has less than `uplink.extend_at_m` left and the plan goes on."""
+        a = self.active
+        return (a is not None and a.stretch is not None and not a.stretch.final and not self.busy
+                and session.clock() >= a.extend_at_s and a.left_on_stretch_m() < self.settings.uplink.extend_at_m)
+
+    def begin_extension(self, session: VehicleSession) -> None:
+        """The plan's next stretch, from the first waypoint still ahead of the aircraft."""
+        a = self.active
+        ahead = next((k for k in a.stretch.path_index if k is not None and k > a.progress.index), a.stretch.end_index)
+        tracked = Tracked(a.poses_enu)
+        tracked.progress.index, tracked._flown_at_update_m = a.progress.index, a._flown_at_update_m
+        refused = self._begin_write(session, "extend", tracked, a.plan, a.options, ahead)
+        if refused is not None:
+            a.extend_at_s = session.clock() + EXTEND_RETRY_S
+
+    def _begin_write(self, session: VehicleSession, kind: str, tracked: Tracked, plan: PlanFile,
+                     options: MissionOptions, start_index: int) -> Outcome | None:
+        uplink, d, slots = self.settings.uplink, self.watch.dialect, self._slots()
+        max_items = uplink.region_items if slots is not None else self.settings.limits.max_items - 1
+        stretch = cut_stretch(plan, options, start_index, uplink.horizon_m, max_items)
+        a = self.active
+        partial = slots is not None and a is not None and a.region is not None
+        region = 1 - a.region if partial else 0
+        home = plan_to_items(plan, options)[:1] if d.home_at_seq0 else []
+        sent = stretch.numbered_from(slots.start(region)) if partial else (
+            slots.whole(home, stretch) if slots is not None else stretch.numbered_from(0))
         try:
-            items = plan_to_items(plan_file, options)
-            self._check_items(items, session)
-            operator = self.watch.operator_has_control
-            config = UploadConfig(timeouts=link.mission_timeouts.protocol(),
-                                  command_timeouts=link.command_timeouts.protocol(), set_current=d.first_new_item,
-                                  set_auto=control.may_retake_control if operator else control.may_set_auto,
-                                  timeout_s=link.upload_timeout_s)
-            report = upload_mission(session, items, kind=d, config=config,
-                                    progress=lambda line: log.info("upload: %s", line))
+            self._check_items(sent, session)
         except SafetyError as err:
             self.counters.upload_failures += 1
             log.error("mission refused by the safety checks: %s", err)
             self.journal.event("upload_refused", error=str(err))
             self.journal.say("plan refused by safety checks", "error")
             return self._failed()
-        except (MissionTransferError, CommandError, LinkError) as err:
-            self.counters.upload_failures += 1
-            holds = getattr(err, "vehicle_mission", None)
-            log.error("upload failed: %s", err)
-            self.journal.event("upload_failed", error=str(err), vehicle_mission=getattr(holds, "value", None))
-            if holds is VehicleMission.UNKNOWN:
-                self.journal.say("UPLOAD FAILED: MISSION UNKNOWN", "error")
-                self.mission_lost(session, f"upload failed: {err}")  # we no longer know what the vehicle flies
-            else:
-                self.journal.say("upload failed: old mission kept", "warning")
-            return self._failed()
-        self.counters.uploads += 1
-        self.active = ActiveMission(items, path)
+        control = self.settings.control
+        set_auto = control.may_retake_control if self.watch.operator_has_control else control.may_set_auto
+        link = self.settings.link
+        config = StretchConfig(timeouts=link.mission_timeouts.protocol(), command_timeouts=link.command_timeouts.protocol(),
+                               set_auto=set_auto, loiter_during_transfer=uplink.loiter_during_transfer)
+        write = _Write(tracked, plan, options, stretch, [i.seq for i in sent])
+        self._pending = write
+
+        def choose(index: dict[int, int]) -> int:  # the first waypoint still ahead of the aircraft
+            here = write.tracked.progress.index
+            return next((seq for seq, k in sorted(index.items()) if k > here), max(index))
+
+        def procedure() -> Procedure:
+            return write_stretch(session, stretch, model=d, slots=slots, known=a.known if partial else None,
+                                 region=region, home=home, config=config, choose_current=choose,
+                                 progress=lambda line: log.info("%s: %s", kind, line))
+
+        self._run(kind, procedure, lambda stepper: self._written(session, kind, write, stepper))
+        return None
+
+    def _written(self, session: VehicleSession, kind: str, write: _Write, stepper: Stepper) -> Outcome:
+        self._pending = None
+        err = stepper.error
+        if err is not None:
+            return self._write_failed(session, kind, write, err)
+        report: StretchReport = stepper.result
+        st, d = session.state, self.watch.dialect
+        old = self.active
+        self.active = ActiveMission(write.tracked.poses_enu, report.known, report.flown, stretch=write.stretch,
+                                    region=report.region, plan=write.plan, options=write.options)
+        self.active.progress.index, self.active._flown_at_update_m = (write.tracked.progress.index,
+                                                                      write.tracked._flown_at_update_m)
+        if old is not None and kind == "extend":
+            self.active.reverify_at_s = old.reverify_at_s
+        self.counters.uploads += kind == "upload"
+        self.counters.extensions += kind == "extend"
         self.last_mission_plan = self.journal.store.save_mission(
-            items, kind=d.name, home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
-            cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=report.verified)
+            report.flown, kind=d.name, home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
+            cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=True)
         self.telemetry.odometer.counting = True
-        self.journal.event("uploaded", items=len(items), verified=report.verified, mode=report.mode,
-                           stages_s=report.stage_s, notes=report.notes)
-        return Outcome(Event.UPLOAD_VERIFIED, f"{len(items)} items verified")
+        self.journal.event("uploaded" if kind == "upload" else "extended", items=len(report.flown),
+                           written=len(write.seqs), whole=report.whole, region=report.region,
+                           current=report.current_seq, mode=report.mode,
+                           stages_s={k: round(v, 3) for k, v in report.stage_s.items()}, notes=report.notes)
+        return Outcome(Event.UPLOAD_VERIFIED, f"{len(report.flown)} items verified")
+
+    def _write_failed(self, session: VehicleSession, kind: str, write: _Write, err: BaseException) -> Outcome:
+        if not isinstance(err, (MissionTransferError, CommandError, LinkError)):
+            raise err  # a bug in the procedure: the loop's failure handling takes it
+        self.counters.upload_failures += 1
+        holds = getattr(err, "vehicle_mission", None)
+        stage = getattr(err, "stage", None)
+        log.error("%s failed: %s", kind, err)
+        self.journal.event("upload_failed", kind=kind, error=str(err), vehicle_mission=getattr(holds, "value", None))
+        if holds is VehicleMission.OLD and self.active is not None:
+            self.active.forget(write.seqs)  # the region not flown may hold part of the write
+            self.active.extend_at_s = session.clock() + EXTEND_RETRY_S
+            if stage == "count":  # the vehicle refused the partial write (not our slots): a whole upload next
+                self.active.region = None
+            self.journal.say("upload failed: old mission kept", "warning")
+        elif holds is VehicleMission.UNKNOWN or stage == "set_current":
+            self.journal.say("UPLOAD FAILED: MISSION UNKNOWN", "error")
+            self.mission_lost(session, f"upload failed: {err}")  # we no longer know what the vehicle flies
+        else:
+            self.journal.say("upload failed: old mission kept", "warning")
+        return self._failed()
+
+    def upload_outcome(self) -> Outcome | None:
+        """UPLOADING: the upload's outcome once it is done."""
+        return self.take("upload")
 
     def _failed(self) -> Outcome:
         if self.active is None:
@@ -171,21 +342,28 @@ class MissionKeeper:
 
     # --- re-verification and a lost mission ---------------------------------------------------
 
-    def reverify(self, session: VehicleSession) -> bool:
-        """After a link loss or a restart: does the vehicle still hold our verified mission? False if it differs.
-
-        A failed download is tried again every REVERIFY_RETRY_S until it answers.
-        """
+    def begin_reverify(self, session: VehicleSession) -> None:
+        """After a link loss or a restart: download the vehicle's mission (`reverify_result` once done)."""
         self.active.reverify_at_s = None
-        link = self.settings.link
-        try:
-            held = download_mission(session, timeouts=link.mission_timeouts.protocol(), timeout_s=link.upload_timeout_s)
-        except (MissionTransferError, LinkError) as err:
+        timeouts = self.settings.link.mission_timeouts.protocol()
+        self._run("reverify", lambda: download(session, timeouts=timeouts),
+                  lambda stepper: self._reverified(session, stepper))
+
+    def _reverified(self, session: VehicleSession, stepper: Stepper) -> bool:
+        """True: the vehicle still holds our verified mission (or the download failed: tried again
+        every REVERIFY_RETRY_S); False: it differs, and the mission is lost."""
+        if self.active is None:
+            return True  # lost meanwhile: nothing to compare
+        err = stepper.error
+        if err is not None:
+            if not isinstance(err, (MissionTransferError, LinkError)):
+                raise err
             log.warning("mission re-verification failed (trying again in %.0f s): %s", REVERIFY_RETRY_S, err)
             self.journal.event("reverify_failed", error=str(err))
             self.active.reverify_at_s = session.clock() + REVERIFY_RETRY_S
             return True
-        diffs = differences(self.active.items, held, kind=self.watch.dialect)
+        held = stepper.result
+        diffs = known_differences(self.active.known, held, kind=self.watch.dialect)
         if diffs:
             log.warning("the vehicle's mission differs from the verified one (%s); replanning", diffs[0])
             self.journal.event("reverify_differs", differences=diffs[:5])
@@ -195,9 +373,12 @@ class MissionKeeper:
         self.journal.say("mission re-verified")
         return True
 
+    def reverify_result(self) -> bool | None:
+        return self.take("reverify")
+
     def reverify_due(self, session: VehicleSession) -> bool:
         at = self.active.reverify_at_s
-        return at is not None and session.clock() >= at and not session.link_lost()
+        return at is not None and session.clock() >= at and not session.link_lost() and not self.busy
 
     def mission_lost(self, session: VehicleSession, why: str) -> None:
         """The vehicle no longer holds a mission we verified: it must not fly it in AUTO.
@@ -215,32 +396,51 @@ class MissionKeeper:
             self.journal.say("AUTO ON UNKNOWN MISSION: pilot action", "error")
             return
         mode = self.watch.dialect.end_action_mode(self.settings.control.end_action)
-        try:
-            session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol(),
-                            confirm=lambda m: m.name == "HEARTBEAT" and int(m["custom_mode"]) == mode.custom_mode)
-        except (CommandError, LinkError) as err:
-            log.error("could not switch the vehicle to %s over an unknown mission: %s", mode.name, err)
-            self.journal.event("safe_mode_failed", mode=mode.name, why=why, error=str(err))
-            return
-        self.counters.safe_mode_switches += 1
-        log.warning("the vehicle's mission is unknown (%s): switched to %s until a verified upload", why, mode.name)
-        self.journal.event("safe_mode", mode=mode.name, why=why)
-        self.journal.say(f"mission unknown: {mode.name}, retrying", "warning")
+        timeouts = self.settings.link.command_timeouts.protocol()
 
-    def end_action(self, session: VehicleSession) -> None:
-        """RTL, or LOITER unless the vehicle already circles the mission's final loiter (never over the operator)."""
+        def done(stepper: Stepper) -> None:
+            if stepper.error is not None:
+                log.error("could not switch the vehicle to %s over an unknown mission: %s", mode.name, stepper.error)
+                self.journal.event("safe_mode_failed", mode=mode.name, why=why, error=str(stepper.error))
+                return
+            self.counters.safe_mode_switches += 1
+            log.warning("the vehicle's mission is unknown (%s): switched to %s until a verified upload", why, mode.name)
+            self.journal.event("safe_mode", mode=mode.name, why=why)
+            self.journal.say(f"mission unknown: {mode.name}, retrying", "warning")
+
+        self._run("mode", lambda: set_mode(session, mode, timeouts), done)
+
+    def end_action(self, session: VehicleSession) -> bool:
+        """FINISHING: RTL, or LOITER unless the vehicle already circles the mission's final loiter (never
+        over the operator); begun on the first call, True once it was commanded (or needed none)."""
+        if "end" in self.results:
+            return bool(self.results["end"])
+        if self.job is not None and self.job.kind == "end":
+            return False
+        self.cancel()  # a write still under way goes into the region not flown: safe to abandon
         action = self.settings.control.end_action
         flown = self.active is not None and self.active.flown
-        if self.watch.operator_has_control or self.watch.dialect is None:
-            return
-        if not (action == "rtl" or (self.watch.in_auto(session) and not flown)):
-            return
-        mode = self.watch.dialect.end_action_mode(action)
-        try:
-            session.command(MavCmd.DO_SET_MODE, mode.params, timeouts=self.settings.link.command_timeouts.protocol())
-        except (CommandError, LinkError) as err:
-            log.error("%s failed: %s", mode.name, err)
-            self.journal.event("end_action_failed", error=str(err))
+        if self.watch.operator_has_control or self.watch.dialect is None or not (
+                action == "rtl" or (self.watch.in_auto(session) and not flown)):
+            self.results["end"] = True
+            return True
+        mode, timeouts = self.watch.dialect.end_action_mode(action), self.settings.link.command_timeouts.protocol()
+
+        def done(stepper: Stepper) -> bool:
+            if stepper.error is not None:
+                log.error("%s failed: %s", mode.name, stepper.error)
+                self.journal.event("end_action_failed", error=str(stepper.error))
+            return True
+
+        self._run("end", lambda: _command(session, mode, timeouts), done)
+        return False
+
+
+def _command(session: VehicleSession, mode, timeouts) -> Procedure[None]:
+    """DO_SET_MODE, acknowledged (no HEARTBEAT confirmation: the end action is sent once, best effort)."""
+    txn = yield session.transaction(MavCmd.DO_SET_MODE, mode.params, timeouts=timeouts)
+    if txn.error is not None:
+        raise txn.error
 
 
 def _transit_items(items: list, limits: SafetyLimits) -> int:

@@ -116,6 +116,22 @@ class ReplanSettings(_Strict):
     reuse_tree: bool = True
 
 
+class UplinkSettings(_Strict):
+    """What is sent to the vehicle at a time (docs/service.md, "Uploads in flight")."""
+
+    horizon_m: float = Field(default=2000.0, ge=200, le=100_000)  # the stretch of the plan the vehicle holds [m of path]
+    extend_at_m: float = Field(default=800.0, ge=50, le=50_000)  # the next stretch is written when this much is left [m]
+    region_items: int = Field(default=40, ge=8, le=300)  # slots of each of the two regions (ArduPilot)
+    chord_tolerance_m: float = Field(default=5.0, gt=0, le=50)  # largest distance of the planned curve from the chords [m]
+    loiter_during_transfer: bool = False  # hold the loiter mode during each transfer (MAVSDK-built vehicles)
+
+    @model_validator(mode="after")
+    def _extend_within_horizon(self):
+        if self.extend_at_m >= self.horizon_m:
+            raise ValueError(f"extend_at_m ({self.extend_at_m}) must be below horizon_m ({self.horizon_m})")
+        return self
+
+
 class ControlSettings(_Strict):
     may_set_auto: bool = True  # switch the vehicle to AUTO after the first verified upload
     may_retake_control: bool = False  # after an operator mode change, switch back to AUTO
@@ -138,6 +154,7 @@ class Settings(_Strict):
     data_dir: Text
     observations: ObservationSettings = Field(default_factory=ObservationSettings)
     replanning: ReplanSettings = Field(default_factory=ReplanSettings)
+    uplink: UplinkSettings = Field(default_factory=UplinkSettings)
     control: ControlSettings = Field(default_factory=ControlSettings)
     limits: LimitSettings = Field(default_factory=LimitSettings)
     shutdown: ShutdownSettings = Field(default_factory=ShutdownSettings)

@@ -27,7 +27,8 @@ class Counters:
     frames_applied: int = 0
     detections: int = 0
     plans: int = 0
-    uploads: int = 0
+    uploads: int = 0  # verified uploads of a new plan
+    extensions: int = 0  # verified writes of a plan's next stretch
     upload_failures: int = 0
     replans: int = 0
     link_losses: int = 0

@@ -100,6 +100,7 @@ class Supervisor:
 
         A plan still being made gets half of `shutdown.graceful_timeout_s`; the rest is for the disk.
         """
+        self.keeper.cancel()  # a transfer cut here leaves the vehicle on its verified stretch
         self.planner.worker.close(timeout_s=self.settings.shutdown.graceful_timeout_s / 2)
         if self.ports is not None:
             self.ports.close()
@@ -136,9 +137,11 @@ class Supervisor:
 
     def step(self) -> None:
         session = self.session
-        session.pump(LOOP_WAIT_S)
+        self.keeper.step(session, session.pump(LOOP_WAIT_S))
+        if self.keeper.reverify_result() is False and self.state in IN_SEARCH:
+            self._start_plan("mission changed on the vehicle")
         if self.watch.link_back(session) and self.keeper.active is not None and self.state in IN_SEARCH:
-            self._reverify()
+            self.keeper.begin_reverify(session)
         self.beliefs.fold(self.ports.feed, self.history)
         in_search, verified = self.state in IN_SEARCH, self.keeper.active is not None
         if self.watch.operator_released(session, in_search=in_search, verified=verified) and in_search:
@@ -146,8 +149,8 @@ class Supervisor:
         self.journal.announce_store_health()
         self.journal.announcer.flush()
         handler = {State.WAITING_FOR_VEHICLE: self._waiting, State.PLANNING: self._planning,
-                   State.REPLANNING: self._planning, State.SEARCHING: self._searching,
-                   State.FINISHING: self._finishing}.get(self.state)
+                   State.REPLANNING: self._planning, State.UPLOADING: self._uploading,
+                   State.SEARCHING: self._searching, State.FINISHING: self._finishing}.get(self.state)
         if handler is not None:
             handler()
         self.beliefs.snapshot(self.clock(), self.odometer.flown_m)
@@ -170,10 +173,6 @@ class Supervisor:
         if outcome is not None:
             self._apply(outcome)
 
-    def _reverify(self) -> None:
-        if not self.keeper.reverify(self.session):
-            self._start_plan("mission changed on the vehicle")
-
     def _waiting(self) -> None:
         """The vehicle known, the planner warm (READY=1 once), the autopilot's limits allowing the mission."""
         if not self.watch.known(self.session, self.history.latest() is not None):
@@ -189,7 +188,7 @@ class Supervisor:
             return
         if self.keeper.active is not None:  # restored after a restart
             self._apply(Outcome(Event.MISSION_RESTORED, "resuming the restored mission"))
-            self._reverify()
+            self.keeper.begin_reverify(self.session)
         else:
             self._start_plan("first plan")
 
@@ -205,10 +204,16 @@ class Supervisor:
             self._apply(Outcome(Event.PLAN_KEPT, "operator has control: plan kept, not uploaded"))
             return
         self._apply(Outcome(Event.PLAN_READY, f"{len(got.path)} poses"))
-        self._uploading(got)
+        refused = self.keeper.begin_upload(self.session, got.doc, got.path)
+        if refused is not None:
+            self._after_upload(refused)
 
-    def _uploading(self, ready: ReadyPlan) -> None:
-        outcome = self.keeper.upload(self.session, ready.doc, ready.path)
+    def _uploading(self) -> None:
+        outcome = self.keeper.upload_outcome()
+        if outcome is not None:
+            self._after_upload(outcome)
+
+    def _after_upload(self, outcome: Outcome) -> None:
         if outcome.event is Event.UPLOAD_FAILED_RETRY:
             self.planner.retry_later()
         self._apply(outcome)
@@ -220,7 +225,7 @@ class Supervisor:
             return
         active.track(self.history.latest(), self.odometer.flown_m)
         if self.keeper.reverify_due(self.session):
-            self._reverify()
+            self.keeper.begin_reverify(self.session)
             return
         if self.planner.remaining_budget_m <= 0:
             self._apply(Outcome(Event.BUDGET_SPENT, "budget spent"))
@@ -230,12 +235,15 @@ class Supervisor:
             return
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
+        if self.keeper.extension_due(self.session):  # the plan's next stretch, no change of state
+            self.keeper.begin_extension(self.session)
         why = self.planner.due()
         if why is not None:
             self._start_plan(why)
 
     def _finishing(self) -> None:
-        self.keeper.end_action(self.session)
+        if not self.keeper.end_action(self.session):
+            return
         action, flown_m = self.settings.control.end_action, self.odometer.flown_m
         self.journal.event("finished", action=action, flown_m=round(flown_m, 1))
         self._apply(Outcome(Event.END_ACTION_DONE, f"{action} after {flown_m:.0f} m"))
