@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import socket
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from tests.service.sitl_flight import free_udp_port, settings_yaml, short_mission
@@ -20,6 +21,7 @@ from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import Supervisor
 from tigris_companion.testing.fake_vehicle import FakeVehicle
+from tigris_companion.testing.loopback import LossyUdpProxy
 
 ARDUPLANE_AUTO, ARDUPLANE_LOITER = 10, 12
 WATCHDOG_USEC = 1_000_000  # WATCHDOG=1 every 0.5 s
@@ -62,14 +64,19 @@ class FakeFlight:
 
     def __init__(self, tmp_path: Path, *, east_m: float, north_m: float, budget_m: float = 3000.0,
                  faults=None, params: dict[str, float] | None = None, start_mode: int = ARDUPLANE_AUTO,
-                 wall_limit_s: float = 120.0, worker=None, **settings_over):
+                 wall_limit_s: float = 120.0, worker=None, profile: str = "ardupilot", fly_item_s: float | None = None,
+                 proxy: Callable[[tuple[str, int]], LossyUdpProxy] | None = None, **settings_over):
         self.mission_path = short_mission(tmp_path, budget_m)
         self.mission = load_mission(self.mission_path)
-        self.vehicle = PlacedVehicle(self.mission.origin.geo(), east_m, north_m, profile="ardupilot", faults=faults,
-                                     params=params, stream_hz=10.0)
+        self.vehicle = PlacedVehicle(self.mission.origin.geo(), east_m, north_m, profile=profile, faults=faults,
+                                     params=params, stream_hz=10.0, fly_item_s=fly_item_s)
         self.vehicle.custom_mode = start_mode
         self.data_dir = tmp_path / "runs"
         port = int(self.vehicle.url.rsplit(":", 1)[1])
+        self.proxy = None if proxy is None else proxy(("127.0.0.1", port)).start()  # a radio between them
+        if self.proxy is not None:
+            port = int(self.proxy.url.rsplit(":", 1)[1])
+        settings_over.setdefault("link__autopilot", "ardupilot" if profile == "ardupilot" else "px4")
         settings_over.setdefault("replanning__period_s", None)
         text = settings_yaml(self.mission_path, self.data_dir, port, free_udp_port(), **settings_over)
         self.settings = parse_settings(text, "test settings")
@@ -115,6 +122,8 @@ class FakeFlight:
             self.sup.close()
             self.sup.notifier.close()
             self.vehicle.stop()
+            if self.proxy is not None:
+                self.proxy.stop()
             self.notify_sock.close()
             self.wall_s = time.monotonic() - self.t0
 

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.states import Counters
+from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 AUTO, LOITER, RTL = 10, 12, 11  # ArduPlane custom modes
@@ -21,7 +22,8 @@ def _watch(default_mission, mode=AUTO):
     """The real VehicleWatch; the session is just the HEARTBEAT state it reads, the journal a recorder."""
     events = []
     journal = SimpleNamespace(event=lambda name, **kw: events.append(name), say=lambda *a: None)
-    watch = VehicleWatch(parse_settings(SETTINGS).link, default_mission, journal, Counters(), lambda: 0.0)
+    watch = VehicleWatch(parse_settings(SETTINGS).link, default_mission, journal, Counters(), lambda: 0.0,
+                         VehicleJobs(60.0))
     session = SimpleNamespace(state=SimpleNamespace(custom_mode=mode, mode=str(mode)))
     return watch, session, events
 

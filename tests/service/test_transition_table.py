@@ -179,7 +179,7 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
     sup.telemetry = SimpleNamespace(odometer=SimpleNamespace(flown_m=500.0), history=_Anything())
     sup.ports = SimpleNamespace(session=_Anything(), feed=_Anything())
     keeper = Keeper()
-    sup.watch, sup.keeper, sup.planner = Watch(), keeper, Planner()
+    sup.watch, sup.keeper, sup.planner, sup.jobs = Watch(), keeper, Planner(), _Anything()
 
     real_apply = Supervisor._apply
 

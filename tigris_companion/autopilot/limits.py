@@ -33,6 +33,7 @@ from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.param_protocol import ParamReader, ParamTimeouts
+from tigris_companion.autopilot.procedure import Procedure, run
 from tigris_companion.autopilot.session import VehicleSession
 
 GRAVITY_M_S2 = 9.80665
@@ -168,9 +169,9 @@ def enforce_flyable(result: Flyability) -> None:
         raise SafetyError([f"not flyable by this autopilot: {r}" for r in result.refusals])
 
 
-def read_limits(session: VehicleSession, kind: str, timeouts: ParamTimeouts = ParamTimeouts(), deadline_s: float | None = None
-                ) -> AutopilotLimits:
-    """Read the limits over a live ``VehicleSession``: the newest names, then older ones for the rest.
+def reading_limits(session: VehicleSession, kind: str, timeouts: ParamTimeouts = ParamTimeouts()
+                   ) -> Procedure[AutopilotLimits]:
+    """Read the limits over a live ``VehicleSession`` (a procedure): the newest names, then older ones for the rest.
 
     Raises ``LinkError`` if the link is lost; a name that does not answer is only missing. When no
     name answers at all (a vehicle without the parameter protocol) the older names are not tried.
@@ -182,9 +183,15 @@ def read_limits(session: VehicleSession, kind: str, timeouts: ParamTimeouts = Pa
                  if len(s) > generation and not any(p.name in params for p in s)]
         if not names:
             break
-        reader = ParamReader(names, target_system=session.target_system,
-                             target_component=session.target_component, timeouts=timeouts)
-        params.update(session.run(reader, deadline_s=deadline_s).values)
+        reader = yield ParamReader(names, target_system=session.target_system,
+                                   target_component=session.target_component, timeouts=timeouts)
+        params.update(reader.values)
         if not params:
             break  # nothing answered at all: the vehicle does not serve parameters, older names will not help
     return AutopilotLimits.from_params(kind, params)
+
+
+def read_limits(session: VehicleSession, kind: str, timeouts: ParamTimeouts = ParamTimeouts(), deadline_s: float | None = None
+                ) -> AutopilotLimits:
+    """``reading_limits`` run to its end."""
+    return run(session, reading_limits(session, kind, timeouts), deadline_s=deadline_s)

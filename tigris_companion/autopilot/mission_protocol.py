@@ -175,7 +175,9 @@ class MissionUploader:
             if not self.first_seq <= seq <= self.last_seq:
                 return []
             self.requests_seen += 1
-            self._retries_left = self.timeouts.retries  # the vehicle is alive and in the transfer
+            # the vehicle is alive and in the transfer; after the last item it only re-requests that
+            # one if it was lost, so one silent period more means its ACK was: settle by a read-back
+            self._retries_left = self.timeouts.retries if seq < self.last_seq else min(self.timeouts.retries, 1)
             if seq > self.highest_requested:
                 self.highest_requested = seq
                 self._progress_s = now_s
@@ -195,6 +197,10 @@ class MissionUploader:
                 # a duplicate of an item it already has: alive, transfer open; its re-request follows
                 self.invalid_sequence_acks += 1
                 self._retries_left = self.timeouts.retries
+                return []
+            if result == MavMissionResult.OPERATION_CANCELLED and self.requests_seen == 0:
+                # the end of an earlier transfer ArduPilot gave up on (MissionItemProtocol.cpp update():
+                # OPERATION_CANCELLED upload_timeout_ms after its last item): not ours; COUNT is resent
                 return []
             stage = self._stage()
             seq = None if stage == "count" else self.last_requested
@@ -228,7 +234,8 @@ class MissionUploader:
                 return self._fail(stage, f"timeout: no MISSION_REQUEST after MISSION_COUNT "
                                          f"({self.timeouts.retries} resends)")
             what = "the vehicle stopped requesting items" if stage == "items" else "no MISSION_ACK after the last item"
-            silent_s = (self.timeouts.retries + 1) * self.request_wait_s
+            patience = self.timeouts.retries if stage == "items" else min(self.timeouts.retries, 1)
+            silent_s = (patience + 1) * self.request_wait_s
             return self._fail(stage, f"timeout: {what} (no request for {silent_s:.2f} s, "
                                      f"{self.dialect.name} re-requests every {self.dialect.rerequest_s:g} s)", seq=seq)
         self._retries_left -= 1

@@ -29,7 +29,7 @@ from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTr
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MavResult
 from tigris_companion.autopilot.messages import MissionItem, msg
 from tigris_companion.autopilot.mission_compare import differences
-from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionUploader, Timeouts
+from tigris_companion.autopilot.mission_protocol import MissionDownloader, MissionReader, MissionUploader, Timeouts
 from tigris_companion.autopilot.procedure import Await, Procedure, run
 from tigris_companion.autopilot.session import VehicleSession
 
@@ -66,6 +66,12 @@ class UploadReport:
 def _downloader(session: VehicleSession, timeouts: Timeouts) -> MissionDownloader:
     return MissionDownloader(target_system=session.target_system, target_component=session.target_component,
                              timeouts=timeouts)
+
+
+def _reader(session: VehicleSession, items: list[MissionItem], timeouts: Timeouts) -> MissionReader:
+    """Reads back every item but a home at seq 0 (the vehicle returns its current home there)."""
+    return MissionReader([i.seq for i in items if i.seq > 0], target_system=session.target_system,
+                         target_component=session.target_component, timeouts=timeouts)
 
 
 def download(session: VehicleSession, *, timeouts: Timeouts = Timeouts()) -> Procedure[list[MissionItem]]:
@@ -160,16 +166,17 @@ def upload(session: VehicleSession, items: list[MissionItem], *, kind: str | Dia
     progress(f"upload: {'MAV_MISSION_ACCEPTED' if report.ack_received else 'no ACK, read-back identical'}"
              f" in {report.stage_s['upload']:.2f} s ({uploader.resends} resends)")
 
-    # 2. verify
+    # 2. verify (a vehicle that answers any item is read item by item, several requests out at once)
     if config.verify and not report.verified:
         t0 = clock()
         try:
-            down = yield _downloader(session, config.timeouts)
+            down = yield (_reader(session, items, config.timeouts) if model.reads_any_item
+                          else _downloader(session, config.timeouts))
         except LinkError as err:
             raise MissionTransferError("verify", f"link: {err.reason}", vehicle_mission=VehicleMission.UNKNOWN) from err
         if down.error is not None:
             raise down.error.with_vehicle_mission(VehicleMission.UNKNOWN, "the upload was acknowledged but cannot be read back")
-        diffs = differences(items, down.items, kind=model)
+        diffs = differences([i for i in items if i.seq > 0 or not model.reads_any_item], down.items, kind=model)
         if diffs:
             raise MissionTransferError("verify", f"downloaded mission differs from what {model.name} stores, "
                                        f"{len(diffs)} field(s):\n  " + "\n  ".join(diffs),

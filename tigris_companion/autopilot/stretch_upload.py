@@ -54,7 +54,7 @@ class StretchReport:
     known: list[MissionItem]
     flown: list[MissionItem]  # the stretch's items as the vehicle holds them, from its first to its loiter
     region: int | None  # the region the stretch is in (None: no slots)
-    current_seq: int
+    current_seq: int | None  # the seq made current; None: not confirmed (the stretch is held, verified, all the same)
     whole: bool  # a whole upload (not a partial write)
     mode: str | None = None
     stage_s: dict[str, float] = field(default_factory=dict)
@@ -152,7 +152,12 @@ def _make_current(session: VehicleSession, report: StretchReport, index: dict[in
     t0 = session.clock()
     seq = choose_current(index)
     if session.state.mission_seq != seq:
-        yield from set_current_item(session, seq, config.command_timeouts, reported_up_to=next_nav_seq(items, seq))
+        try:
+            yield from set_current_item(session, seq, config.command_timeouts, reported_up_to=next_nav_seq(items, seq))
+        except MissionTransferError as err:  # the stretch is held and verified; which item is current is not known
+            report.notes.append(f"set current not confirmed: {err.reason}")
+            progress(report.notes[-1])
+            return
     report.current_seq = seq
     report.stage_s["set_current"] = session.clock() - t0
     progress(f"set current: MISSION_CURRENT = {seq}")

@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -39,6 +37,7 @@ from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
 from tigris_companion.service.transit import outside_m
 from tigris_companion.service.transitions import Event, Outcome
+from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 log = logging.getLogger("tigris_companion.service")
@@ -101,15 +100,6 @@ class ActiveMission(Tracked):
 
 
 @dataclass
-class _Job:
-    """One exchange with the vehicle, stepped by the loop; `finish` turns the done stepper into the result."""
-
-    kind: str  # "upload" | "extend" | "reverify" | "mode"
-    stepper: Stepper
-    finish: Callable[[Stepper], Any]
-
-
-@dataclass
 class _Write:
     """A stretch being written: the plan it belongs to and the aircraft's progress along that plan meanwhile."""
 
@@ -124,23 +114,22 @@ class MissionKeeper:
     """`active` is the verified mission on the vehicle (None: none, or one we no longer know)."""
 
     def __init__(self, settings: Settings, mission: Mission, journal: Journal, counters: Counters,
-                 telemetry: Telemetry, watch: VehicleWatch):
+                 telemetry: Telemetry, watch: VehicleWatch, jobs: VehicleJobs):
         self.settings = settings
         self.mission = mission
         self.journal = journal
         self.counters = counters
         self.telemetry = telemetry
         self.watch = watch
+        self.jobs = jobs
         self.active: ActiveMission | None = None
         self.last_mission_plan: Path | None = None  # the verified mission as a QGC .plan
-        self.job: _Job | None = None
-        self.results: dict[str, Any] = {}  # a finished job's result, by kind, until taken
-        self._queued: list[tuple[str, Callable[[], Procedure], Callable[[Stepper], Any]]] = []
         self._pending: _Write | None = None
+        self._unjumped: ActiveMission | None = None  # verified in the other region, its jump not confirmed
 
     @property
     def busy(self) -> bool:
-        return self.job is not None or bool(self._queued)
+        return self.jobs.busy
 
     def restore(self, restored: Restored) -> None:
         """The verified mission of an interrupted run, tracked along its waypoints (re-verified once the vehicle is known)."""
@@ -153,35 +142,23 @@ class MissionKeeper:
             self.last_mission_plan = restored.verified_mission_file
             self.telemetry.odometer.counting = True
 
-    # --- the job slot -------------------------------------------------------------------------
-
-    def step(self, session: VehicleSession, messages: list) -> None:
-        """Advance the running exchange by this pass's messages; start the next queued one when it is done."""
+    def step(self, session: VehicleSession) -> None:
+        """Once a loop pass: the aircraft's progress along a plan whose stretch is being written, and
+        a stretch whose jump was not confirmed taken as flown once MISSION_CURRENT lies in its region."""
         if self._pending is not None:
             self._pending.tracked.track(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
-        if self.job is None and self._queued:
-            kind, procedure, finish = self._queued.pop(0)
-            self.job = _Job(kind, Stepper(session, procedure(), deadline_s=session.clock() + self.settings.link.upload_timeout_s),
-                            finish)
-        if self.job is None:
-            return
-        self.job.stepper.step(messages)
-        if self.job.stepper.done:
-            job, self.job = self.job, None
-            self.results[job.kind] = job.finish(job.stepper)
-
-    def _run(self, kind: str, procedure: Callable[[], Procedure], finish: Callable[[Stepper], Any]) -> None:
-        self._queued.append((kind, procedure, finish))
-
-    def take(self, kind: str) -> Any:
-        """The result of the finished job of `kind` (once), or None."""
-        return self.results.pop(kind, None)
+        other, seq, slots = self._unjumped, session.state.mission_seq, self._slots()
+        if other is not None and seq is not None and slots is not None:
+            if slots.region_of(seq) == other.region:
+                log.info("MISSION_CURRENT %d: the aircraft flies the stretch whose jump was not confirmed", seq)
+                self.active, self._unjumped = other, None
+            elif self.active is None or slots.region_of(seq) == self.active.region:
+                self._unjumped = None  # still on the old stretch: the next write goes over the other one
 
     def cancel(self) -> None:
         """Abandon the running exchange (a stop): nothing more is sent."""
-        if self.job is not None:
-            self.job.stepper.cancel()
-        self.job, self._queued, self._pending = None, [], None
+        self.jobs.cancel()
+        self._pending = None
 
     # --- writing stretches --------------------------------------------------------------------
 
@@ -255,7 +232,7 @@ class MissionKeeper:
                                  region=region, home=home, config=config, choose_current=choose,
                                  progress=lambda line: log.info("%s: %s", kind, line))
 
-        self._run(kind, procedure, lambda stepper: self._written(session, kind, write, stepper))
+        self.jobs.run(kind, procedure, lambda stepper: self._written(session, kind, write, stepper))
         return None
 
     def _written(self, session: VehicleSession, kind: str, write: _Write, stepper: Stepper) -> Outcome:
@@ -266,12 +243,18 @@ class MissionKeeper:
         report: StretchReport = stepper.result
         st, d = session.state, self.watch.dialect
         old = self.active
-        self.active = ActiveMission(write.tracked.poses_enu, report.known, report.flown, stretch=write.stretch,
-                                    region=report.region, plan=write.plan, options=write.options)
-        self.active.progress.index, self.active._flown_at_update_m = (write.tracked.progress.index,
-                                                                      write.tracked._flown_at_update_m)
-        if old is not None and kind == "extend":
-            self.active.reverify_at_s = old.reverify_at_s
+        new = ActiveMission(write.tracked.poses_enu, report.known, report.flown, stretch=write.stretch,
+                            region=report.region, plan=write.plan, options=write.options)
+        new.progress.index, new._flown_at_update_m = write.tracked.progress.index, write.tracked._flown_at_update_m
+        if old is not None:
+            new.reverify_at_s = old.reverify_at_s
+        if report.current_seq is None and old is not None and report.region is not None and not report.whole:
+            old.known = report.known  # both stretches are held, verified; the old one may still be flown
+            old.extend_at_s = session.clock() + EXTEND_RETRY_S
+            self._unjumped = new
+            self.journal.event("jump_unconfirmed", job=kind, region=report.region, notes=report.notes)
+            return self._failed()
+        self.active, self._unjumped = new, None
         self.counters.uploads += kind == "upload"
         self.counters.extensions += kind == "extend"
         self.last_mission_plan = self.journal.store.save_mission(
@@ -290,13 +273,21 @@ class MissionKeeper:
         self.counters.upload_failures += 1
         holds = getattr(err, "vehicle_mission", None)
         stage = getattr(err, "stage", None)
+        if stage in ("verify", "set_current") and not self.watch.dialect.store_incrementally:
+            # PX4 switched to the whole new stretch as its transfer completed (update_active_mission);
+            # only its read-back is missing: kept on record, not as verified
+            st = session.state
+            self.journal.store.save_mission(write.stretch.numbered_from(0), kind=self.watch.dialect.name,
+                                            home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
+                                            cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=False,
+                                            note=f"accepted, not read back: {err}")
         log.error("%s failed: %s", kind, err)
-        self.journal.event("upload_failed", kind=kind, error=str(err), vehicle_mission=getattr(holds, "value", None))
+        self.journal.event("upload_failed", job=kind, stage=stage, error=str(err), vehicle_mission=getattr(holds, "value", None))
         if holds is VehicleMission.OLD and self.active is not None:
             self.active.forget(write.seqs)  # the region not flown may hold part of the write
             self.active.extend_at_s = session.clock() + EXTEND_RETRY_S
-            if stage == "count":  # the vehicle refused the partial write (not our slots): a whole upload next
-                self.active.region = None
+            if stage == "count" and getattr(err, "result", None) == "MAV_MISSION_ERROR":
+                self.active.region = None  # the slots are not the vehicle's (indices beyond its count): whole next
             self.journal.say("upload failed: old mission kept", "warning")
         elif holds is VehicleMission.UNKNOWN or stage == "set_current":
             self.journal.say("UPLOAD FAILED: MISSION UNKNOWN", "error")
@@ -307,7 +298,7 @@ class MissionKeeper:
 
     def upload_outcome(self) -> Outcome | None:
         """UPLOADING: the upload's outcome once it is done."""
-        return self.take("upload")
+        return self.jobs.take("upload")
 
     def _failed(self) -> Outcome:
         if self.active is None:
@@ -346,7 +337,7 @@ class MissionKeeper:
         """After a link loss or a restart: download the vehicle's mission (`reverify_result` once done)."""
         self.active.reverify_at_s = None
         timeouts = self.settings.link.mission_timeouts.protocol()
-        self._run("reverify", lambda: download(session, timeouts=timeouts),
+        self.jobs.run("reverify", lambda: download(session, timeouts=timeouts),
                   lambda stepper: self._reverified(session, stepper))
 
     def _reverified(self, session: VehicleSession, stepper: Stepper) -> bool:
@@ -374,7 +365,7 @@ class MissionKeeper:
         return True
 
     def reverify_result(self) -> bool | None:
-        return self.take("reverify")
+        return self.jobs.take("reverify")
 
     def reverify_due(self, session: VehicleSession) -> bool:
         at = self.active.reverify_at_s
@@ -408,21 +399,21 @@ class MissionKeeper:
             self.journal.event("safe_mode", mode=mode.name, why=why)
             self.journal.say(f"mission unknown: {mode.name}, retrying", "warning")
 
-        self._run("mode", lambda: set_mode(session, mode, timeouts), done)
+        self.jobs.run("mode", lambda: set_mode(session, mode, timeouts), done)
 
     def end_action(self, session: VehicleSession) -> bool:
         """FINISHING: RTL, or LOITER unless the vehicle already circles the mission's final loiter (never
         over the operator); begun on the first call, True once it was commanded (or needed none)."""
-        if "end" in self.results:
-            return bool(self.results["end"])
-        if self.job is not None and self.job.kind == "end":
+        if "end" in self.jobs.results:
+            return bool(self.jobs.results["end"])
+        if self.jobs.running("end"):
             return False
         self.cancel()  # a write still under way goes into the region not flown: safe to abandon
         action = self.settings.control.end_action
         flown = self.active is not None and self.active.flown
         if self.watch.operator_has_control or self.watch.dialect is None or not (
                 action == "rtl" or (self.watch.in_auto(session) and not flown)):
-            self.results["end"] = True
+            self.jobs.results["end"] = True
             return True
         mode, timeouts = self.watch.dialect.end_action_mode(action), self.settings.link.command_timeouts.protocol()
 
@@ -432,7 +423,7 @@ class MissionKeeper:
                 self.journal.event("end_action_failed", error=str(stepper.error))
             return True
 
-        self._run("end", lambda: _command(session, mode, timeouts), done)
+        self.jobs.run("end", lambda: _command(session, mode, timeouts), done)
         return False
 
 

@@ -34,6 +34,7 @@ from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings
 from tigris_companion.service.states import IN_SEARCH, Counters, ServiceFailure, State
 from tigris_companion.service.telemetry import Odometer, Telemetry
+from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.transitions import Event, Outcome, next_state
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
@@ -63,9 +64,11 @@ class Supervisor:
         self.telemetry = Telemetry(history, Odometer(), clock)
         self.journal = Journal(store, history)
         self.ports: Ports | None = None  # `open()` opens them
-        self.watch = VehicleWatch(settings.link, mission, self.journal, self.counters, clock)
+        self.jobs = VehicleJobs(settings.link.upload_timeout_s)  # every exchange with the vehicle, one at a time
+        self.watch = VehicleWatch(settings.link, mission, self.journal, self.counters, clock, self.jobs)
         self.beliefs = BeliefKeeper(mission, settings.observations, self.journal, self.counters)
-        self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch)
+        self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch,
+                                    self.jobs)
         worker = worker or PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
         self.planner = Replanner(settings, mission, self.journal, self.counters, self.telemetry, self.beliefs,
                                  self.keeper, worker, mission.planner.seed if seed is None else seed, clock)
@@ -137,7 +140,8 @@ class Supervisor:
 
     def step(self) -> None:
         session = self.session
-        self.keeper.step(session, session.pump(LOOP_WAIT_S))
+        self.jobs.step(session, session.pump(LOOP_WAIT_S))
+        self.keeper.step(session)
         if self.keeper.reverify_result() is False and self.state in IN_SEARCH:
             self._start_plan("mission changed on the vehicle")
         if self.watch.link_back(session) and self.keeper.active is not None and self.state in IN_SEARCH:

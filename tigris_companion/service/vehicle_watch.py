@@ -14,6 +14,7 @@ from tigris_companion.service.journal import Journal
 from tigris_companion.service.limits_check import LimitsCheck
 from tigris_companion.service.settings import LinkSettings
 from tigris_companion.service.states import Counters
+from tigris_companion.service.vehicle_jobs import VehicleJobs
 
 log = logging.getLogger("tigris_companion.service")
 
@@ -24,13 +25,13 @@ class VehicleWatch:
     """The vehicle's dialect (forced by `link.autopilot` or from its HEARTBEAT), link edges, operator control."""
 
     def __init__(self, link: LinkSettings, mission: Mission, journal: Journal, counters: Counters,
-                 clock: Callable[[], float]):
+                 clock: Callable[[], float], jobs: VehicleJobs):
         self.settings = link
         self.journal = journal
         self.counters = counters
         self.clock = clock
         self.dialect: Dialect | None = None if link.autopilot == "auto" else dialect(link.autopilot)
-        self.limits = LimitsCheck(mission, journal, clock)  # the autopilot's limits, read once it is known
+        self.limits = LimitsCheck(mission, journal, clock, jobs)  # the autopilot's limits, read once it is known
         self.operator_has_control = False
         self.streams_how: str | None = None  # how the telemetry streams were asked for, once they were
         self._link_was_lost = False

@@ -17,6 +17,21 @@ and sends back are the ones the real autopilot's conversion functions produce. P
   every item is appended whatever its seq and the next request is seq + 1; re-request after
   0.5 s, gives up silently after 5 requests for one item; fields kept as received.
 
+In flight (``fly_item_s``): in AUTO the vehicle starts the next item of its stored mission every
+``fly_item_s`` seconds, reading it from storage as it starts it (ArduPilot's
+AP_Mission::advance_current_nav_cmd -> get_next_cmd -> read_cmd_from_storage: an upload written
+in place meanwhile is what it flies next), DO items at once, and stays on a NAV_LOITER_UNLIM
+(verify_loiter_unlim never completes). ``held_log`` records, whenever it changes, what the
+vehicle would fly from its current item to the loiter that ends it: (time, mode, items).
+
+Partial writes (ArduPilot, MissionItemProtocol.cpp handle_mission_write_partial_list): items
+start..end requested and written in place, start and end within the count. An item while no
+upload is under way: MISSION_ACK ERROR on ArduPilot (GCS_Common.cpp handle_mission_item). PX4:
+an item marked current becomes current with the new mission, else the old index within the new
+count (mavlink_mission.cpp handle_mission_item_both, navigator/mission_base.cpp
+updateMavlinkMission). MAVSDK: an abandoned upload leaves what arrived as the mission
+(mission_raw_server_impl.cpp: ``_current_mission = items`` whatever the result).
+
 Faults (``Faults``): refuse the upload (DENIED), an error ACK when item k arrives, stall
 before requesting item k, a download that differs at seq k, a wrong storage rule (every field
 kept as sent), lost final ACK, garbage bytes on the link, no DO_SET_MISSION_CURRENT support; ``restart()`` closes and reopens the endpoint.
@@ -65,7 +80,8 @@ def _home_item() -> MissionItem:
 class FakeVehicle:
     def __init__(self, url: str = "udpin:127.0.0.1:0", *, profile: str = "ardupilot", faults: Faults | None = None,
                  heartbeat_hz: float = 2.0, stream_hz: float = 4.0, sysid: int = 1, compid: int = 1,
-                 max_items: int = 700, seed: int = 0, params: dict[str, float] | None = None):
+                 max_items: int = 700, seed: int = 0, params: dict[str, float] | None = None,
+                 fly_item_s: float | None = None):
         self.flavour = VEHICLE_FLAVOURS[profile]
         self.profile = profile
         self.faults = faults or Faults()
@@ -85,6 +101,9 @@ class FakeVehicle:
         self.peer_heartbeats: list[tuple[int, int, int, int]] = []
         self.commands: list[int] = []
         self.uploads_accepted = 0
+        self.fly_item_s = fly_item_s
+        self.held_log: list[tuple[float, int, tuple[MissionItem, ...]]] = []
+        self._next_item_s = 0.0
         self.message_intervals: dict[int, float] = {}
         self.data_streams: dict[int, int] = {}
         self._lock = threading.Lock()
@@ -106,6 +125,8 @@ class FakeVehicle:
     def _reset_protocol(self) -> None:
         self.receiving = False
         self._count = 0
+        self._last = -1
+        self._marked_current: int | None = None
         self._expected = 0
         self._peer = (0, 0)
         self._buffer: list[MissionItem] = []
@@ -204,10 +225,22 @@ class FakeVehicle:
             if m.count > self.max_items:
                 return self._ack(mavlink.MAV_MISSION_NO_SPACE, peer)
             self.receiving, self._peer, self._count, self._expected = True, peer, m.count, 0
+            self._last, self._marked_current = m.count - 1, None
             self._buffer = []
             self._last_rx_s = now
             if self.flavour.store_incrementally:
                 self.mission = self.mission[: m.count]
+            self._requests_for_expected = 0
+            self._request(now)
+        elif name == "MISSION_WRITE_PARTIAL_LIST" and self.flavour.partial_write:
+            if self.receiving:
+                return self._ack(mavlink.MAV_MISSION_DENIED, peer)
+            count = len(self.mission)
+            if m.start_index > count or m.end_index > count or m.end_index < m.start_index:
+                return self._ack(mavlink.MAV_MISSION_ERROR, peer)
+            self.receiving, self._peer, self._count = True, peer, count
+            self._expected, self._last, self._marked_current = m.start_index, m.end_index, None
+            self._last_rx_s = now
             self._requests_for_expected = 0
             self._request(now)
         elif name in ("MISSION_ITEM_INT", "MISSION_ITEM"):
@@ -239,7 +272,9 @@ class FakeVehicle:
 
     def _on_item(self, m, peer, now: float) -> None:
         if not self.receiving:
-            return  # ArduPilot stays silent on a late duplicate
+            if self.flavour.partial_write:  # ArduPilot: GCS_Common.cpp handle_mission_item, !prot->receiving
+                self._ack(mavlink.MAV_MISSION_ERROR, peer)
+            return
         if self.faults.stall_at_seq is not None and self._expected >= self.faults.stall_at_seq:
             return  # stalled: deaf to the mission protocol
         rule = self.flavour.wrong_seq
@@ -275,8 +310,10 @@ class FakeVehicle:
                     self.mission.append(item)
             else:
                 self._buffer.append(item)
+            if getattr(m, "current", 0) == 1:
+                self._marked_current = m.seq
             self._expected += 1
-            if self._expected == self._count:
+            if self._expected > self._last:
                 return self._finish(peer)
         if self.faults.stall_at_seq is not None and self._expected >= self.faults.stall_at_seq:
             return
@@ -288,7 +325,10 @@ class FakeVehicle:
         if not self.flavour.store_incrementally:
             self.mission = self._buffer
         self.uploads_accepted += 1
-        if self.current_seq >= len(self.mission):
+        if self.flavour.current_from_upload:
+            marked = self._marked_current
+            self.current_seq = marked if marked is not None else min(self.current_seq, max(len(self.mission) - 1, 0))
+        elif self.current_seq >= len(self.mission):
             self.current_seq = 0
         if not self.faults.drop_final_ack:
             self._ack(mavlink.MAV_MISSION_ACCEPTED, peer)
@@ -349,6 +389,8 @@ class FakeVehicle:
             return
         if silent or (f.requests_per_item is not None and self._requests_for_expected >= f.requests_per_item):
             self.receiving = False  # gives up; ArduPilot says so, PX4 and MAVSDK go quiet
+            if f.keeps_partial_upload:
+                self.mission = self._buffer
             if f.cancel_ack:
                 self._ack(mavlink.MAV_MISSION_OPERATION_CANCELLED)
         else:
@@ -372,6 +414,7 @@ class FakeVehicle:
                         break
                     self._handle(m, now)
                 self._tick(now)
+                self._fly(now)
                 if now >= next_hb:
                     self._heartbeat()
                     next_hb = now + 1.0 / self.heartbeat_hz
@@ -382,6 +425,34 @@ class FakeVehicle:
                     junk = bytes(self._rng.integers(0, 256, int(self._rng.integers(5, 60))).astype(np.uint8))
                     self.conn.write(b"\xfd" + junk)
                     next_garbage = now + self.faults.garbage_every_s
+
+    # -- flying --------------------------------------------------------------------------
+    @property
+    def in_auto(self) -> bool:
+        return self.custom_mode == self.flavour.auto_mode.custom_mode
+
+    def held(self) -> tuple[MissionItem, ...]:
+        """The stored items from the current one to the first NAV_LOITER_UNLIM: what AUTO flies from here."""
+        out = []
+        for item in self.mission[max(self.current_seq, 0):]:
+            out.append(item)
+            if item.command == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+                break
+        return tuple(out)
+
+    def _fly(self, now: float) -> None:
+        if self.fly_item_s is None:
+            return
+        if self.in_auto and now >= self._next_item_s and self.current_seq < len(self.mission):
+            here = self.mission[self.current_seq]
+            if here.command != mavlink.MAV_CMD_NAV_LOITER_UNLIM and self.current_seq + 1 < len(self.mission):
+                self.current_seq += 1  # the next item, read from storage now
+                while self.current_seq + 1 < len(self.mission) and self.mission[self.current_seq].command >= 95:
+                    self.current_seq += 1  # DO items run at once
+            self._next_item_s = now + self.fly_item_s
+        entry = (self.custom_mode, self.held())
+        if not self.held_log or self.held_log[-1][1:] != entry:
+            self.held_log.append((now, *entry))
 
     # -- inspection ----------------------------------------------------------------------
     def snapshot(self) -> list[MissionItem]:

@@ -34,6 +34,7 @@ class LossyUdpProxy:
         self._back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._back.bind(("127.0.0.1", 0))
         self._client: tuple[str, int] | None = None
+        self._blackout_until = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="lossy-proxy", daemon=True)
         self.forwarded = 0
@@ -65,8 +66,12 @@ class LossyUdpProxy:
         data[0] = 0xFD  # a bogus MAVLink 2 start marker
         return bytes(data)
 
+    def blackout(self, seconds: float) -> None:
+        """Drop everything, both ways, for ``seconds`` from now (a radio out of range)."""
+        self._blackout_until = time.monotonic() + seconds
+
     def _forward(self, sock: socket.socket, data: bytes, addr: tuple[str, int]) -> None:
-        if self._rng.random() < self.loss:
+        if self._rng.random() < self.loss or time.monotonic() < self._blackout_until:
             self.dropped += 1
             return
         self.forwarded += 1

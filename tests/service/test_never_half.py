@@ -1,0 +1,126 @@
+"""Never half a mission: over a flying test vehicle, transfers cut at every stage, the aircraft in AUTO
+only ever flies a stretch the service verified.
+
+The independent test vehicle (tigris_companion/testing/fake_vehicle.py) advances through its
+stored items in AUTO as it flies, reading each from storage as it starts it, as ArduPlane does
+(AP_Mission::advance_current_nav_cmd -> read_cmd_from_storage), while ArduPilot writes an
+upload into that storage item by item (MissionItemProtocol.cpp handle_mission_item ->
+replace_item); PX4 switches to a completed upload only (mavlink_mission.cpp
+update_active_mission); MAVSDK's server keeps an abandoned upload's items
+(mission_raw_server_impl.cpp). Between them a radio with 20 % loss each way and blackouts of
+0.3 to 5 s at a seeded random moment of every other transfer after the first (count,
+items, read-back, jump). The service replans
+every few seconds and writes the next stretch as each is flown. Whenever what the
+vehicle would fly from its current item changes (``held_log``), in AUTO it must be the tail of a
+stretch the service verified (every stretch is saved, verified, in the run store).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from tests.service.fake_flight import FakeFlight
+from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS
+from tigris_companion.autopilot.messages import MissionItem
+from tigris_companion.service.states import State
+from tigris_companion.testing.loopback import LossyUdpProxy
+
+pytestmark = pytest.mark.slow
+FLY_S = 40.0  # wall seconds of flight per case
+
+
+def _inside(mission) -> tuple[float, float]:
+    area = mission.area_en_m
+    return float(area[:, 0].mean()), float(area[:, 1].mean())
+
+
+def _stretches(flight: FakeFlight, profile: str, verified: bool) -> list[tuple[MissionItem, ...]]:
+    """The stretches the service verified (or, with `verified` False, those recorded unverified: accepted by a
+    PX4-like vehicle, not read back), as the vehicle stores them (its storage model)."""
+    read_back = VEHICLE_FLAVOURS[profile].read_back
+    out = []
+    for path in sorted((flight.sup.store.run_dir / "missions").glob("*.items.json")):
+        doc = json.loads(path.read_text())
+        if doc["verified"] is verified:
+            out.append(tuple(read_back(MissionItem(**i)) for i in doc["items"]))
+    return out
+
+
+def _tail_of_a_verified_stretch(held: tuple[MissionItem, ...], stretches) -> bool:
+    for stretch in stretches:
+        seqs = [i.seq for i in stretch]
+        if held and held[0].seq in seqs:
+            k = seqs.index(held[0].seq)
+            if tuple(i.with_seq(i.seq) for i in held) == stretch[k:k + len(held)] and len(held) == len(stretch) - k:
+                return True
+    return False
+
+
+class Cutter:
+    """Cuts the radio at a random moment 0 to 2.5 s (seeded) into every other transfer: at the count, amid
+    the items, at the read-back or at the jump; by turns for 0.3 to 2 s (the transfer goes on) and for
+    3.5 to 5 s (past link_timeout_s: the transfer fails)."""
+
+    def __init__(self, proxy: LossyUdpProxy, seed: int):
+        self.proxy, self.rng = proxy, np.random.default_rng(seed)
+        self.count = 0
+        self._seen: set[int] = set()
+
+    def watch(self, sup) -> None:
+        job = sup.jobs.job
+        if job is None or job.kind not in ("upload", "extend") or id(job) in self._seen:
+            return
+        self._seen.add(id(job))
+        if len(self._seen) % 2:
+            return
+        long = self.count % 2 == 1
+        delay_s = float(self.rng.uniform(0.0, 2.5))
+        length_s = float(self.rng.uniform(3.5, 5.0) if long else self.rng.uniform(0.3, 2.0))
+        threading.Timer(delay_s, self.proxy.blackout, (length_s,)).start()
+        self.count += 1
+
+
+@pytest.mark.parametrize("profile, seed", [("ardupilot", 1), ("px4", 3), ("mavsdk", 4)])
+def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mission, profile, seed):
+    east, north = _inside(default_mission)
+    cuts: list[Cutter] = []
+
+    def radio(upstream):
+        proxy = LossyUdpProxy(upstream, loss=0.2, seed=seed)
+        cuts.append(Cutter(proxy, seed))
+        return proxy
+
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, profile=profile, fly_item_s=0.3, proxy=radio,
+                        wall_limit_s=FLY_S, replanning__period_s=3.0, replanning__min_interval_s=2.0,
+                        uplink__horizon_m=600.0, uplink__extend_at_m=300.0, uplink__region_items=20,
+                        uplink__loiter_during_transfer=profile == "mavsdk",
+                        link__mission_timeouts={"retries": 10}, link__command_timeouts={"ack_s": 0.5},
+                        start_mode=0 if profile != "ardupilot" else 10)
+    first_transfer_s: list[float] = []
+
+    def cut(sup) -> None:  # the transfers after the first (the search has begun) are cut
+        if sup.state is State.UPLOADING and not first_transfer_s:
+            first_transfer_s.append(time.monotonic())
+        if sup.counters.uploads:
+            cuts[0].watch(sup)
+
+    flight.fly(until=lambda sup: False, hook=cut)
+    stretches = _stretches(flight, profile, verified=True)
+    if not VEHICLE_FLAVOURS[profile].store_incrementally:
+        # PX4 makes a transfer's whole mission current as it completes, before it can be read back
+        # (mavlink_mission.cpp update_active_mission): a stretch it accepted is whole, if not yet read back
+        stretches += _stretches(flight, profile, verified=False)
+    auto = VEHICLE_FLAVOURS[profile].auto_mode.custom_mode
+    # from the first transfer on (before it, the vehicle flies whatever it had: not the service's)
+    flown = [(t, held) for t, mode, held in flight.vehicle.held_log if mode == auto and held and t >= first_transfer_s[0]]
+    events = [json.loads(line) for line in (flight.sup.store.run_dir / "events.jsonl").read_text().splitlines()]
+    failures = [e for e in events if e["event"] == "upload_failed"]
+    bad = [(round(t, 2), [i.seq for i in held]) for t, held in flown if not _tail_of_a_verified_stretch(held, stretches)]
+    assert flown and not bad, f"{profile} flew what was never verified: {bad[:5]} ({len(flown)} samples)"
+    assert len(stretches) >= 3 and cuts[0].count >= 2, (len(stretches), cuts[0].count)
+    assert failures, "no transfer was cut: the test would prove nothing"
