@@ -18,14 +18,14 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry
 from tigris_companion.errors import InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
 from tigris_companion.package_data import MISSION_DIR
-from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
+from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
 
 DEFAULT_MISSION = MISSION_DIR / "default.yaml"
 
@@ -45,11 +45,7 @@ Polygon = Annotated[list[Point], Field(min_length=3, max_length=MAX_POLYGON_VERT
 LatLonPolygon = Annotated[list[LatLon], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
-
-class OriginConfig(_Strict):
+class OriginConfig(StrictModel):
     """The local frame's origin; the ground is taken as flat at its altitude."""
 
     lat_deg: float = Field(ge=-90, le=90)
@@ -60,7 +56,7 @@ class OriginConfig(_Strict):
         return GeoOrigin(self.lat_deg, self.lon_deg, self.alt_amsl_m)
 
 
-class _Placed(_Strict):
+class _Placed(StrictModel):
     """A shape given either in local metres or in latitude/longitude (exactly one)."""
 
     @model_validator(mode="after")
@@ -85,7 +81,7 @@ class AreaConfig(_Placed):
         return ("polygon_en_m", "polygon_latlon_deg")
 
 
-class GridConfig(_Strict):
+class GridConfig(StrictModel):
     cell_size_m: float = Field(ge=1, le=1000)
 
 
@@ -114,7 +110,7 @@ class PolygonPrior(_Placed):
         return ("polygon_en_m", "polygon_latlon_deg")
 
 
-class PriorConfig(_Strict):
+class PriorConfig(StrictModel):
     """The prior map; with `expected_targets` it is a shape, scaled so that its cells sum to that count."""
 
     background_probability: float = Field(ge=0, lt=1)
@@ -123,7 +119,7 @@ class PriorConfig(_Strict):
     expected_targets: float | None = Field(default=None, gt=0, le=MAX_EXPECTED_TARGETS)
 
 
-class AltitudeBand(_Strict):
+class AltitudeBand(StrictModel):
     min_m: float = Field(gt=0, le=5000)
     max_m: float = Field(gt=0, le=5000)
 
@@ -134,7 +130,7 @@ class AltitudeBand(_Strict):
         return self
 
 
-class StartPose(_Strict):
+class StartPose(StrictModel):
     """Where planning starts when no vehicle position is known; heading is a compass heading."""
 
     east_m: Metres
@@ -148,7 +144,7 @@ class StartPose(_Strict):
         return wrap_pi(math.radians(90.0 - self.heading_deg))
 
 
-class VehicleConfig(_Strict):
+class VehicleConfig(StrictModel):
     airspeed_m_s: float = Field(ge=1, le=100)
     min_turn_radius_m: float = Field(ge=1, le=5000)
     altitude_agl_m: AltitudeBand
@@ -157,7 +153,7 @@ class VehicleConfig(_Strict):
     start: StartPose
 
 
-class CameraConfig(_Strict):
+class CameraConfig(StrictModel):
     """A forward-facing camera at a fixed pitch, measured from straight down (nadir)."""
 
     hfov_deg: float = Field(ge=1, le=150)  # a pinhole model: wider lenses need another model
@@ -177,7 +173,7 @@ class CameraConfig(_Strict):
 MAX_FALSE_ALARMS_PER_FRAME = 100.0
 
 
-class _FalsePositives(_Strict):
+class _FalsePositives(StrictModel):
     """How the detector errs when nothing is there (both sensor models).
 
     `paper`: FPR = 1 - TPR(range) in every cell in view (the paper's form; the iros2022 protocol);
@@ -223,14 +219,14 @@ class TableSensor(_FalsePositives):
 SensorConfig = Annotated[Union[LogisticSensor, TableSensor], Field(discriminator="model")]
 
 
-class RewardConfig(_Strict):
+class RewardConfig(StrictModel):
     """The paper's R_p (positive, belief >= 0.5) and R_n (negative, belief < 0.5) weights."""
 
     positive_weight: float = Field(ge=0, le=1e6)
     negative_weight: float = Field(ge=0, le=1e6)
 
 
-class PlannerConfig(_Strict):
+class PlannerConfig(StrictModel):
     extend_distance_m: float = Field(ge=1, le=100_000)
     near_radius_m: float = Field(gt=0, le=MAX_COORD_M)
     prune_radius_m: float = Field(ge=0, le=MAX_COORD_M)
@@ -243,7 +239,7 @@ class PlannerConfig(_Strict):
     near_loop: Literal["paper", "fast"] = "paper"  # when the Near loop runs (planning/tigris.py, docs/planning.md)
 
 
-class Mission(_Strict):
+class Mission(StrictModel):
     """A whole mission file, with every shape resolved to local east/north metres."""
 
     name: str = Field(min_length=1, max_length=200)

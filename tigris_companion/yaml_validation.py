@@ -24,11 +24,17 @@ from pathlib import Path
 from typing import TypeVar
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from tigris_companion.errors import ConfigError, InputProblem
 
 M = TypeVar("M", bound=BaseModel)
+
+
+class StrictModel(BaseModel):
+    """The base of every file model: unknown keys refused, frozen, no type coercion, finite numbers."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 MAX_FILE_BYTES = 512 << 10  # 512 KiB: a 2,000-vertex lat/lon polygon is about 52 kB
 MAX_DEPTH = 20  # nested mappings and lists

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from dataclasses import replace
 
@@ -10,7 +11,8 @@ import pytest
 
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
-from tigris_companion.autopilot.plan_file import plan_from_dict
+from tigris_companion.autopilot.operator_files import resolve
+from tigris_companion.autopilot.plan_file import load_plan, plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, violations
 from tigris_companion.cli import main
 from tigris_companion.errors import ExitCode
@@ -104,6 +106,14 @@ def test_settings_limits_tighten_the_band(tmp_path, capsys):
                         "limits: {max_items: 5}\n")
     assert _export(path, tmp_path, "--settings", str(settings)) == ExitCode.SAFETY
     assert "exceed the autopilot's limit of 5" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("margin_m, expected_m", [(None, 150.0), (50.0, 50.0), (1000.0, 150.0)])
+def test_the_margin_is_the_mission_files_unless_the_flag_tightens_it(tmp_path, margin_m, expected_m):
+    """--margin-m has no default of its own: unset, the mission's area.margin_m (150 m) applies."""
+    plan = load_plan(write_plan_and_mission(tmp_path, plan_dict(), margin_m=150.0))
+    args = argparse.Namespace(mission=None, settings=None, margin_m=margin_m, max_items=700)
+    assert resolve(plan, args).margin_m == expected_m
 
 
 def test_a_leg_between_two_waypoints_inside_a_concave_area_is_caught():

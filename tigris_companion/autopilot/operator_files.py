@@ -107,4 +107,5 @@ def resolve(plan: PlanFile, args: argparse.Namespace) -> OperatorLimits:
         band, margin = safety_band_m(settings, mission), area_margin_m(settings, mission)
         max_items = min(max_items, settings.limits.max_items)
     return OperatorLimits(plan=with_mission_values(plan, mission), mission=mission, mission_path=path,
-                          band_agl_m=band, margin_m=min(margin, args.margin_m), max_items=max_items)
+                          band_agl_m=band, margin_m=margin if args.margin_m is None else min(margin, args.margin_m),
+                          max_items=max_items)

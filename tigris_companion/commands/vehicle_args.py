@@ -27,9 +27,9 @@ def add_mission_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--loiter-radius-m", type=positive(float), metavar="M",
                    help="radius of the final NAV_LOITER_UNLIM (default 1.2 x the plan's min turn radius)")
     s = parser.add_argument_group("safety checks (a violation is an error; nothing is sent)")
-    s.add_argument("--margin-m", type=positive(float), default=100.0, metavar="M",
+    s.add_argument("--margin-m", type=positive(float), metavar="M",
                    help="how far outside the search area a waypoint or leg may lie, at most the mission "
-                        "file's area.margin_m (default 100)")
+                        "file's area.margin_m (default: that margin)")
     s.add_argument("--max-items", type=positive(int), default=700, metavar="N",
                    help="the autopilot's mission size limit (default 700; --settings' limits.max_items if smaller)")
 
@@ -47,13 +47,14 @@ def add_link_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("mission protocol (defaults from the MAVLink spec; raise them on slow radios)")
-    g.add_argument("--default-timeout-ms", type=positive(float), default=1500.0, metavar="MS",
-                   help="resend MISSION_COUNT / MISSION_REQUEST_LIST after this silence (default 1500)")
-    g.add_argument("--item-timeout-ms", type=positive(float), default=250.0, metavar="MS",
+    spec = Timeouts()
+    g.add_argument("--default-timeout-ms", type=positive(float), default=spec.default_s * 1000, metavar="MS",
+                   help=f"resend MISSION_COUNT / MISSION_REQUEST_LIST after this silence (default {spec.default_s * 1000:g})")
+    g.add_argument("--item-timeout-ms", type=positive(float), default=spec.item_s * 1000, metavar="MS",
                    help="download: re-request an item after this; upload: slack on top of the autopilot's own "
-                        "re-request period (ArduPilot 1 s, PX4 0.25 s) per expected request (default 250)")
-    g.add_argument("--retries", type=non_negative(int), default=5, metavar="N",
-                   help="resends, or missed autopilot re-requests during an upload, before giving up (default 5)")
+                        f"re-request period (ArduPilot 1 s, PX4 0.25 s) per expected request (default {spec.item_s * 1000:g})")
+    g.add_argument("--retries", type=non_negative(int), default=spec.retries, metavar="N",
+                   help=f"resends, or missed autopilot re-requests during an upload, before giving up (default {spec.retries})")
 
 
 def mission_options(args: argparse.Namespace, kind: str, plan: PlanFile, home=None) -> MissionOptions:

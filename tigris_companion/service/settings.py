@@ -13,7 +13,7 @@ import socket
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
@@ -23,40 +23,34 @@ from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
-from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
-
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
+from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
 
 Text = Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")]  # a URL or a path
 
 
-class MissionTimeouts(_Strict):
+class MissionTimeouts(StrictModel):
     """MAVLink mission-protocol resend timeouts (spec defaults); raise them on slow radios."""
 
-    default_s: float = Field(default=1.5, gt=0, le=60)
-    item_s: float = Field(default=0.25, gt=0, le=60)
-    retries: int = Field(default=5, ge=0, le=100)
+    default_s: float = Field(default=Timeouts.default_s, gt=0, le=60)
+    item_s: float = Field(default=Timeouts.item_s, gt=0, le=60)
+    retries: int = Field(default=Timeouts.retries, ge=0, le=100)
 
     def protocol(self) -> Timeouts:
         return Timeouts(default_s=self.default_s, item_s=self.item_s, retries=self.retries)
 
 
-class CommandTimeoutSettings(_Strict):
+class CommandTimeoutSettings(StrictModel):
     """COMMAND_LONG resend timeouts (mode changes, set current item)."""
 
-    ack_s: float = Field(default=1.5, gt=0, le=60)
-    retries: int = Field(default=5, ge=0, le=100)
-    confirm_s: float = Field(default=5.0, gt=0, le=120)
+    ack_s: float = Field(default=CommandTimeouts.ack_s, gt=0, le=60)
+    retries: int = Field(default=CommandTimeouts.retries, ge=0, le=100)
+    confirm_s: float = Field(default=CommandTimeouts.confirm_s, gt=0, le=120)
 
     def protocol(self) -> CommandTimeouts:
         return CommandTimeouts(ack_s=self.ack_s, retries=self.retries, confirm_s=self.confirm_s)
 
 
-class LinkSettings(_Strict):
+class LinkSettings(StrictModel):
     url: Text
     autopilot_system_id: int = Field(default=1, ge=1, le=255)
     autopilot_component_id: int = Field(default=1, ge=1, le=255)
@@ -81,7 +75,7 @@ class LinkSettings(_Strict):
         return self
 
 
-class ObservationSettings(_Strict):
+class ObservationSettings(StrictModel):
     url: Text = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
@@ -105,7 +99,7 @@ def _rules(texts: list[str] | None) -> tuple[AddressRule, ...] | None:
     return None if texts is None else tuple(parse_address_rule(t) for t in texts)
 
 
-class ReplanSettings(_Strict):
+class ReplanSettings(StrictModel):
     period_s: float | None = Field(default=60.0, gt=0, le=3600)  # null: no periodic replans
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
@@ -116,23 +110,23 @@ class ReplanSettings(_Strict):
     reuse_tree: bool = True
 
 
-class ControlSettings(_Strict):
+class ControlSettings(StrictModel):
     may_set_auto: bool = True  # switch the vehicle to AUTO after the first verified upload
     may_retake_control: bool = False  # after an operator mode change, switch back to AUTO
     end_action: Literal["loiter", "rtl"] = "loiter"
 
 
-class LimitSettings(_Strict):
+class LimitSettings(StrictModel):
     max_items: int = Field(default=700, ge=3, le=65535)  # the autopilot's mission size limit
     altitude_agl_m: AltitudeBand | None = None  # null: the mission's vehicle.altitude_agl_m
     area_margin_m: float | None = Field(default=None, ge=0, le=5000)  # null: the mission's area.margin_m
 
 
-class ShutdownSettings(_Strict):
+class ShutdownSettings(StrictModel):
     graceful_timeout_s: float = Field(default=10.0, gt=0, le=300)  # SIGTERM -> exit, at most
 
 
-class Settings(_Strict):
+class Settings(StrictModel):
     link: LinkSettings
     mission_file: Text
     data_dir: Text
