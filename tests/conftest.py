@@ -6,6 +6,7 @@ import pytest
 
 from tigris_companion.bench.trial import TrialSpec, warm_up
 from tigris_companion.config import load_mission
+from tigris_companion.planning.limit import PlanningLimit
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -14,7 +15,7 @@ def compiled_kernels() -> None:
     the first test, so a cold cache's compile (a minute on two busy cores) is not counted in
     whichever test touches a kernel first. Child processes (the service, the bench's workers) then
     load them from the same cache."""
-    warm_up(TrialSpec("iros2022", seed=0, planner="tigris", time_limit_s=None, iterations=2, checkpoints=()))
+    warm_up(TrialSpec("iros2022", seed=0, planner="tigris", limit=PlanningLimit(iterations=2), checkpoints=()))
 
 
 @pytest.fixture(scope="session")

@@ -25,6 +25,7 @@ from tigris_companion.autopilot.plan_file import PlanFile, load_plan, parse_plan
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import DEFAULT_MISSION, MAX_GRID_CELLS, Mission, load_mission, parse_mission
 from tigris_companion.errors import ConfigError
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.settings import Settings, load_settings, parse_settings
 from tigris_companion.testing.plan_builders import plan_dict
 from tigris_companion.yaml_validation import MAX_FILE_BYTES
@@ -246,5 +247,5 @@ def test_every_camera_the_ranges_allow_plans(camera):
     from tigris_companion.planning.problem import Problem
 
     m = parse_mission(yaml.safe_dump(_swap(MISSION, ("camera",), camera)))
-    plan = run_planner(Problem.from_mission(m), "tigris", seed=0, iterations=10)
+    plan = run_planner(Problem.from_mission(m), "tigris", seed=0, limit=PlanningLimit(iterations=10))
     assert len(plan.poses_enu) >= 2 and np.all(np.isfinite(plan.poses_enu)) and plan.reward >= 0

@@ -62,7 +62,7 @@ def test_plan_and_the_onboard_commands_run_without_jsbsim(tmp_path):
     """`plan` on the embedded default mission writes a plan, and every onboard command parses
     its arguments (--help), with `import jsbsim` failing."""
     out = tmp_path / "plan.json"
-    done = _python(RUN_CLI, "plan", "--iterations", "3", "--out", str(out))
+    done = _python(RUN_CLI, "plan", "--planning-iterations", "3", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert json.loads(out.read_text())["tree_size"] > 1
     for command in ONBOARD_COMMANDS:

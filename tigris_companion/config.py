@@ -37,6 +37,7 @@ MAX_LATLON_DROP_M = 2_000.0  # a lat/lon point this far below the origin's tange
 MAX_GRID_CELLS = 1_000_000  # belief cells over the area's bounding box (8 MB per float64 layer)
 MAX_PRIOR_POLYGONS = 20  # each is rasterised over the whole grid
 MAX_EXPECTED_TARGETS = 1_000.0  # prior.expected_targets: the belief is an occupancy grid, not a crowd model
+RENAMED_KEYS = {"planner.time_limit_s": "planner.planning_time_s", "planner.iterations": "planner.planning_iterations"}
 
 Metres = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
 Point = tuple[Metres, Metres]
@@ -230,13 +231,19 @@ class PlannerConfig(StrictModel):
     extend_distance_m: float = Field(ge=1, le=100_000)
     near_radius_m: float = Field(gt=0, le=MAX_COORD_M)
     prune_radius_m: float = Field(ge=0, le=MAX_COORD_M)
-    time_limit_s: float = Field(default=5.0, gt=0, le=3600)
-    iterations: int | None = Field(default=None, gt=0, le=10_000_000)
+    planning_time_s: float | None = Field(default=5.0, gt=0, le=3600)  # null: no time limit (give planning_iterations)
+    planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)  # with a time: whichever comes first
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
     eval_piece_m: float | None = Field(default=None, ge=1, le=100_000)
     sample_spacing_m: float = Field(default=10.0, ge=1, le=50)  # pose spacing of sampled paths: budget_m / it poses
     viewpoint_v: float = Field(default=0.6, ge=-1, le=1)  # image row informed samples aim at (1 = bottom edge)
     near_loop: Literal["paper", "fast"] = "paper"  # when the Near loop runs (planning/tigris.py, docs/planning.md)
+
+    @model_validator(mode="after")
+    def _a_planning_limit(self):
+        if self.planning_time_s is None and self.planning_iterations is None:
+            raise ValueError("give planning_time_s, planning_iterations or both: a plan needs a limit")
+        return self
 
 
 class Mission(StrictModel):
@@ -382,6 +389,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         text, Mission, source,
         semantic_check=_semantic_problems,
         union_tags={"sensor": ("logistic", "table")},  # pydantic puts the sensor's tag into locations
+        renamed=RENAMED_KEYS,
         top_level_hint="a mission file is a mapping of keys (name, origin, area, ...)",
     )
     mission._source_sha256 = text_sha256(text)

@@ -217,13 +217,16 @@ def line_for(loc: tuple, lines: Mapping[tuple, int]) -> int | None:
 
 
 def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
-                             union_tags: Mapping[str, Collection[str]] | None = None) -> list[InputProblem]:
+                             union_tags: Mapping[str, Collection[str]] | None = None,
+                             renamed: Mapping[str, str] | None = None) -> list[InputProblem]:
     """pydantic errors -> Problems with key path, line and the bad value.
 
     `union_tags` maps a top-level key to the discriminator tags pydantic inserts into error
     locations under it (e.g. {"sensor": ("logistic", "table")}); they are dropped from the path.
+    `renamed` maps the dotted path of a key that was renamed to its new path: such an unknown
+    key is reported with its new name.
     """
-    union_tags = union_tags or {}
+    union_tags, renamed = union_tags or {}, renamed or {}
     problems = []
     for e in err.errors():
         tags = union_tags.get(e["loc"][0], ()) if e["loc"] else ()
@@ -232,7 +235,7 @@ def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
         if e["type"] not in ("missing", "extra_forbidden") and "input" in e and not isinstance(e["input"], (dict, list)):
             msg += f" (got {_short(e['input'])})"
         if e["type"] == "extra_forbidden":
-            msg = "unknown key"
+            msg = f"unknown key: renamed to {renamed[dotted(loc)]}" if dotted(loc) in renamed else "unknown key"
         problems.append(InputProblem(dotted(loc), msg, line_for(loc, lines)))
     return problems
 
@@ -240,8 +243,12 @@ def problems_from_validation(err: ValidationError, lines: Mapping[tuple, int],
 def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
                      semantic_check: Callable[[M], list[InputProblem]] | None = None,
                      union_tags: Mapping[str, Collection[str]] | None = None,
+                     renamed: Mapping[str, str] | None = None,
                      top_level_hint: str = "the file is a mapping of keys") -> M:
-    """Validate YAML `text` as `model_cls`; raise ConfigError(source, every problem found)."""
+    """Validate YAML `text` as `model_cls`; raise ConfigError(source, every problem found).
+
+    `union_tags` and `renamed` (old dotted key path -> new one): see `problems_from_validation`.
+    """
     data, root = compose_bounded(text, source)
     if not isinstance(data, dict):
         raise ConfigError(source, [InputProblem("(top level)", top_level_hint, 1)])
@@ -254,7 +261,7 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
         # Through JSON so that strict mode accepts YAML's natural forms (lists for tuples).
         model = model_cls.model_validate_json(json.dumps(data, default=str))
     except ValidationError as err:
-        raise ConfigError(source, dupes + problems_from_validation(err, lines, union_tags)) from None
+        raise ConfigError(source, dupes + problems_from_validation(err, lines, union_tags, renamed)) from None
     semantic = semantic_check(model) if semantic_check is not None else []
     problems = dupes + [InputProblem(p.path, p.message, p.line or line_for(split(p.path), lines)) for p in semantic]
     if problems:

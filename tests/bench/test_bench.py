@@ -21,6 +21,7 @@ from tigris_companion.bench.runner import BenchConfig, run_bench
 from tigris_companion.bench.trial import RESULT_FIELDS, TrialSpec, run_trial
 from tigris_companion.cli import main
 from tigris_companion.errors import ExitCode
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
 
@@ -29,7 +30,7 @@ DETERMINISTIC = ("seed", "n_centroids", "group", "planner", "reward", "internal_
 
 
 def _config(out, trials=2, jobs=1, cluster=None, iterations=4):
-    return BenchConfig("iros2022", trials, 3, PLANNERS, None, iterations, 0.25, out, jobs, cluster)
+    return BenchConfig("iros2022", trials, 3, PLANNERS, PlanningLimit(iterations=iterations), 0.25, out, jobs, cluster)
 
 
 def _rows(folder):
@@ -55,7 +56,7 @@ def serial_bench(tmp_path_factory):
 
 def test_bench_command_writes_every_output(tmp_path, capsys):
     out = tmp_path / "b"
-    code = main(["bench", "--protocol", "iros2022", "--trials", "1", "--iterations", "2", "--planners", "tigris,lawnmower",
+    code = main(["bench", "--protocol", "iros2022", "--trials", "1", "--planning-iterations", "2", "--planners", "tigris,lawnmower",
                  "--seed", "5", "--out", str(out)])
     assert code == 0
     rows = _rows(out)
@@ -74,7 +75,7 @@ def test_bench_command_writes_every_output(tmp_path, capsys):
 
 def test_cpu_clock_limits_planning_by_cpu_time(tmp_path):
     """--clock cpu: the search stops on this process's CPU time; the row says which clock ran."""
-    cfg = BenchConfig("iros2022", 1, 0, ("tigris",), 0.2, None, 0.1, tmp_path, clock="cpu")
+    cfg = BenchConfig("iros2022", 1, 0, ("tigris",), PlanningLimit(time_s=0.2), 0.1, tmp_path, clock="cpu")
     run_bench(cfg, show_progress=False)
     (row,) = _rows(tmp_path)
     assert row["clock"] == "cpu" and float(row["planning_time_s"]) >= 0.2 and float(row["cpu_time_s"]) >= 0.2
@@ -86,7 +87,7 @@ def test_bench_reward_is_the_plan_commands_reward(serial_bench):
     rows = _rows(serial_bench)
     for r in rows:
         problem = Problem.from_mission(scenario(int(r["seed"])).mission())
-        plan = run_planner(problem, r["planner"], seed=int(r["seed"]), iterations=4)
+        plan = run_planner(problem, r["planner"], seed=int(r["seed"]), limit=PlanningLimit(iterations=4))
         assert float(r["reward"]) == plan.reward, r["planner"]
         assert int(r["tree_size"]) == plan.tree_size
 
@@ -100,18 +101,18 @@ def test_frame_evaluator_and_near_loop_reach_the_trial():
     fast_mission = mission.model_copy(update={"planner": mission.planner.model_copy(update={"near_loop": "fast"})})
     rows = {}
     for planner in ("tigris", "lawnmower"):
-        res = run_trial(TrialSpec("iros2022", 3, planner, None, 8, (4.0, 8.0), near_loop="fast", evaluator="frames"))
+        res = run_trial(TrialSpec("iros2022", 3, planner, PlanningLimit(iterations=8), (4.0, 8.0), near_loop="fast", evaluator="frames"))
         row = rows[planner] = res.row
         assert row["reward"] == row["reward_frames"] != row["reward_pieces"]
         assert row["evaluator"] == "frames" and row["near_loop"] == ("fast" if planner == "tigris" else "")
         problem = Problem.from_mission(fast_mission)
-        plan = run_planner(problem, planner, seed=3, iterations=8)
+        plan = run_planner(problem, planner, seed=3, limit=PlanningLimit(iterations=8))
         assert row["reward_frames"] == pytest.approx(evaluate_frames(problem, plan.poses_enu), rel=1e-12)
         assert row["reward_frames"] == pytest.approx(plan.frame_reward, rel=1e-12)
         assert row["reward_pieces"] == plan.reward
         assert res.anytime[-1] == (8.0, row["reward_frames"])
-    paper = run_trial(TrialSpec("iros2022", 3, "tigris", None, 8, (8.0,), near_loop="paper")).row
-    assert paper["tree_size"] == run_planner(Problem.from_mission(mission), "tigris", seed=3, iterations=8).tree_size
+    paper = run_trial(TrialSpec("iros2022", 3, "tigris", PlanningLimit(iterations=8), (8.0,), near_loop="paper")).row
+    assert paper["tree_size"] == run_planner(Problem.from_mission(mission), "tigris", seed=3, limit=PlanningLimit(iterations=8)).tree_size
     assert paper["tree_size"] != rows["tigris"]["tree_size"]
 
 
@@ -120,7 +121,7 @@ def test_anytime_checkpoints_are_the_best_path_at_those_iterations(serial_bench)
     at_k = {(int(s), p, at): float(rew) for s, p, at, rew in _anytime(serial_bench)}
     problem = Problem.from_mission(scenario(3).mission())
     for k in (1, 2, 3, 4):
-        plan = run_planner(problem, "tigris", seed=3, iterations=k)
+        plan = run_planner(problem, "tigris", seed=3, limit=PlanningLimit(iterations=k))
         assert at_k[(3, "tigris", float(k))] == plan.reward
 
 
@@ -140,7 +141,7 @@ def test_dask_cluster_gives_the_same_results(serial_bench, tmp_path):
 
 @pytest.mark.slow
 def test_unreachable_cluster_is_a_readable_error(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "tigris_companion.cli", "bench", "--trials", "1", "--iterations", "1",
+    proc = subprocess.run([sys.executable, "-m", "tigris_companion.cli", "bench", "--trials", "1", "--planning-iterations", "1",
                            "--out", str(tmp_path / "b"), "--cluster", "tcp://127.0.0.1:9", "--cluster-timeout", "1"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == ExitCode.FAILURE
@@ -176,7 +177,7 @@ def test_more_trials_extend_an_existing_bench(serial_bench, tmp_path):
 
 
 def test_other_settings_in_the_same_folder_are_refused(serial_bench, capsys):
-    code = main(["bench", "--trials", "2", "--iterations", "9", "--seed", "3", "--out", str(serial_bench)])
+    code = main(["bench", "--trials", "2", "--planning-iterations", "9", "--seed", "3", "--out", str(serial_bench)])
     assert code == ExitCode.USAGE
     assert "other settings" in capsys.readouterr().err
 
@@ -218,7 +219,7 @@ def test_table_statistics_match_scipy():
 
 def test_trial_rejects_an_unknown_planner():
     with pytest.raises(ValueError, match="unknown planner"):
-        run_trial(TrialSpec("iros2022", 0, "a-star", 1.0, None, ()))
+        run_trial(TrialSpec("iros2022", 0, "a-star", PlanningLimit(1.0), ()))
 
 
 def test_workload_repeats_identical_trees(capsys):
@@ -226,7 +227,7 @@ def test_workload_repeats_identical_trees(capsys):
     problem = Problem.from_mission(scenario(2).mission())
     runs = [workload.cpu_time_s(problem, "tigris", 2, 8) for _ in range(2)]
     assert runs[0][1:] == runs[1][1:] and runs[0][1] > 1
-    workload.main(["--iterations", "3", "--seeds", "2", "--repeats", "1", "--planners", "rig-tree"])
+    workload.main(["--planning-iterations", "3", "--seeds", "2", "--repeats", "1", "--planners", "rig-tree"])
     out = capsys.readouterr().out
     assert "rig-tree seed   2:" in out and "3 iterations" in out
 

@@ -65,7 +65,7 @@ def test_prior_ranges_can_be_replaced_keeping_the_rest_of_the_draw():
 
 
 def test_ablation_runs_the_chosen_variants_against_rig_tree(capsys):
-    assert ablation.main(["--trials", "4", "--max-centroids", "12", "--time-limit", "0.05", "--variants", "tigris",
+    assert ablation.main(["--trials", "4", "--max-centroids", "12", "--planning-time", "0.05", "--variants", "tigris",
                           "--sigma-m", "200", "300", "--background", "1e-6"]) == 0
     out = capsys.readouterr().out
     assert "4 scenarios" in out and "sigma 200-300 m, background 1e-06" in out
@@ -84,7 +84,7 @@ def test_ia_tigris_scenarios_draw_inside_the_authors_ranges():
         counts.add(len(g))
         assert 4 <= len(g) <= 20
         assert all(2 * 50.0 <= x.sigma_m <= 15 * 50.0 and 0.05 <= x.peak <= 0.5 for x in g)
-        assert m.vehicle.budget_m == 15000.0 and m.vehicle.airspeed_m_s == 50.0 and m.planner.time_limit_s == 10.0
+        assert m.vehicle.budget_m == 15000.0 and m.vehicle.airspeed_m_s == 50.0 and m.planner.planning_time_s == 10.0
         s = m.vehicle.start
         assert max(abs(s.east_m), abs(s.north_m)) <= 2000.0
         starts.add((s.east_m, s.north_m))

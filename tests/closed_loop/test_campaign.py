@@ -19,6 +19,7 @@ from tigris_companion.closed_loop.campaign import CampaignConfig, run_campaign
 from tigris_companion.closed_loop.campaign_trial import TRIAL_FIELDS, prior_mass_seen
 from tigris_companion.config import DEFAULT_MISSION
 from tigris_companion.errors import ExitCode
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 
 PLANNERS = ("tigris", "lawnmower")
@@ -82,7 +83,7 @@ class Recorder:
 
 def _config(out, trials=3, first_seed=0, planning_time_s=2.0, jobs=1):
     return CampaignConfig(PLANNERS, trials, first_seed, out, DEFAULT_MISSION.read_text(), str(DEFAULT_MISSION),
-                          planning_time_s=planning_time_s, jobs=jobs)
+                          planning_limit=PlanningLimit(planning_time_s), jobs=jobs)
 
 
 def _rows(folder, name="trials.csv"):

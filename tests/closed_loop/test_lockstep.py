@@ -24,8 +24,9 @@ from tigris_companion.cli import main
 from tigris_companion.closed_loop import lockstep
 from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
 from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
-from tigris_companion.closed_loop.planner import LockstepPlanner, plan_iterations
+from tigris_companion.closed_loop.planner import DEFAULT_PLANNING_LIMIT, LockstepPlanner, lockstep_limit
 from tigris_companion.config import DEFAULT_MISSION, Mission, load_mission
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.demo import DemoOptions, run_demo
 from tigris_companion.service.planner_worker import PlanRequest
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
@@ -84,14 +85,13 @@ def test_another_seed_flies_another_search(short, quiet_flight):
     assert other.summary != quiet_flight.summary
 
 
-def test_the_first_plan_gets_its_full_budget_after_the_warm_up(quiet_flight):
+def test_the_first_plan_gets_its_full_limit_after_the_warm_up(quiet_flight):
     """Every plan runs iterations_per_s x planning_time_s iterations, the first included (at least
     half of the second's, as issue 12 asks), and the planner warmed up before the vehicle was
     reported known (READY) and the first plan was asked for."""
     iterations = quiet_flight.iterations
-    budget = plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0)
     assert len(iterations) >= 2 and iterations[0] >= iterations[1] / 2
-    assert set(iterations) == {budget}
+    assert set(iterations) == {50}  # 25 per simulated second, 2 s
     names = [e["event"] for e in _events(quiet_flight)]
     assert names.index("planner_warm") < names.index("vehicle_known") < names.index("planned")
 
@@ -114,7 +114,7 @@ def test_tigris_once_uploads_once_and_never_replans(short):
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
     assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
-    assert result.iterations == (plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0),)
+    assert result.iterations == (lockstep_limit(DEFAULT_PLANNING_LIMIT, lockstep.DEFAULT_ITERATIONS_PER_S).iterations,)
     assert result.flown_m > 0.8 * BUDGET_M
 
 
@@ -179,12 +179,13 @@ def test_the_clock_moves_only_when_the_sitl_steps(short, tmp_path):
 
 def test_a_plan_is_released_after_its_simulated_planning_time(short):
     """The in-process planner plans at submit time, from the request's belief, and its Future is
-    done only once the clock reaches submit time + time_limit_s."""
+    done only once the clock reaches submit time + the limit's time; it runs the limit's iterations."""
     now = [100.0]
-    planner = LockstepPlanner(short, "tigris", lambda: now[0], iterations_per_s=10.0)
+    planner = LockstepPlanner(short, "tigris", lambda: now[0])
     assert planner.warm.done() and planner.warm.result().iterations > 0
     start = tuple(float(v) for v in (short.vehicle.start.east_m, short.vehicle.start.north_m, 120.0, math.pi / 4))
-    request = PlanRequest(short, BeliefGrid.from_mission(short).prob.copy(), start, BUDGET_M, "tigris", 3, 1.5)
+    request = PlanRequest(short, BeliefGrid.from_mission(short).prob.copy(), start, BUDGET_M, "tigris", 3,
+                          PlanningLimit(1.5, 15))
     future = planner.submit(request)
     planner.release(101.4)
     assert not future.done()

@@ -9,6 +9,7 @@ import pytest
 from tests.planning.brute_force import brute_force_reward
 from tigris_companion.bench import iros2022
 from tigris_companion.planning.evaluate import evaluate_path
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
 
@@ -28,7 +29,7 @@ def scenario_problem(seed: int) -> Problem:
 def test_plan_rewards_agree_with_brute_force_frames_every_metre(planner, iterations, scenario):
     """Within 0.3 %: the sweep's chords and level trapezoids against true poses every metre."""
     problem = scenario_problem(scenario)
-    plan = run_planner(problem, planner, seed=scenario, iterations=iterations or None)
+    plan = run_planner(problem, planner, seed=scenario, limit=PlanningLimit(iterations=iterations or 1))  # the lawnmower: no search
     assert plan.length_m > 0.8 * problem.budget_m  # a full-length plan, so turns and pieces are many
     reference = brute_force_reward(problem, plan.poses_enu, problem.mission.eval_piece_m)
     assert plan.reward == pytest.approx(reference, rel=3e-3)

@@ -108,3 +108,22 @@ def test_duplicate_key_is_a_problem():
 def test_missing_file_is_a_config_error(tmp_path: Path):
     with pytest.raises(ConfigError, match="cannot read"):
         load_mission(tmp_path / "nope.yaml")
+
+
+def test_renamed_planner_keys_name_their_new_names_and_lines():
+    """planner.time_limit_s and planner.iterations were renamed: each is reported with its line and new name."""
+    text = DEFAULT_MISSION.read_text().replace("  planning_time_s: 5.0\n", "  time_limit_s: 5.0\n  iterations: 60\n")
+    line = text.splitlines().index("  time_limit_s: 5.0") + 1
+    with pytest.raises(ConfigError) as info:
+        parse_mission(text, "m.yaml")
+    found = {p.path: (p.line, p.message) for p in info.value.problems}
+    assert found == {"planner.time_limit_s": (line, "unknown key: renamed to planner.planning_time_s"),
+                     "planner.iterations": (line + 1, "unknown key: renamed to planner.planning_iterations")}
+
+
+def test_the_planning_limit_is_a_time_an_iteration_count_or_both():
+    both = parse_mission(_text(planner__planning_iterations=60))
+    assert (both.planner.planning_time_s, both.planner.planning_iterations) == (5.0, 60)  # whichever first
+    count = parse_mission(_text(planner__planning_time_s=None, planner__planning_iterations=60))
+    assert (count.planner.planning_time_s, count.planner.planning_iterations) == (None, 60)
+    assert any("a plan needs a limit" in p for p in _problems(_text(planner__planning_time_s=None)))

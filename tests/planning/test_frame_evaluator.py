@@ -8,6 +8,7 @@ import pytest
 from tests.planning.brute_force import brute_force_frames, resample
 from tigris_companion.bench import iros2022
 from tigris_companion.planning.evaluate import FRAME_RATE_HZ, evaluate, evaluate_frames, evaluate_path
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
 
@@ -34,7 +35,7 @@ def test_a_straight_scores_the_same_however_it_is_cut(problem):
 @pytest.mark.slow
 @pytest.mark.parametrize("planner", ["tigris", "rig-tree", "lawnmower"])
 def test_plans_score_as_the_brute_force_camera_sees_them(problem, planner):
-    plan = run_planner(problem, planner, seed=4, iterations=None if planner == "lawnmower" else 60)
+    plan = run_planner(problem, planner, seed=4, limit=PlanningLimit(limit=PlanningLimit(iterations=60)))
     reference = brute_force_frames(problem, plan.poses_enu, FRAME_RATE_HZ)
     assert plan.frame_reward == pytest.approx(reference, rel=1e-9)
     # the same path given as poses every 2 m instead of the planner's: nearly the same frames (the 2 m

@@ -8,6 +8,7 @@ import pytest
 from tigris_companion.config import DEFAULT_MISSION, parse_mission
 from tigris_companion.errors import ConfigError
 from tigris_companion.planning import dubins_closed_form
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import MIN_STEP_M, TreeSearch
 
@@ -28,7 +29,7 @@ def test_paper_runs_the_near_loop_whenever_the_feasible_point_differs_from_the_n
     """Algorithm 1, lines 6-10 (paper's LaTeX): x_feas <- Steer(x_samp, n_nearest); if x_feas != n_nearest,
     every open node within the near radius of x_feas (n_nearest among them) extends towards x_feas."""
     search = _Spy(problem, informed=True, edge_reward=True, rng=np.random.default_rng(5), near_loop="paper")
-    search.run(None, 40)
+    search.run(PlanningLimit(iterations=40))
     assert len(search.calls) >= 35  # one call per iteration, bar those where Steer gives nothing
     tree = search.tree
     for from_ids, goal, size in search.calls:
@@ -47,7 +48,7 @@ def test_paper_runs_the_near_loop_whenever_the_feasible_point_differs_from_the_n
 
 def test_fast_extends_from_the_nearest_node_alone_first(problem):
     search = _Spy(problem, informed=True, edge_reward=True, rng=np.random.default_rng(5), near_loop="fast")
-    search.run(None, 40)
+    search.run(PlanningLimit(iterations=40))
     firsts = [c for c in search.calls if len(c[0]) == 1]
     assert len(firsts) >= 40  # every iteration starts with the nearest node alone
     near_loops = len(search.calls) - len(firsts)

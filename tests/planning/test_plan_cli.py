@@ -17,10 +17,10 @@ from tigris_companion.errors import ExitCode
 def test_plan_writes_json_prior_and_picture(tmp_path, capsys):
     out = tmp_path / "p" / "plan.json"
     png = tmp_path / "plan.png"
-    assert main(["plan", "--iterations", "3", "--seed", "5", "--out", str(out), "--plot", str(png)]) == 0
+    assert main(["plan", "--planning-iterations", "3", "--seed", "5", "--out", str(out), "--plot", str(png)]) == 0
     doc = json.loads(out.read_text())
     assert doc["format"] == "tigris-companion/plan" and doc["planner"] == "tigris" and doc["seed"] == 5
-    assert doc["iterations"] == 3 and doc["time_limit_s"] is None and doc["tree_size"] > 1
+    assert doc["iterations"] == 3 and doc["planning_limit"] == {"time_s": None, "iterations": 3} and doc["tree_size"] > 1
     poses = np.array(doc["path"]["poses_enu"])
     assert poses.shape[1] == 4 and len(doc["path"]["geodetic"]) == len(poses)
     assert np.hypot(*np.diff(poses[:, :2], axis=0).T).max() <= 10.0 + 1e-3
@@ -53,5 +53,5 @@ def test_bad_arguments_exit_with_usage(capsys):
 
 
 def test_start_outside_altitude_band_is_refused(tmp_path, capsys):
-    assert main(["plan", "--iterations", "1", "--start", "0,0,900,0", "--out", str(tmp_path / "p.json")]) == ExitCode.CONFIG
+    assert main(["plan", "--planning-iterations", "1", "--start", "0,0,900,0", "--out", str(tmp_path / "p.json")]) == ExitCode.CONFIG
     assert "outside the altitude band" in capsys.readouterr().err

@@ -7,6 +7,7 @@ import pytest
 
 from tigris_companion.bench import iros2022
 from tigris_companion.errors import ConfigError
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import COVERAGE_PATHS, run_planner
 from tigris_companion.planning.planners import COVERAGE_PATTERNS, PLANNERS, SEARCH_FLAGS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
@@ -32,8 +33,8 @@ def test_every_name_is_a_tree_search_or_a_coverage_pattern():
 @pytest.mark.parametrize("planner", ["tigris", "rig-tree"])
 def test_run_planner_grows_the_tree_its_switches_grow(scenario_problem, planner):
     """run_planner's tree is the one a TreeSearch with the registry's switches grows, and not the other's."""
-    plan = run_planner(scenario_problem, planner, seed=1, iterations=6)
-    trees = {name: TreeSearch(scenario_problem, *flags, np.random.default_rng(1)).run(None, 6).tree
+    plan = run_planner(scenario_problem, planner, seed=1, limit=PlanningLimit(iterations=6))
+    trees = {name: TreeSearch(scenario_problem, *flags, np.random.default_rng(1)).run(PlanningLimit(iterations=6)).tree
              for name, flags in TREE_SEARCHES.items()}
     assert plan.tree_size == trees[planner].size
     assert np.array_equal(plan.search.tree.pose[: plan.tree_size], trees[planner].pose[: plan.tree_size])
@@ -48,4 +49,4 @@ def test_settings_and_run_planner_accept_the_same_names(scenario_problem):
     with pytest.raises(ConfigError):
         parse_settings(SETTINGS.format("uniform+edge"))  # a benchmark half, not a planner to fly
     with pytest.raises(ValueError, match="choose one of tigris, rig-tree, lawnmower, survey"):
-        run_planner(scenario_problem, "uniform+edge", seed=0, iterations=1)
+        run_planner(scenario_problem, "uniform+edge", seed=0, limit=PlanningLimit(iterations=1))

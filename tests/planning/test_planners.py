@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tigris_companion.belief.reward import RewardWeights, optimistic_look
 from tigris_companion.planning.evaluate import arc_length_m, pieces
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import PLANNERS, min_turn_radius_m, run_planner
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
@@ -36,7 +37,7 @@ def _check_path(problem: Problem, poses: np.ndarray):
 @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**31 - 1), planner=st.sampled_from(("tigris", "rig-tree")))
 def test_tree_planners_make_feasible_paths(problem, seed, planner):
-    plan = run_planner(problem, planner, seed=seed, iterations=4)
+    plan = run_planner(problem, planner, seed=seed, limit=PlanningLimit(iterations=4))
     _check_path(problem, plan.poses_enu)
     assert plan.reward >= 0 and plan.tree_size > 1
 
@@ -48,9 +49,9 @@ def test_lawnmower_makes_a_feasible_path(problem):
 
 
 def test_iterations_with_a_seed_reproduce_bit_for_bit(problem):
-    a = run_planner(problem, "tigris", seed=7, iterations=5)
-    b = run_planner(problem, "tigris", seed=7, iterations=5)
-    c = run_planner(problem, "tigris", seed=8, iterations=5)
+    a = run_planner(problem, "tigris", seed=7, limit=PlanningLimit(iterations=5))
+    b = run_planner(problem, "tigris", seed=7, limit=PlanningLimit(iterations=5))
+    c = run_planner(problem, "tigris", seed=8, limit=PlanningLimit(iterations=5))
     assert np.array_equal(a.poses_enu, b.poses_enu) and a.reward == b.reward and a.tree_size == b.tree_size
     assert not np.array_equal(a.poses_enu, c.poses_enu)
 
@@ -58,7 +59,7 @@ def test_iterations_with_a_seed_reproduce_bit_for_bit(problem):
 def test_short_budget_is_respected(default_mission):
     problem = Problem.from_mission(default_mission, budget_m=700.0)
     for planner in PLANNERS:
-        plan = run_planner(problem, planner, seed=1, iterations=3)
+        plan = run_planner(problem, planner, seed=1, limit=PlanningLimit(iterations=3))
         assert plan.length_m <= 700.0 + 1e-6, planner
 
 
@@ -89,7 +90,7 @@ def reward_with_a_dense_belief(problem: Problem, edges: list[np.ndarray], edge_r
 @pytest.mark.parametrize("planner", ["tigris", "rig-tree"])
 def test_tree_reward_equals_a_dense_belief_recomputation_on_its_own_edges(problem, planner):
     """The best node's cumulative reward, recomputed along its own edges outside the tree."""
-    plan = run_planner(problem, planner, seed=3, iterations=5)  # 5: both best paths have several edges
+    plan = run_planner(problem, planner, seed=3, limit=PlanningLimit(iterations=5))  # 5: both best paths have several edges
     tree = plan.search.tree
     edges = [tree.edges[k] for k in tree.path_nodes(plan.search.best_node)[1:]]
     assert len(edges) >= 2
@@ -117,7 +118,7 @@ def test_pieces_cut_at_fixed_length():
 
 def test_tigris_beats_baselines_on_the_default_mission(problem):
     """A deterministic check at a fixed iteration budget (the timed comparison is a benchmark)."""
-    tigris = run_planner(problem, "tigris", seed=0, iterations=25)
+    tigris = run_planner(problem, "tigris", seed=0, limit=PlanningLimit(iterations=25))
     lawnmower = run_planner(problem, "lawnmower", seed=0)
     assert tigris.reward > lawnmower.reward
     # the piece evaluator's figure, recomputed outside the tree on the same pieces

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import locate_on_path, reroot
 from tigris_companion.planning.tigris import TreeSearch
@@ -15,7 +16,7 @@ from tigris_companion.planning.tigris import TreeSearch
 def grown(default_mission):
     problem = Problem.from_mission(default_mission)
     search = TreeSearch(problem, informed=True, edge_reward=True, rng=np.random.default_rng(4))
-    result = search.run(None, 6)
+    result = search.run(PlanningLimit(iterations=6))
     return default_mission, problem, result
 
 

@@ -172,7 +172,7 @@ def test_survey_is_a_planner_everywhere_one_is_chosen(tmp_path, capsys):
     out = tmp_path / "plan.json"
     assert main(["plan", "--planner", "survey", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["planner"] == "survey"
-    assert main(["bench", "--protocol", "iros2022", "--trials", "1", "--iterations", "1", "--planners", "survey,lawnmower",
+    assert main(["bench", "--protocol", "iros2022", "--trials", "1", "--planning-iterations", "1", "--planners", "survey,lawnmower",
                  "--seed", "3", "--out", str(tmp_path / "b")]) == 0
     table = (tmp_path / "b" / "table.md").read_text()
     assert "| Survey |" in table and "| Lawnmower |" in table

@@ -1,5 +1,5 @@
 """The planner worker warms up before the first real plan: with a cold kernel cache the first
-plan still gets its whole time limit (no compiling inside it), and the warm-up leaves no tree
+plan still gets its whole planning time (no compiling inside it), and the warm-up leaves no tree
 behind for the first plan to re-root."""
 
 from __future__ import annotations
@@ -7,14 +7,15 @@ from __future__ import annotations
 import pytest
 
 from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.planner_worker import WARM_UP_ITERATIONS, PlannerWorker, PlanRequest
 
 
-def _request(mission, time_limit_s: float, reuse: bool) -> PlanRequest:
+def _request(mission, planning_time_s: float, reuse: bool) -> PlanRequest:
     s = mission.vehicle.start
     prob = BeliefGrid.from_mission(mission).prob.copy()
     return PlanRequest(mission, prob, (s.east_m, s.north_m, s.alt_agl_m, s.yaw_rad), mission.vehicle.budget_m,
-                       "tigris", 0, time_limit_s, reuse)
+                       "tigris", 0, PlanningLimit(planning_time_s), reuse)
 
 
 @pytest.mark.slow

@@ -5,14 +5,15 @@ from __future__ import annotations
 import time
 
 from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest
 
 
-def _request(mission, time_limit_s: float, reuse: bool = False) -> PlanRequest:
+def _request(mission, planning_time_s: float, reuse: bool = False) -> PlanRequest:
     s = mission.vehicle.start
     prob = BeliefGrid.from_mission(mission).prob.copy()
     return PlanRequest(mission, prob, (s.east_m, s.north_m, s.alt_agl_m, s.yaw_rad), mission.vehicle.budget_m,
-                       "tigris", 0, time_limit_s, reuse)
+                       "tigris", 0, PlanningLimit(planning_time_s), reuse)
 
 
 def test_worker_plans_and_returns_no_tree(default_mission):

@@ -1,6 +1,6 @@
 """Benchmark: the three planners on one mission file (the default mission unless given), a few seeds.
 
-Run: python -m tigris_companion.bench.default_mission [--mission M] [--seeds 5] [--time-limit 5]
+Run: python -m tigris_companion.bench.default_mission [--mission M] [--seeds 5] [--planning-time 5]
 Prints each seed's common-evaluator reward, iterations and tree size, then mean +/- SD.
 """
 
@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from tigris_companion.config import load_mission
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import PLANNERS, run_planner
 from tigris_companion.planning.problem import Problem
 
@@ -20,14 +21,14 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mission", type=Path)
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--time-limit", type=float, default=5.0)
+    ap.add_argument("--planning-time", type=float, default=5.0)
     args = ap.parse_args(argv)
     problem = Problem.from_mission(load_mission(args.mission))
     rewards: dict[str, list[float]] = {p: [] for p in PLANNERS}
     for seed in range(args.seeds):
         cells = []
         for planner in PLANNERS:
-            plan = run_planner(problem, planner, seed=seed, time_limit_s=args.time_limit)
+            plan = run_planner(problem, planner, seed=seed, limit=PlanningLimit(args.planning_time))
             rewards[planner].append(plan.reward)
             cells.append(f"{planner} {plan.reward:.1f} ({plan.iterations} it, {plan.tree_size} nodes)")
         print(f"seed {seed}: " + ", ".join(cells), flush=True)

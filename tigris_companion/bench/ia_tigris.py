@@ -28,13 +28,13 @@ SIGMA_CELLS = (2.0, 15.0)
 PEAK = (0.05, 0.5)
 BUDGET_M = 15000.0
 AIRSPEED_M_S = 50.0
-TIME_LIMIT_S = 10.0
+PLANNING_TIME_S = 10.0
 START_INSET_M = 500.0  # our choice: the random start keeps this far from the area's edges
 
 GROUPS = ((4, 7), (8, 11), (12, 15), (16, 20))
 
 
-def scenario(seed: int, time_limit_s: float = TIME_LIMIT_S) -> Scenario:
+def scenario(seed: int, planning_time_s: float = PLANNING_TIME_S) -> Scenario:
     """Scenario `seed` as a mission file; the planner seed is the same `seed`."""
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
@@ -48,7 +48,7 @@ def scenario(seed: int, time_limit_s: float = TIME_LIMIT_S) -> Scenario:
     east, north = rng.uniform(-half + START_INSET_M, half - START_INSET_M, size=2)
     start = {"east_m": round(float(east), 3), "north_m": round(float(north), 3),
              "alt_agl_m": sum(iros2022.ALTITUDE_BAND_M) / 2, "heading_deg": round(float(rng.uniform(0.0, 360.0)), 3)}
-    return iros2022.mission_text(NAME, seed, n, gaussians, start=start, budget_m=BUDGET_M, time_limit_s=time_limit_s,
+    return iros2022.mission_text(NAME, seed, n, gaussians, start=start, budget_m=BUDGET_M, planning_time_s=planning_time_s,
                                  airspeed_m_s=AIRSPEED_M_S)
 
 

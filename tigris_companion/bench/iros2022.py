@@ -73,7 +73,7 @@ def draw_gaussians(seed: int, sigma_m: tuple[float, float] = SIGMA_M) -> tuple[l
     return gaussians, n
 
 
-def scenario(seed: int, time_limit_s: float = 5.0, sigma_m: tuple[float, float] = SIGMA_M,
+def scenario(seed: int, planning_time_s: float = 5.0, sigma_m: tuple[float, float] = SIGMA_M,
              background: float = BACKGROUND) -> Scenario:
     """Scenario `seed` of the protocol as a mission file; the planner seed is the same `seed`.
 
@@ -82,12 +82,12 @@ def scenario(seed: int, time_limit_s: float = 5.0, sigma_m: tuple[float, float] 
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
     gaussians, n = draw_gaussians(seed, sigma_m)
-    return mission_text(NAME, seed, n, gaussians, start=dict(START), budget_m=BUDGET_M, time_limit_s=time_limit_s,
+    return mission_text(NAME, seed, n, gaussians, start=dict(START), budget_m=BUDGET_M, planning_time_s=planning_time_s,
                         background=background)
 
 
 def mission_text(protocol: str, seed: int, n: int, gaussians: list[dict], *, start: dict, budget_m: float,
-                 time_limit_s: float, background: float = BACKGROUND, airspeed_m_s: float = VEHICLE["airspeed_m_s"]
+                 planning_time_s: float, background: float = BACKGROUND, airspeed_m_s: float = VEHICLE["airspeed_m_s"]
                  ) -> Scenario:
     """The mission file of a scenario on this protocol's square area, camera, sensor and vehicle."""
     half = AREA_SIDE_M / 2
@@ -107,7 +107,7 @@ def mission_text(protocol: str, seed: int, n: int, gaussians: list[dict], *, sta
         "camera": {"hfov_deg": FOV_DEG, "vfov_deg": FOV_DEG, "pitch_from_nadir_deg": PITCH_FROM_NADIR_DEG},
         "sensor": dict(SENSOR),
         "reward": dict(REWARD),
-        "planner": {**PLANNER, "time_limit_s": float(time_limit_s), "seed": int(seed)},
+        "planner": {**PLANNER, "planning_time_s": float(planning_time_s), "seed": int(seed)},
     }
     header = (f"# {protocol} benchmark scenario, seed {seed}: {n} Gaussian centroid(s).\n"
               "# Written by `tigris-companion scenario`; every parameter is explained in docs/benchmark.md.\n")

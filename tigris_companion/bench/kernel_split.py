@@ -1,6 +1,6 @@
 """Benchmark: where one TIGRIS extension's CPU time goes, kernel by kernel.
 
-Run: python -m tigris_companion.bench.kernel_split [--seed 7] [--iterations 60] [--extensions 3000]
+Run: python -m tigris_companion.bench.kernel_split [--seed 7] [--planning-iterations 60] [--extensions 3000]
 
 Grows a TIGRIS tree for a fixed iteration count on an iros2022 scenario, then replays extensions
 of that tree (every open node within the near radius of fresh informed samples, as the paper's
@@ -20,6 +20,7 @@ from tigris_companion.belief import coverage
 from tigris_companion.belief.reward import look_kernel
 from tigris_companion.bench import iros2022
 from tigris_companion.planning import dubins_closed_form
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import MIN_STEP_M, TreeSearch, _dominated, _extend_kernel, _open_within, _within_margin
 from tigris_companion.planning.tree import _path_beliefs
@@ -36,12 +37,12 @@ def per_call_us(f, items) -> tuple[float, list]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--iterations", type=int, default=60)
+    ap.add_argument("--planning-iterations", type=int, default=60)
     ap.add_argument("--extensions", type=int, default=3000)
     args = ap.parse_args(argv)
     problem = Problem.from_mission(iros2022.scenario(args.seed).mission())
     search = TreeSearch(problem, True, True, np.random.default_rng(args.seed), near_loop="paper")
-    search.run(None, args.iterations)
+    search.run(PlanningLimit(iterations=args.planning_iterations))
     t, cov, look, state = search.tree, problem.coverage.kernel_args, problem.look_args, search.tree.kernel_state
     pairs: list[tuple[int, np.ndarray]] = []
     while len(pairs) < args.extensions:
@@ -82,7 +83,7 @@ def main(argv=None) -> None:
     rows.append(("tigris._extend_kernel (the whole extension)", per_call_us(
         lambda p: _extend_kernel(p[0], p[1], t.pose, t.cost_m, t.reward, t.size, search._steer, search._area,
                                  search._margin_m, float(search.prune_m), True, cov, look, state), pairs)[0]))
-    print(f"scenario {args.seed}, tree of {t.size} nodes after {args.iterations} iterations; {len(pairs)} extensions, "
+    print(f"scenario {args.seed}, tree of {t.size} nodes after {args.planning_iterations} iterations; {len(pairs)} extensions, "
           f"{len(kept)} steered inside the area, {np.mean([len(c) for c, _ in swept]):.0f} swept cells each")
     for name, us in rows:
         print(f"{name:58s} {us:7.1f} us")

@@ -2,8 +2,8 @@
 
     python -m tigris_companion.bench.ratio SHORT_DIR LONG_DIR [--planner tigris]
 
-SHORT_DIR and LONG_DIR are two `bench` output folders over the same protocol (e.g. --time-limit 5
-and --time-limit 30). Over the seeds both hold, it prints the mean reward of each run and their
+SHORT_DIR and LONG_DIR are two `bench` output folders over the same protocol (e.g. --planning-time 5
+and --planning-time 30). Over the seeds both hold, it prints the mean reward of each run and their
 ratio, and the same ratio inside the long run alone (its anytime checkpoint at the short limit
 against its final reward), which needs no second run, then that ratio at every whole second of
 the long run's checkpoints (the curve the target sits on).

@@ -14,6 +14,7 @@ import numpy as np
 
 from tigris_companion.config import load_mission
 from tigris_companion.planning.evaluate import arc_length_m, pieces
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
@@ -44,14 +45,14 @@ def main(argv=None) -> None:
     kept_counts = []
     for seed in range(args.seeds):
         problem = Problem.from_mission(mission)
-        first = run_planner(problem, "tigris", seed=seed, time_limit_s=args.first_s)
+        first = run_planner(problem, "tigris", seed=seed, limit=PlanningLimit(args.first_s))
         s = arc_length_m(first.poses_enu)
         k = int(np.searchsorted(s, args.flown_m))
         belief = belief_after(problem, first.poses_enu[: k + 1])
         replan = Problem.from_mission(mission, start=first.poses_enu[k], belief=belief, budget_m=problem.budget_m - s[k])
         for lim in limits:
-            fresh = run_planner(replan, "tigris", seed=1000 + seed, time_limit_s=lim)
-            reused = run_planner(replan, "tigris", seed=1000 + seed, time_limit_s=lim, reuse=first)
+            fresh = run_planner(replan, "tigris", seed=1000 + seed, limit=PlanningLimit(lim))
+            reused = run_planner(replan, "tigris", seed=1000 + seed, limit=PlanningLimit(lim), reuse=first)
             rows[lim].append((fresh.reward, reused.reward, fresh.iterations, reused.iterations))
             kept_counts.append(reused.reused_nodes)
         print(f"seed {seed}: first plan {first.reward:.1f} ({first.tree_size} nodes); replans " + ", ".join(

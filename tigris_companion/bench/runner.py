@@ -11,9 +11,11 @@ import numpy as np
 from tigris_companion.bench import execute, report
 from tigris_companion.bench.store import BenchStore, load_anytime, load_results
 from tigris_companion.bench.trial import PROTOCOLS, TrialResult, TrialSpec, spec_key
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.progress import trial_bar
 
-ANYTIME_POINTS_PER_LIMIT = 20  # checkpoints in iteration mode: every iterations/20
+ANYTIME_POINTS_PER_LIMIT = 20  # checkpoints for an iteration count alone: every iterations/20
+DEFAULT_PLANNING_LIMIT = PlanningLimit(time_s=5.0)  # the iros2022 protocol's (the paper's Table I)
 
 
 @dataclass(frozen=True)
@@ -22,8 +24,7 @@ class BenchConfig:
     trials: int
     first_seed: int
     planners: tuple[str, ...]
-    time_limit_s: float | None
-    iterations: int | None
+    limit: PlanningLimit
     anytime_step_s: float
     out: Path
     jobs: int = 1
@@ -34,25 +35,26 @@ class BenchConfig:
     evaluator: str = "pieces"  # what `reward` and the anytime curve are (planning/evaluate.py)
 
     def checkpoints(self) -> tuple[float, ...]:
-        if self.iterations is not None:
-            step = max(1, self.iterations // ANYTIME_POINTS_PER_LIMIT)
-            return tuple(float(k) for k in range(step, self.iterations + 1, step))
-        n = int(np.floor(self.time_limit_s / self.anytime_step_s + 1e-9))
+        """In iterations for an iteration count alone (every iterations/20), else every anytime_step_s up to the time."""
+        time_s, iterations = self.limit.time_s, self.limit.iterations
+        if self.limit.counts_iterations:
+            step = max(1, iterations // ANYTIME_POINTS_PER_LIMIT)
+            return tuple(float(k) for k in range(step, iterations + 1, step))
+        n = int(np.floor(time_s / self.anytime_step_s + 1e-9))
         points = [round(k * self.anytime_step_s, 6) for k in range(1, n + 1)]
-        if not points or points[-1] < self.time_limit_s - 1e-9:
-            points.append(float(self.time_limit_s))
+        if not points or points[-1] < time_s - 1e-9:
+            points.append(float(time_s))
         return tuple(points)
 
     def manifest(self) -> dict:
-        return {"protocol": self.protocol, "time_limit_s": self.time_limit_s, "iterations": self.iterations,
+        return {"protocol": self.protocol, "time_limit_s": self.limit.time_s, "iterations": self.limit.iterations,
                 "checkpoints": list(self.checkpoints()), "clock": self.clock, "near_loop": self.near_loop,
                 "evaluator": self.evaluator, "first_seed": self.first_seed, "trials": self.trials,
                 "planners": list(self.planners)}
 
     def specs(self) -> list[TrialSpec]:
         cps = self.checkpoints()
-        return [TrialSpec(self.protocol, seed, planner, self.time_limit_s, self.iterations, cps, self.clock, self.near_loop,
-                          self.evaluator)
+        return [TrialSpec(self.protocol, seed, planner, self.limit, cps, self.clock, self.near_loop, self.evaluator)
                 for seed in range(self.first_seed, self.first_seed + self.trials) for planner in self.planners]
 
 
@@ -72,7 +74,7 @@ def run_bench(cfg: BenchConfig, show_progress: bool | None = None,
     todo = [s for s in specs if spec_key(s) not in store.done]
     # Slow planners first, so that the pool is not left waiting on one long trial at the end.
     todo.sort(key=lambda s: (s.planner == "lawnmower", s.seed))
-    per_trial_s = cfg.time_limit_s or 0.0
+    per_trial_s = cfg.limit.time_s or 0.0
     with trial_bar(len(specs), len(specs) - len(todo), f"bench {cfg.protocol}", show_progress,
                    f"{per_trial_s:g} s/trial" if per_trial_s else None) as bar:
         def consume(result: TrialResult) -> None:
@@ -89,11 +91,11 @@ def write_report(cfg: BenchConfig, ran: int = 0, skipped: int = 0) -> BenchSumma
     rows = load_results(cfg.out)
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     anytime = load_anytime(cfg.out)
-    limit = f"{cfg.time_limit_s:g} s ({cfg.clock} clock)" if cfg.iterations is None else f"{cfg.iterations} iterations"
-    title = f"{cfg.protocol}: reward at {limit} of planning, near loop {cfg.near_loop}"
+    clock = "" if cfg.limit.time_s is None else f" ({cfg.clock} clock)"
+    title = f"{cfg.protocol}: reward at {cfg.limit}{clock} of planning, near loop {cfg.near_loop}"
     table = cfg.out / "table.md"
     groups = PROTOCOLS[cfg.protocol].GROUPS
     table.write_text(report.table_md(rows, planners, title, anytime, groups, cfg.evaluator), encoding="utf-8")
     plot = cfg.out / "anytime.png"
-    report.anytime_png(plot, anytime, rows, planners, "s" if cfg.iterations is None else "iterations", title)
+    report.anytime_png(plot, anytime, rows, planners, "iterations" if cfg.limit.counts_iterations else "s", title)
     return BenchSummary(ran, skipped, table, plot)

@@ -2,9 +2,9 @@
 
 `run_trial` is a pure function of its `TrialSpec` (apart from timing), so it can run in this
 process, in a process pool or on a Dask worker with the same result. With an iteration count
-instead of a time limit every figure but the timings is deterministic.
+alone as the planning limit every figure but the timings is deterministic.
 
-The time limit and the anytime checkpoints run on one of two clocks: `wall` (time.monotonic, what
+The planning time and the anytime checkpoints run on one of two clocks: `wall` (time.monotonic, what
 a flight gets) or `cpu` (this process's CPU time, time.process_time: what one dedicated core would
 give, which keeps the figures honest on a machine other work shares).
 """
@@ -19,6 +19,7 @@ import numpy as np
 from tigris_companion.bench import ia_tigris, iros2022, memory
 from tigris_companion.planning.evaluate import arc_length_m, evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import COVERAGE_PATHS
 from tigris_companion.planning.planners import SEARCH_FLAGS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
@@ -41,10 +42,9 @@ class TrialSpec:
     protocol: str
     seed: int  # the scenario's seed, also the planner's
     planner: str
-    time_limit_s: float | None
-    iterations: int | None  # when given, the search stops after this many iterations instead
-    checkpoints: tuple[float, ...]  # anytime checkpoints, in seconds (or iterations when `iterations` is given)
-    clock: str = "wall"  # the clock of the time limit and the checkpoints: "wall" or "cpu"
+    limit: PlanningLimit
+    checkpoints: tuple[float, ...]  # anytime checkpoints, in seconds (in iterations for an iteration count alone)
+    clock: str = "wall"  # the clock of the planning time and the checkpoints: "wall" or "cpu"
     near_loop: str = "paper"  # the tree searches' planner.near_loop (planning/tigris.py)
     evaluator: str = "pieces"  # what `reward` and the anytime rewards are: "pieces" or "frames" (planning/evaluate.py)
 
@@ -60,7 +60,7 @@ def warmed_search(problem: Problem, planner: str, seed: int, near_loop: str | No
     run of the same search seeded `seed + 1`: the kernels are compiled (or loaded) before a clock starts."""
     informed, edge_reward = SEARCH_FLAGS[planner]
     TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed + 1), near_loop=near_loop).run(
-        None, WARM_UP_ITERATIONS)
+        PlanningLimit(iterations=WARM_UP_ITERATIONS))
     return TreeSearch(problem, informed, edge_reward, np.random.default_rng(seed), near_loop=near_loop)
 
 
@@ -77,7 +77,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     if tree_based:
         search = warmed_search(problem, spec.planner, spec.seed, spec.near_loop)
         wall0, cpu0 = time.monotonic(), time.process_time()
-        result = search.run(spec.time_limit_s, spec.iterations, clock=clock, checkpoints=spec.checkpoints)
+        result = search.run(spec.limit, clock=clock, checkpoints=spec.checkpoints)
         wall_s, cpu_s = time.monotonic() - wall0, time.process_time() - cpu0
         tree = result.tree
         poses = tree.dense_path(result.best_node)
@@ -107,8 +107,8 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         "planner": spec.planner,
         "near_loop": spec.near_loop if tree_based else "",
         "evaluator": spec.evaluator,
-        "time_limit_s": "" if spec.iterations is not None else spec.time_limit_s,
-        "iterations_limit": "" if spec.iterations is None else spec.iterations,
+        "time_limit_s": "" if spec.limit.time_s is None else spec.limit.time_s,
+        "iterations_limit": "" if spec.limit.iterations is None else spec.limit.iterations,
         "reward": reward,
         "reward_pieces": pieces,
         "reward_frames": frames,
@@ -139,7 +139,8 @@ def warm_up(spec: TrialSpec) -> None:
 
 def warm_kernels(problem: Problem, seed: int = 0, near_loop: str = "paper") -> None:
     """Compile (or load) the tree search's, the coverage patterns' and the evaluators' kernels on `problem`."""
-    TreeSearch(problem, True, True, np.random.default_rng(seed), near_loop=near_loop).run(None, WARM_UP_ITERATIONS)
+    TreeSearch(problem, True, True, np.random.default_rng(seed), near_loop=near_loop).run(
+        PlanningLimit(iterations=WARM_UP_ITERATIONS))
     poses = lawnmower_path(problem)[0]
     evaluate_path(problem, poses)
     evaluate_frames(problem, poses)

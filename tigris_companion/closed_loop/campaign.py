@@ -18,7 +18,8 @@ from tigris_companion.bench.runner import BenchSummary
 from tigris_companion.closed_loop import campaign_report
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.progress import trial_bar
 
 PROTOCOLS = (iros2022.NAME,)  # --protocol: a mission per seed instead of one mission file
@@ -38,7 +39,7 @@ class CampaignConfig:
     cluster: str | None = None
     cluster_timeout_s: float = 30.0
     targets: int | None = 1
-    planning_time_s: float = 2.0
+    planning_limit: PlanningLimit = DEFAULT_PLANNING_LIMIT
     replan_period_s: float = 60.0
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S
     sim_limit_s: float | None = None
@@ -51,7 +52,7 @@ class CampaignConfig:
             text, source = iros2022.scenario(seed).text, f"{self.protocol} scenario {seed}"
         else:
             text, source = self.mission_text, self.mission_source
-        return FlightTask(seed, planner, text, source, self.targets, self.planning_time_s, self.replan_period_s,
+        return FlightTask(seed, planner, text, source, self.targets, self.planning_limit, self.replan_period_s,
                           self.iterations_per_s, self.sim_limit_s)
 
     def tasks(self) -> list[FlightTask]:
@@ -61,7 +62,8 @@ class CampaignConfig:
     def manifest(self) -> dict:
         sha = None if self.mission_text is None else hashlib.sha256(self.mission_text.encode()).hexdigest()
         return {"protocol": self.protocol, "mission": None if self.protocol else self.mission_source,
-                "mission_sha256": sha, "targets": self.targets, "planning_time_s": self.planning_time_s,
+                "mission_sha256": sha, "targets": self.targets, "planning_time_s": self.planning_limit.time_s,
+                "planning_iterations": self.planning_limit.iterations,
                 "replan_period_s": self.replan_period_s, "iterations_per_s": self.iterations_per_s,
                 "sim_limit_s": self.sim_limit_s, "mass_step_m": MASS_STEP_M, "first_seed": self.first_seed,
                 "trials": self.trials, "planners": list(self.planners)}

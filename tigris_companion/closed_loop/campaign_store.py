@@ -13,8 +13,8 @@ from tigris_companion.bench.store import ResultStore, read_rows
 from tigris_companion.closed_loop.campaign_trial import MASS_FIELDS, TRIAL_FIELDS, FlightOutcome
 
 # Must match to resume: what changes a flight. Trials, seeds and planners may be added.
-MANIFEST_KEYS = ("protocol", "mission_sha256", "targets", "planning_time_s", "replan_period_s", "iterations_per_s",
-                 "sim_limit_s", "mass_step_m")
+MANIFEST_KEYS = ("protocol", "mission_sha256", "targets", "planning_time_s", "planning_iterations", "replan_period_s",
+                 "iterations_per_s", "sim_limit_s", "mass_step_m")
 TEXT_FIELDS = ("planner", "confirmations")
 
 

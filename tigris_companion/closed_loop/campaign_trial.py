@@ -17,8 +17,9 @@ import numpy as np
 from tigris_companion.belief.coverage import sweep_pieces
 from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.config import Mission, parse_mission
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 
 MASS_STEP_M = 100.0  # spacing of the prior-mass-seen curve along the flown track [m]
@@ -40,7 +41,7 @@ class FlightTask:
     mission_text: str
     mission_source: str  # where the text came from, for error messages
     targets: int | None = 1
-    planning_time_s: float = 2.0
+    planning_limit: PlanningLimit = DEFAULT_PLANNING_LIMIT
     replan_period_s: float = 60.0
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     sim_limit_s: float | None = None
@@ -58,7 +59,7 @@ class FlightOutcome:
 def lockstep_fly(mission: Mission, task: FlightTask) -> FlightResult:
     """The real flight: `lockstep.fly` with the task's options."""
     return fly(mission, FlightOptions(planner=task.planner, seed=task.seed, targets=task.targets,
-                                      planning_time_s=task.planning_time_s, iterations_per_s=task.iterations_per_s,
+                                      planning_limit=task.planning_limit, iterations_per_s=task.iterations_per_s,
                                       replan_period_s=task.replan_period_s, sim_limit_s=task.sim_limit_s,
                                       mission_file=task.mission_source))
 

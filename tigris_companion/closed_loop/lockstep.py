@@ -9,13 +9,14 @@ SITL (each step does its own non-blocking endpoint I/O) until one of the service
 readable or w of simulated time has passed. Blocking work (uploads, command retries) thus
 advances simulated time by the exchanges it makes, and nothing depends on the wall clock.
 
-Planning costs `planning_time_s` of simulated time and a fixed budget of iterations
-(`iterations_per_s` x `planning_time_s`, `planner.LockstepPlanner`), so the same mission,
-options and seed give the same flight on any machine, under any load. Each plan grows a fresh
-tree (`replanning.reuse_tree` off): an iteration's cost grows with the tree (TIGRIS on the
-default mission: 60 iterations 2 s, 100 iterations 11 s of one core), so a fixed iteration
-budget on a re-rooted tree would cost more CPU at every replan, where the wall clock would
-have given it fewer iterations.
+A plan runs a fixed number of iterations and costs a fixed simulated time: those of the
+planning limit on a planner doing `iterations_per_s` iterations per simulated second
+(`planner.lockstep_limit`, `planner.LockstepPlanner`), so the same mission, options and seed
+give the same flight on any machine, under any load. Each plan grows a fresh tree
+(`replanning.reuse_tree` off): an iteration's cost grows with the tree (TIGRIS on the default
+mission: 60 iterations 2 s, 100 iterations 11 s of one core), so a fixed iteration count on a
+re-rooted tree would cost more CPU at every replan, where the wall clock would have given it
+fewer iterations.
 """
 
 from __future__ import annotations
@@ -32,9 +33,11 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.closed_loop.clock import SimClock
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS, LockstepPlanner
+from tigris_companion.closed_loop.planner import (DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS,
+                                                  LockstepPlanner, lockstep_limit)
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.demo import nearest_targets, read_truth, settings_text, summarize
 from tigris_companion.service.run_store import RunStore
@@ -61,7 +64,7 @@ class FlightOptions:
     seed: int = 0  # the trial seed: SITL seed (targets, camera noise, wind) and planner seed
     targets: int | None = 1  # hidden targets drawn from the prior by the SITL's seeded rng (same
     # seed => same targets for every planner: paired trials); None: a Bernoulli draw per cell
-    planning_time_s: float = 2.0  # simulated seconds a plan costs
+    planning_limit: PlanningLimit = DEFAULT_PLANNING_LIMIT  # each plan's, in simulated seconds and iterations
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     replan_period_s: float = 60.0
     sim_limit_s: float | None = None  # end the search (end action) after this much simulated time
@@ -71,10 +74,14 @@ class FlightOptions:
     def __post_init__(self):
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
-        for name in ("planning_time_s", "iterations_per_s", "replan_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive and finite, got {value}")
+        if not (math.isfinite(self.replan_period_s) and self.replan_period_s > 0):
+            raise ValueError(f"replan_period_s must be positive and finite, got {self.replan_period_s}")
+        lockstep_limit(self.planning_limit, self.iterations_per_s)  # refuses a bad iterations_per_s
+
+    @property
+    def plan_cost(self) -> PlanningLimit:
+        """What each plan runs and costs: `planner.lockstep_limit`."""
+        return lockstep_limit(self.planning_limit, self.iterations_per_s)
 
 
 @dataclass(frozen=True)
@@ -198,11 +205,11 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
                        wall_clock=clock, unix_clock=clock.unix_s)
     try:
         clock.follow(sitl.aircraft)
-        settings = parse_settings(settings_text(options.planner, options.planning_time_s, options.replan_period_s,
+        settings = parse_settings(settings_text(options.planner, options.plan_cost, options.replan_period_s,
                                                 options.mission_file or mission.name, sitl.link.local_url(),
                                                 "udp:127.0.0.1:0", out / "run", reuse_tree=False),
                                   source="lock-step flight settings")
-        planner = LockstepPlanner(mission, settings.replanning.planner, clock, options.iterations_per_s)
+        planner = LockstepPlanner(mission, settings.replanning.planner, clock)
         lock = _Lockstep(sitl, clock, planner, mission, options)
         store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": options.planner,
                                                           "lockstep": True, "seed": options.seed}, clock=clock.unix_s)
@@ -232,7 +239,7 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
     targets, poses, frames = read_truth(truth_log)
     summary = summarize(sup, targets, frames, lock.clock.unix_s())
     summary["planner"] = options.planner
-    summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.planning_time_s,
+    summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.plan_cost.time_s,
                            "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]).reshape(-1, 2)
     return FlightResult(

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from tigris_companion.argtypes import comma_list, non_negative, positive
-from tigris_companion.bench.runner import BenchConfig, run_bench
+from tigris_companion.bench.runner import DEFAULT_PLANNING_LIMIT, BenchConfig, run_bench
 from tigris_companion.bench.trial import PROTOCOLS
+from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.planning.evaluate import EVALUATORS
 from tigris_companion.planning.plan import PLANNERS
 from tigris_companion.planning.tigris import NEAR_LOOPS
@@ -18,9 +19,7 @@ HELP = "run planners on seeded benchmark scenarios (resumable); write results.cs
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="iros2022")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of scenarios (seeds S, S+1, ...)")
-    limit = parser.add_mutually_exclusive_group()
-    limit.add_argument("--time-limit", type=positive(float), metavar="S", help="planning time per trial [s] (default 5)")
-    limit.add_argument("--iterations", type=positive(int), metavar="N", help="iterations per trial instead (deterministic)")
+    add_planning_limit_arguments(parser, str(DEFAULT_PLANNING_LIMIT), "planner time per trial [s], on --clock")
     parser.add_argument("--planners", type=comma_list(PLANNERS), default=PLANNERS, help=f"comma-separated (default: {','.join(PLANNERS)})")
     parser.add_argument("--jobs", type=positive(int), default=1, help="local worker processes (default 1)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first scenario seed S (default 0)")
@@ -29,7 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cluster-timeout", type=positive(float), default=30.0, metavar="S",
                         help="how long to try reaching the --cluster scheduler [s] (default 30)")
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
-                        help="clock of --time-limit: wall (default; what a flight gets) or cpu (the trial process's CPU "
+                        help="clock of --planning-time: wall (default; what a flight gets) or cpu (the trial process's CPU "
                              "time: one dedicated core's worth on a shared machine)")
     parser.add_argument("--near-loop", choices=NEAR_LOOPS, default="paper",
                         help="the tree searches' Near loop: paper (Algorithm 1, default) or fast (docs/planning.md)")
@@ -40,8 +39,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    time_limit = None if args.iterations is not None else (args.time_limit or 5.0)
-    cfg = BenchConfig(args.protocol, args.trials, args.seed, args.planners, time_limit, args.iterations,
+    cfg = BenchConfig(args.protocol, args.trials, args.seed, args.planners, planning_limit(args, DEFAULT_PLANNING_LIMIT),
                       args.anytime_step, args.out, args.jobs, args.cluster, args.cluster_timeout,
                       args.clock, args.near_loop, args.evaluator)
     summary = run_bench(cfg)

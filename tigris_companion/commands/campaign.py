@@ -7,7 +7,8 @@ from pathlib import Path
 
 from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS
+from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.yaml_validation import read_config_text
 
@@ -30,11 +31,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="how long to try reaching the --cluster scheduler [s] (default 30)")
     parser.add_argument("--out", type=Path, default=Path("campaign-out"), help="output folder; an interrupted campaign resumes there")
     parser.add_argument("--targets", type=positive(int), default=1, metavar="N", help="hidden targets per trial (default 1)")
-    parser.add_argument("--planning-time", type=positive(float), default=2.0, metavar="S",
-                        help="simulated seconds of flight each replan costs [s] (default 2)")
+    add_planning_limit_arguments(parser, str(DEFAULT_PLANNING_LIMIT), "simulated planner time per plan [s]")
     parser.add_argument("--replan-period", type=positive(float), default=60.0, metavar="S", help="replan period [s] (default 60)")
     parser.add_argument("--iterations-per-s", type=positive(float), default=DEFAULT_ITERATIONS_PER_S, metavar="R",
-                        help=f"planner iterations per simulated second of planning (default {DEFAULT_ITERATIONS_PER_S:g})")
+                        help="the planner's iterations per simulated second, which turns the planning limit into each "
+                        f"plan's iterations and simulated cost (default {DEFAULT_ITERATIONS_PER_S:g})")
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end each flight after S simulated seconds")
 
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         load_mission(path)  # a bad mission file is a ConfigError here, not in every worker
         text, source = read_config_text(path), str(path)
     cfg = CampaignConfig(args.planners, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
-                         args.jobs, args.cluster, args.cluster_timeout, args.targets, args.planning_time,
+                         args.jobs, args.cluster, args.cluster_timeout, args.targets, planning_limit(args, DEFAULT_PLANNING_LIMIT),
                          args.replan_period, args.iterations_per_s, args.sim_limit)
     summary = run_campaign(cfg)
     print(f"{summary.ran} flight(s) now, {summary.skipped} already done; wrote {cfg.out / 'trials.csv'}, "

@@ -9,7 +9,8 @@ from pathlib import Path
 from tigris_companion.argtypes import positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.extras import require_extra
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS
+from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.service.demo import DemoOptions, run_demo
 
 HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and write a report folder"
@@ -25,11 +26,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speedup", default="10", help="with --realtime: SITL speed-up, a number (default 10) or 'max'. "
                         "Plans then take wall-clock time, so at 'max' the aircraft flies far while each plan is made")
     parser.add_argument("--seed", type=int, default=0, help="seed of the targets, the camera and the planner")
-    parser.add_argument("--planning-time", type=positive(float), default=2.0, metavar="S",
-                        help="simulated time a plan costs [s] (with --realtime: wall time)")
-    parser.add_argument("--iterations-per-s", type=positive(float), metavar="N",
-                        help="lock-step planner iterations per simulated second of planning "
-                        f"(default {DEFAULT_ITERATIONS_PER_S:g})")
+    add_planning_limit_arguments(parser, str(DEFAULT_PLANNING_LIMIT),
+                                 "simulated planner time per plan [s] (with --realtime: wall time)")
+    parser.add_argument("--iterations-per-s", type=positive(float), default=DEFAULT_ITERATIONS_PER_S, metavar="R",
+                        help="lock-step: the planner's iterations per simulated second, which turns the planning limit "
+                        f"into each plan's iterations and simulated cost (default {DEFAULT_ITERATIONS_PER_S:g})")
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end the search after S simulated seconds")
     parser.add_argument("--targets", type=int, default=1, metavar="N",
                         help="place N targets drawn from the prior (default 1, a missing hiker; 0: a Bernoulli draw per cell)")
@@ -40,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     out = args.out or Path("out") / f"demo-{args.planner}"
     opts = DemoOptions(mission_path=args.mission, out_dir=out, planner=args.planner, realtime=args.realtime,
-                       speedup=args.speedup, seed=args.seed, planning_time_s=args.planning_time,
+                       speedup=args.speedup, seed=args.seed,
+                       planning_limit=planning_limit(args, DEFAULT_PLANNING_LIMIT),
                        iterations_per_s=args.iterations_per_s, sim_limit_s=args.sim_limit, targets=args.targets or None)
     summary = run_demo(opts, mission)
     keys = ("targets_found", "targets_detected", "targets_total", "likely_target_cells", "time_to_first_detection_s", "entropy_reduction_bits", "flown_m",

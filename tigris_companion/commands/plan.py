@@ -6,9 +6,10 @@ import argparse
 import math
 from pathlib import Path
 
-from tigris_companion.argtypes import positive
+from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.errors import ConfigError, InputProblem
+from tigris_companion.planning.limit import mission_planning_limit
 from tigris_companion.planning.plan import PLANNERS, run_planner, save_plan
 from tigris_companion.planning.plot import plot_plan
 from tigris_companion.planning.problem import Problem
@@ -31,9 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("mission", nargs="?", type=Path, default=DEFAULT_MISSION,
                         help=f"mission file (default: the embedded {DEFAULT_MISSION.name})")
     parser.add_argument("--planner", choices=PLANNERS, default="tigris")
-    limit = parser.add_mutually_exclusive_group()
-    limit.add_argument("--time-limit", type=positive(float), metavar="S", help="wall-clock planning time [s] (default: the mission's)")
-    limit.add_argument("--iterations", type=positive(int), metavar="N", help="iteration count instead of a time limit (deterministic)")
+    add_planning_limit_arguments(parser, "the mission's planner.planning_time_s and planner.planning_iterations",
+                                 "wall-clock planner time [s]")
     parser.add_argument("--seed", type=int, help="random seed (default: the mission's)")
     parser.add_argument("--start", type=_start, metavar="E,N,U,YAW_DEG",
                         help="start pose: east_m,north_m,up_m and ENU yaw in degrees (0 = east, 90 = north)")
@@ -54,12 +54,10 @@ def run(args: argparse.Namespace) -> int:
         if problems:
             raise ConfigError("--start", problems)
     seed = mission.planner.seed if args.seed is None else args.seed
-    iterations = args.iterations if args.iterations is not None else (None if args.time_limit else mission.planner.iterations)
-    time_limit = args.time_limit or mission.planner.time_limit_s
-    unit = "iterations" if iterations else "s"
-    with Progress(f"planning ({args.planner})", total=iterations or time_limit, unit=unit) as bar:
-        plan = run_planner(problem, args.planner, seed=seed, time_limit_s=time_limit, iterations=iterations,
-                           progress=bar.fraction)
+    limit = planning_limit(args, mission_planning_limit(mission))
+    total, unit = (limit.iterations, "iterations") if limit.counts_iterations else (limit.time_s, "s")
+    with Progress(f"planning ({args.planner})", total=total, unit=unit) as bar:
+        plan = run_planner(problem, args.planner, seed=seed, limit=limit, progress=bar.fraction)
     prior = save_plan(plan, problem, args.out, str(args.mission.resolve()))
     print(f"{args.planner}: reward {plan.reward:.2f}, length {plan.length_m:.0f} m of {plan.budget_m:.0f} m, "
           f"{plan.iterations} iterations, {plan.tree_size} nodes, {plan.planning_time_s:.2f} s, seed {seed}")

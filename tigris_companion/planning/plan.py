@@ -19,6 +19,7 @@ from tigris_companion.atomic import write_atomic
 from tigris_companion.autopilot.plan_file import PLAN_FORMAT, PLAN_VERSION
 from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
+from tigris_companion.planning.limit import PlanningLimit, mission_planning_limit
 from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import reroot
@@ -32,7 +33,7 @@ COVERAGE_PATHS = {"lawnmower": lawnmower_path, "survey": survey_path}  # planner
 class Plan:
     planner: str
     seed: int
-    time_limit_s: float | None
+    limit: PlanningLimit  # what the planner was given
     iterations: int
     tree_size: int
     planning_time_s: float
@@ -51,21 +52,23 @@ class Plan:
         return float(arc_length_m(self.poses_enu)[-1])
 
 
-def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: float | None = None,
-                iterations: int | None = None, clock: Callable[[], float] = time.monotonic,
-                progress: Callable[[float], None] | None = None, reuse: Plan | None = None) -> Plan:
-    """Plan with `planner`, score the path with both evaluators (pieces: `reward`; frames: `frame_reward`).
+def run_planner(problem: Problem, planner: str, *, seed: int, limit: PlanningLimit | None = None,
+                clock: Callable[[], float] = time.monotonic, progress: Callable[[float], None] | None = None,
+                reuse: Plan | None = None) -> Plan:
+    """Plan with `planner` within `limit` (None: the mission's planner limit); score the path with both
+    evaluators (pieces: `reward`; frames: `frame_reward`).
 
     `reuse`: the previous plan of the same planner; its tree is re-rooted at this problem's
     start (`planning/reuse.py`) and grown on, when the start lies on its best path.
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
+    limit = mission_planning_limit(problem.mission) if limit is None else limit
     t0 = clock()
     if planner in COVERAGE_PATHS:
         poses, nodes = COVERAGE_PATHS[planner](problem)
         reward = evaluate_path(problem, poses)
-        return Plan(planner, seed, time_limit_s, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward,
+        return Plan(planner, seed, limit, 0, 0, clock() - t0, problem.budget_m, poses, nodes, reward, reward,
                     frame_reward=evaluate_frames(problem, poses))
     flags = TREE_SEARCHES[planner]
     tree, kept = None, 0
@@ -73,12 +76,12 @@ def run_planner(problem: Problem, planner: str, *, seed: int, time_limit_s: floa
         tree, kept = reroot(reuse.search.tree, reuse.search.best_node, problem, flags.edge_reward)
     search = TreeSearch(problem, informed=flags.informed, edge_reward=flags.edge_reward, rng=np.random.default_rng(seed),
                         tree=tree)
-    result: SearchResult = search.run(time_limit_s, iterations, clock=clock, progress=progress)
+    result: SearchResult = search.run(limit, clock=clock, progress=progress)
     tree = result.tree
     poses = tree.dense_path(result.best_node)
     nodes = tree.pose[tree.path_nodes(result.best_node)]
     elapsed = clock() - t0
-    return Plan(planner, seed, time_limit_s if iterations is None else None, result.iterations, tree.size, elapsed,
+    return Plan(planner, seed, limit, result.iterations, tree.size, elapsed,
                 problem.budget_m, poses, nodes, evaluate_path(problem, poses), float(tree.reward[result.best_node]),
                 result.anytime, kept, result, evaluate_frames(problem, poses))
 
@@ -122,7 +125,7 @@ def plan_json(plan: Plan, problem: Problem, prior_file: str, mission_file: str |
         "mission_sha256": m.source_sha256,  # the operator's file: mission/upload take their limits from it
         "planner": plan.planner,
         "seed": plan.seed,
-        "time_limit_s": plan.time_limit_s,
+        "planning_limit": {"time_s": plan.limit.time_s, "iterations": plan.limit.iterations},
         "iterations": plan.iterations,
         "tree_size": plan.tree_size,
         "planning_time_s": round(plan.planning_time_s, 4),

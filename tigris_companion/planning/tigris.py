@@ -27,6 +27,7 @@ import numpy as np
 
 from tigris_companion.jit import njit
 from tigris_companion.planning import dubins_closed_form
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler
 from tigris_companion.planning.tree import EdgeScore, Tree, score_edge_kernel
@@ -250,18 +251,15 @@ class TreeSearch:
         self._steer = SteerArgs(float(self.extend_m), float(problem.budget_m), float(problem.spacing_m),
                                 d.turn_radius_m, d.max_climb_slope)
 
-    def run(self, time_limit_s: float | None, iterations: int | None, clock: Callable[[], float] = time.monotonic,
+    def run(self, limit: PlanningLimit, clock: Callable[[], float] = time.monotonic,
             progress: Callable[[float], None] | None = None, checkpoints: Sequence[float] = ()) -> SearchResult:
-        """Grow the tree until `iterations` are done, or else until `time_limit_s` has passed.
+        """Grow the tree until `limit` is reached (its time or its iterations, whichever comes first).
 
-        `checkpoints` (increasing, in the unit of the limit: iterations when an iteration count
-        is given, else seconds) ask for the best node as it stood at each; they go to
-        `SearchResult.best_at`, so a caller can score them after the search, off the clock. A
-        checkpoint is taken at the first loop turn at or past it; those past the end get the
-        final best node.
+        `checkpoints` (increasing, in iterations for an iteration count alone, else in seconds)
+        ask for the best node as it stood at each; they go to `SearchResult.best_at`, so a caller
+        can score them after the search, off the clock. A checkpoint is taken at the first loop
+        turn at or past it; those past the end get the final best node.
         """
-        if iterations is None and time_limit_s is None:
-            raise ValueError("give a time limit or an iteration count")
         t0 = clock()
         best = int(np.argmax(self.tree.reward[: self.tree.size]))  # a re-rooted tree may hold more than its root
         anytime = [(0.0, 0, float(self.tree.reward[best]))]
@@ -270,16 +268,13 @@ class TreeSearch:
         it = 0
         while True:
             elapsed = clock() - t0
-            done = it if iterations is not None else elapsed
+            done = it if limit.counts_iterations else elapsed
             while pending and pending[-1] <= done:
                 best_at.append((pending.pop(), best))
-            if iterations is not None:
-                if it >= iterations:
-                    break
-            elif elapsed >= time_limit_s:
+            if limit.reached(it, elapsed):
                 break
             if progress is not None:
-                progress(it / iterations if iterations else elapsed / time_limit_s)
+                progress(limit.fraction(it, elapsed))
             it += 1
             new_best = self._iterate(best)
             if new_best != best:

@@ -17,7 +17,7 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +25,11 @@ import numpy as np
 from tigris_companion.atomic import write_atomic
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.free_ports import free_udp_ports
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.progress import Progress
 from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.report import write_report
@@ -52,8 +54,8 @@ class DemoOptions:
     realtime: bool = False  # False: lock-step on the simulated clock; True: the SITL as a process at `speedup`
     speedup: str = "10"  # realtime only; planning runs on the wall clock: at "max" a plan would take minutes of flight
     seed: int = 0
-    planning_time_s: float = 2.0  # simulated seconds a plan costs (realtime: wall seconds)
-    iterations_per_s: float | None = None  # lock-step planner iterations per simulated second (None: the default)
+    planning_limit: PlanningLimit = DEFAULT_PLANNING_LIMIT  # each plan's (lock-step: simulated; realtime: wall clock)
+    iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # lock-step planner iterations per simulated second
     wall_limit_s: float = 900.0  # realtime only: give up after this long
     sim_limit_s: float | None = None  # stop the search after this much simulated time
     replan_period_s: float = 60.0
@@ -63,7 +65,7 @@ class DemoOptions:
 PLANNED_ONCE = ("lawnmower", "survey", "tigris-once")  # flown as planned at take-off, never replanned
 
 
-def settings_text(planner: str, planning_time_s: float, replan_period_s: float, mission_file: str, mavlink_url: str,
+def settings_text(planner: str, limit: PlanningLimit, replan_period_s: float, mission_file: str, mavlink_url: str,
                   observations_url: str, data_dir: Path, reuse_tree: bool = True) -> str:
     """Service settings for flying the local SITL (like deploy/companion-sitl.yaml).
 
@@ -85,7 +87,8 @@ replanning:
   min_interval_s: 20.0
   on_detection: {"false" if once else "true"}
   entropy_drop_bits: {"null" if once else 25.0}
-  planning_time_s: {planning_time_s}
+  planning_time_s: {json.dumps(limit.time_s)}
+  planning_iterations: {json.dumps(limit.iterations)}
   upload_time_s: 2.0
   reuse_tree: {"true" if reuse_tree else "false"}
 control:
@@ -186,10 +189,9 @@ def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
     from tigris_companion.closed_loop.lockstep import FlightOptions, fly  # imports the SITL: the [sitl] extra
 
     flight = FlightOptions(planner=opts.planner, seed=opts.seed, targets=opts.targets,
-                           planning_time_s=opts.planning_time_s, replan_period_s=opts.replan_period_s,
-                           sim_limit_s=opts.sim_limit_s, out_dir=opts.out_dir, mission_file=str(opts.mission_path.resolve()))
-    if opts.iterations_per_s is not None:
-        flight = replace(flight, iterations_per_s=opts.iterations_per_s)
+                           planning_limit=opts.planning_limit, iterations_per_s=opts.iterations_per_s,
+                           replan_period_s=opts.replan_period_s, sim_limit_s=opts.sim_limit_s, out_dir=opts.out_dir,
+                           mission_file=str(opts.mission_path.resolve()))
     wall0, cpu0 = time.monotonic(), time.process_time()
     with Progress(f"demo ({opts.planner}, lock-step)", total=mission.vehicle.budget_m, unit="m") as bar:
         result = fly(mission, flight, on_progress=bar.fraction)
@@ -211,7 +213,7 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
                 "--speedup", opts.speedup, "--seed", str(opts.seed), "--truth-log", str(truth_log)]
     if opts.targets is not None:
         sitl_cmd += ["--targets", str(opts.targets)]
-    settings = parse_settings(settings_text(opts.planner, opts.planning_time_s, opts.replan_period_s,
+    settings = parse_settings(settings_text(opts.planner, opts.planning_limit, opts.replan_period_s,
                                             str(opts.mission_path.resolve()), f"udpout:127.0.0.1:{mav_port}",
                                             f"udp:127.0.0.1:{obs_port}", out / "run"), source="demo settings")
     store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": opts.planner, "demo": True})

@@ -7,7 +7,7 @@ keeps running, and reports back a `Plan`.
 Warm-up: the worker's first job is a tiny plan (`WARM_UP_ITERATIONS` iterations of the
 mission's own problem with the service's planner), which compiles the numba kernels, or loads
 them from the cache, inside the worker. The service reports READY only once it is done
-(`PlannerWorker.warm`), so a cold cache costs start-up time and never the first plan's budget;
+(`PlannerWorker.warm`), so a cold cache costs start-up time and never the first plan's planning limit;
 the warm-up plan is no plan of the flight (it is not counted, kept, nor re-rooted).
 """
 
@@ -27,6 +27,7 @@ import numpy as np
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import Plan, run_planner
 from tigris_companion.planning.problem import Problem
 from tigris_companion.service.replan import join_paths
@@ -41,9 +42,8 @@ class PlanRequest:
     budget_m: float
     planner: str
     seed: int
-    time_limit_s: float
+    limit: PlanningLimit  # the planner's compute, on the wall clock
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
-    iterations: int | None = None  # a fixed budget of planner iterations instead of time_limit_s of the wall clock
 
 
 def problem_for(request: PlanRequest) -> Problem:
@@ -57,9 +57,7 @@ _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mis
 
 def _search(request: PlanRequest, previous: dict[str, Plan]) -> Plan:
     reuse = previous.get(request.mission.name) if request.reuse_tree else None
-    plan = run_planner(problem_for(request), request.planner, seed=request.seed,
-                       time_limit_s=None if request.iterations is not None else request.time_limit_s,
-                       iterations=request.iterations, reuse=reuse)
+    plan = run_planner(problem_for(request), request.planner, seed=request.seed, limit=request.limit, reuse=reuse)
     previous[request.mission.name] = plan
     return plan
 
@@ -108,7 +106,7 @@ class WarmUp:
 
 def warm_up(mission: Mission, planner: str) -> WarmUp:
     """In the worker: plan once, briefly, so the compiled kernels are built or loaded before the first real plan."""
-    plan = run_planner(Problem.from_mission(mission), planner, seed=0, iterations=WARM_UP_ITERATIONS)
+    plan = run_planner(Problem.from_mission(mission), planner, seed=0, limit=PlanningLimit(iterations=WARM_UP_ITERATIONS))
     return WarmUp(plan.iterations, plan.planning_time_s)
 
 
@@ -135,7 +133,7 @@ class PlannerWorker:
     """`submit(request) -> Future[Plan]`; one plan at a time; `close()` ends the process.
 
     With a mission, the worker warms up first (`warm_up`; `warm` is its future): a plan submitted
-    meanwhile waits its turn, and its time limit starts only when it runs. The worker ends by
+    meanwhile waits its turn, and its planning limit starts only when it runs. The worker ends by
     itself within a second when the service process dies without closing it.
     """
 

@@ -21,7 +21,7 @@ from tigris_companion.service.journal import Journal
 from tigris_companion.service.mission_keeper import ActiveMission, MissionKeeper
 from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
 from tigris_companion.service.replan import ReplanPolicy, join_paths, lookahead_m
-from tigris_companion.service.settings import Settings
+from tigris_companion.service.settings import Settings, planning_limit
 from tigris_companion.service.states import Counters, State
 from tigris_companion.service.telemetry import Telemetry
 
@@ -133,12 +133,13 @@ class Replanner:
         if pose is None:
             return
         rs, vehicle, active = self.settings.replanning, self.mission.vehicle, self.keeper.active
+        limit = planning_limit(self.settings, self.mission)
         start = np.array([pose.east_m, pose.north_m, pose.up_m, pose.yaw_rad])
         ahead, committed_m = None, 0.0
         if active is not None:
             active.track(pose, self.telemetry.odometer.flown_m)
             prog = active.progress
-            ahead = prog.ahead(lookahead_m(vehicle.airspeed_m_s, rs.planning_time_s, rs.upload_time_s,
+            ahead = prog.ahead(lookahead_m(vehicle.airspeed_m_s, limit.time_s, rs.upload_time_s,
                                            self.telemetry.rate.rate))
             start = prog.poses[ahead].copy()
             committed_m = float(prog.s_m[ahead] - prog.s_m[prog.index])
@@ -153,7 +154,7 @@ class Replanner:
             return
         request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
                               rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
-                              rs.planning_time_s, rs.reuse_tree)
+                              limit, rs.reuse_tree)
         try:
             future = self.worker.submit(request)
         except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one

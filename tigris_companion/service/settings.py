@@ -20,6 +20,7 @@ from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
+from tigris_companion.planning.limit import PlanningLimit, mission_planning_limit
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
@@ -105,7 +106,8 @@ class ReplanSettings(StrictModel):
     on_detection: bool = True
     entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
     planner: Literal[PLANNERS] = "tigris"
-    planning_time_s: float = Field(default=3.0, gt=0, le=600)
+    planning_time_s: float | None = Field(default=None, gt=0, le=600)  # both null: the mission's planner limit
+    planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
     reuse_tree: bool = True
 
@@ -229,13 +231,30 @@ def load_settings(path: str | Path) -> Settings:
 
 
 def check_against_mission(settings: Settings, mission: Mission, source: str) -> None:
-    """Cross-checks with the mission: its altitude band must lie inside an overriding safety band."""
+    """Cross-checks with the mission: its altitude band must lie inside an overriding safety band, and
+    the planning limit must have a time (how far ahead a replan starts, and how long the aircraft waits for one)."""
+    problems = []
     band = settings.limits.altitude_agl_m
     mb = mission.vehicle.altitude_agl_m
     if band is not None and not band.min_m <= mb.min_m <= mb.max_m <= band.max_m:
-        raise ConfigError(source, [InputProblem(
+        problems.append(InputProblem(
             "limits.altitude_agl_m",
-            f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m")])
+            f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m"))
+    if planning_limit(settings, mission).time_s is None:
+        given = "mission's planner" if settings.replanning.planning_iterations is None else "replanning"
+        problems.append(InputProblem("replanning.planning_time_s", f"the {given}.planning_iterations alone is no limit "
+                                     "for the service, which needs a planning time too: give replanning.planning_time_s"))
+    if problems:
+        raise ConfigError(source, problems)
+
+
+def planning_limit(settings: Settings, mission: Mission) -> PlanningLimit:
+    """Each plan's compute, taken whole from one place: the settings' replanning.planning_time_s and
+    planning_iterations when either is given, else the mission's planner.planning_time_s and planning_iterations."""
+    r = settings.replanning
+    if r.planning_time_s is None and r.planning_iterations is None:
+        return mission_planning_limit(mission)
+    return PlanningLimit(r.planning_time_s, r.planning_iterations)
 
 
 def safety_band_m(settings: Settings, mission: Mission) -> tuple[float, float]:

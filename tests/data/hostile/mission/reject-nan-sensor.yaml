@@ -66,5 +66,5 @@ planner:
   extend_distance_m: 500.0
   near_radius_m: 1500.0
   prune_radius_m: 400.0
-  time_limit_s: 5.0
+  planning_time_s: 5.0
   seed: 0
