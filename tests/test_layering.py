@@ -31,3 +31,15 @@ def test_only_the_sitl_command_its_flight_bench_and_lockstep_import_sitl():
         if any(name == "tigris_companion.sitl" or name.startswith("tigris_companion.sitl.") for name in _imports(path)):
             importers.add(rel)
     assert importers == SITL_IMPORTERS
+
+
+def test_nothing_below_the_demo_command_imports_it():
+    """service/demo.py is the `demo` command's flight: what lock-step flights, the campaign and the
+    service share with it lives below it (service/flight_summary.py, service/sitl_settings.py)."""
+    importers = set()
+    for folder in ("closed_loop", "service"):
+        for path in (PACKAGE / folder).rglob("*.py"):
+            rel = path.relative_to(PACKAGE).as_posix()
+            if rel != "service/demo.py" and any(n == "tigris_companion.service.demo" for n in _imports(path)):
+                importers.add(rel)
+    assert importers == set()

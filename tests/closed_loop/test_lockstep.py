@@ -23,10 +23,11 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.cli import main
 from tigris_companion.closed_loop import lockstep
 from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
-from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
+from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
 from tigris_companion.closed_loop.planner import DEFAULT_PLANNING_LIMIT, LockstepPlanner, lockstep_limit
 from tigris_companion.config import DEFAULT_MISSION, Mission, load_mission
 from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import ARMS
 from tigris_companion.service.demo import DemoOptions, run_demo
 from tigris_companion.service.planner_worker import PlanRequest
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
@@ -53,16 +54,25 @@ def _events(result: FlightResult) -> list[dict]:
     return [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
 
 
-def test_a_demo_beside_a_cpu_hog_writes_the_same_summary(tmp_path):
+def _no_settings_yaml(monkeypatch) -> None:
+    """Settings parsed from YAML text fail the test: a flight builds its Settings as objects."""
+    def refuse(*args, **kw):
+        raise AssertionError("settings parsed from YAML text")
+
+    monkeypatch.setattr("tigris_companion.service.settings.parse_yaml_model", refuse)
+
+
+def test_a_demo_beside_a_cpu_hog_writes_the_same_summary(tmp_path, monkeypatch):
     """Two lock-step `demo` runs of the same mission file and seed write the same summary.json
     (apart from its `wall_clock` key), the same truth log and the same last mission, although a
     busy-loop process competes for the CPU during the second (the outcome does not depend on
-    how fast the machine runs it)."""
+    how fast the machine runs it). Neither parses settings YAML."""
     data = yaml.safe_load(DEFAULT_MISSION.read_text())
     data["vehicle"]["budget_m"] = BUDGET_M
     mission_path = tmp_path / "mission.yaml"
     mission_path.write_text(yaml.safe_dump(data, sort_keys=False))
     mission = load_mission(mission_path)
+    _no_settings_yaml(monkeypatch)
     run_demo(DemoOptions(mission_path=mission_path, out_dir=tmp_path / "quiet", seed=4), mission)
     hog = subprocess.Popen([sys.executable, "-c", HOG])  # one: the machine is shared
     try:
@@ -108,8 +118,10 @@ def test_a_plan_costs_its_planning_time_of_simulated_flight(quiet_flight):
     assert gaps and all(1.75 <= g <= 2.3 for g in gaps), gaps  # vehicle time is the newest telemetry's
 
 
-def test_tigris_once_uploads_once_and_never_replans(short):
-    """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end."""
+def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
+    """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end (its
+    settings built as objects, with replanning.replan false)."""
+    _no_settings_yaml(monkeypatch)
     result = fly(short, FlightOptions(planner="tigris-once", seed=4))
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
@@ -163,7 +175,7 @@ def test_the_clock_moves_only_when_the_sitl_steps(short, tmp_path):
         for _ in range(4):
             sitl.step()
         assert clock() - t0 == pytest.approx(0.1, abs=1e-9)
-        planner = LockstepPlanner(short, "lawnmower", clock, iterations_per_s=25.0)
+        planner = LockstepPlanner(short, "lawnmower", clock)
         wait = lockstep._Lockstep(sitl, clock, planner, short, FlightOptions()).wait
         r, w = os.pipe()
         try:
@@ -197,7 +209,7 @@ def test_a_plan_is_released_after_its_simulated_planning_time(short):
 
 
 def test_flight_options_refuse_an_unknown_planner():
-    assert "tigris-once" in PLANNERS
+    assert "tigris-once" in ARMS
     with pytest.raises(ValueError, match="unknown planner 'rrt'"):
         FlightOptions(planner="rrt")
     with pytest.raises(ValueError, match="iterations_per_s"):

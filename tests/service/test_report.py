@@ -9,7 +9,7 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.service.confirmed import confirmed_targets
-from tigris_companion.service.demo import near_a_target, nearest_targets, plan_iterations
+from tigris_companion.service.flight_summary import near_a_target, nearest_targets, plan_iterations
 from tigris_companion.service.report import geojson, write_report
 
 

@@ -15,14 +15,16 @@ import numpy as np
 from tigris_companion.bench.report import complete_rows
 from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, paired_difference, wilson_interval
 from tigris_companion.closed_loop.campaign_store import load_mass_seen, load_trials
+from tigris_companion.planning.planners import ONCE
 
-NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey",
-         "tigris-once": "TIGRIS once"}
+NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey"}
 REFERENCE = "tigris"  # the planner every other is tested against
 
 
-def _name(p: str) -> str:
-    return NAMES.get(p, p)
+def _name(arm: str) -> str:
+    """A planner's name, or "NAME once" for an arm NAME-once (planners.ARMS)."""
+    planner = arm.removesuffix(ONCE)
+    return f"{_name(planner)} once" if planner != arm else NAMES.get(arm, arm)
 
 
 def _fmt_p(p: float) -> str:

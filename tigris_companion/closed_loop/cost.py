@@ -12,8 +12,9 @@ import argparse
 import time
 from pathlib import Path
 
-from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, fly
+from tigris_companion.closed_loop.lockstep import FlightOptions, fly
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.planning.planners import ARMS
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,9 +25,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     mission = load_mission(args.mission)
     planners = args.planners.split(",")
-    unknown = [p for p in planners if p not in PLANNERS]
+    unknown = [p for p in planners if p not in ARMS]
     if unknown:
-        parser.error(f"unknown planner(s) {', '.join(unknown)}; choose from {', '.join(PLANNERS)}")
+        parser.error(f"unknown planner(s) {', '.join(unknown)}; choose from {', '.join(ARMS)}")
     print("| planner | CPU [s] | wall [s] | simulated [s] | flown [m] | plans | iterations per plan | detections "
           "(true/false) | confirmed (true) |")
     print("|---|---|---|---|---|---|---|---|---|")

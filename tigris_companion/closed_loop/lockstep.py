@@ -33,19 +33,19 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.closed_loop.clock import SimClock
-from tigris_companion.closed_loop.planner import (DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS,
-                                                  LockstepPlanner, lockstep_limit)
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, LockstepPlanner, lockstep_limit
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import parse_arm
 from tigris_companion.service.confirmed import ConfirmedTarget
-from tigris_companion.service.demo import nearest_targets, read_truth, settings_text, summarize
+from tigris_companion.service.flight_summary import nearest_targets, read_truth, summarize
 from tigris_companion.service.run_store import RunStore
-from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
-__all__ = ["PLANNERS", "FlightOptions", "Confirmation", "FlightResult", "FlightError", "fly"]
+__all__ = ["FlightOptions", "Confirmation", "FlightResult", "FlightError", "fly"]
 
 STALL_PASSES = 200_000  # service loop passes in a row without simulated time moving: a bug, not a flight
 SIM_LIMIT_SLACK_S = 900.0  # the hard limit: twice the budget's flying time plus this [s of simulated time]
@@ -60,7 +60,7 @@ class FlightError(TigrisError):
 
 @dataclass(frozen=True)
 class FlightOptions:
-    planner: str = "tigris"
+    planner: str = "tigris"  # an arm (planning/planners.py): a planner, or NAME-once
     seed: int = 0  # the trial seed: SITL seed (targets, camera noise, wind) and planner seed
     targets: int | None = 1  # hidden targets drawn from the prior by the SITL's seeded rng (same
     # seed => same targets for every planner: paired trials); None: a Bernoulli draw per cell
@@ -72,8 +72,7 @@ class FlightOptions:
     mission_file: str | None = None  # recorded in each plan.json; None: the mission's name
 
     def __post_init__(self):
-        if self.planner not in PLANNERS:
-            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+        parse_arm(self.planner)  # refuses an unknown one
         if not (math.isfinite(self.replan_period_s) and self.replan_period_s > 0):
             raise ValueError(f"replan_period_s must be positive and finite, got {self.replan_period_s}")
         lockstep_limit(self.planning_limit, self.iterations_per_s)  # refuses a bad iterations_per_s
@@ -205,10 +204,9 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
                        wall_clock=clock, unix_clock=clock.unix_s)
     try:
         clock.follow(sitl.aircraft)
-        settings = parse_settings(settings_text(options.planner, options.plan_cost, options.replan_period_s,
-                                                options.mission_file or mission.name, sitl.link.local_url(),
-                                                "udp:127.0.0.1:0", out / "run", reuse_tree=False),
-                                  source="lock-step flight settings")
+        settings = sitl_settings(options.planner, options.plan_cost, options.replan_period_s,
+                                 options.mission_file or mission.name, sitl.link.local_url(), "udp:127.0.0.1:0",
+                                 out / "run", reuse_tree=False)
         planner = LockstepPlanner(mission, settings.replanning.planner, clock)
         lock = _Lockstep(sitl, clock, planner, mission, options)
         store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": options.planner,

@@ -21,8 +21,6 @@ from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import Plan
 from tigris_companion.service.planner_worker import PlanRequest, plan_request, warm_up
 
-PLANNERS = ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once")  # tigris-once: TIGRIS planned
-# once at take-off, never replanned (no period, no on-detection, no entropy trigger)
 DEFAULT_PLANNING_LIMIT = PlanningLimit(time_s=2.0)  # demo and campaign: what a plan costs without the options
 DEFAULT_ITERATIONS_PER_S = 25.0  # TIGRIS's first plan on the default mission: 2 s of wall time on the shared
 # development machine gave 49 and 58 iterations; 50 grow a tree of about 2,000 nodes in 1.2-1.5 s of one core

@@ -7,9 +7,10 @@ from pathlib import Path
 
 from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.planning.planners import ARMS
 from tigris_companion.yaml_validation import read_config_text
 
 HELP = ("fly every planner on the same seeded hidden targets in lock-step (resumable); "
@@ -21,8 +22,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--mission", type=Path, help="mission file (default: the embedded one)")
     where.add_argument("--protocol", choices=PROTOCOLS, help="a benchmark scenario per seed instead of one mission")
-    parser.add_argument("--planners", type=comma_list(PLANNERS), default=DEFAULT_PLANNERS,
-                        help=f"comma-separated, from {', '.join(PLANNERS)} (default: {','.join(DEFAULT_PLANNERS)})")
+    parser.add_argument("--planners", type=comma_list(ARMS), default=DEFAULT_PLANNERS,
+                        help=f"comma-separated, from {', '.join(ARMS)} (NAME-once: planned once at take-off, "
+                        f"never replanned; default: {','.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of paired trials (seeds S, S+1, ...)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first trial seed S (default 0)")
     parser.add_argument("--jobs", type=positive(int), default=1, help="local worker processes (default 1)")

@@ -9,7 +9,8 @@ from pathlib import Path
 from tigris_companion.argtypes import positive
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.extras import require_extra
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, PLANNERS
+from tigris_companion.planning.planners import ARMS
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.service.demo import DemoOptions, run_demo
 
@@ -18,8 +19,8 @@ HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and wr
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", type=Path, default=DEFAULT_MISSION, help="mission file (default: the embedded one)")
-    parser.add_argument("--planner", choices=PLANNERS, default="tigris",
-                        help="tigris-once: TIGRIS planned once at take-off, never replanned")
+    parser.add_argument("--planner", choices=ARMS, default="tigris",
+                        help="NAME-once: the tree search NAME planned once at take-off, never replanned")
     parser.add_argument("--out", type=Path, help="report folder (default: out/demo-PLANNER)")
     parser.add_argument("--realtime", action="store_true",
                         help="run the SITL as its own process on the wall clock (at --speedup) instead of lock-step")

@@ -2,7 +2,7 @@
 
 By default the flight is lock-step (closed_loop/lockstep.py): the SITL and the service share
 one simulated clock in this process, joined by MAVLink on loopback UDP, a plan costs a fixed
-simulated time and iteration budget, and the same options give the same `summary.json` on
+simulated time and iteration count, and the same options give the same `summary.json` on
 any machine, as fast as the CPU allows. With `realtime` the SITL runs as its own process
 (`tigris-companion sitl --speedup K`), exactly as an ArduPlane would run beside the service,
 and planning takes wall-clock time. When the search is done the report folder gets the
@@ -24,7 +24,6 @@ import numpy as np
 
 from tigris_companion.atomic import write_atomic
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.reward import CONFIDENCE_THRESHOLD
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
@@ -34,12 +33,12 @@ from tigris_companion.progress import Progress
 from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.report import write_report
 from tigris_companion.service.run_store import RunStore
-from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.flight_summary import near_a_target, read_truth, summarize
+from tigris_companion.service.settings import check_against_mission
+from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
 SITL_START_TIMEOUT_S = 60.0
-TRUE_DETECTION_RADIUS_M = 100.0  # a placed detection this near a true target is drawn as true (1 degree of
-# attitude error moves a ray meeting the ground 500 m away by up to about 50 m)
 
 
 class DemoError(TigrisError):
@@ -50,7 +49,7 @@ class DemoError(TigrisError):
 class DemoOptions:
     mission_path: Path
     out_dir: Path
-    planner: str = "tigris"
+    planner: str = "tigris"  # an arm (planning/planners.py): a planner, or NAME-once
     realtime: bool = False  # False: lock-step on the simulated clock; True: the SITL as a process at `speedup`
     speedup: str = "10"  # realtime only; planning runs on the wall clock: at "max" a plan would take minutes of flight
     seed: int = 0
@@ -60,120 +59,6 @@ class DemoOptions:
     sim_limit_s: float | None = None  # stop the search after this much simulated time
     replan_period_s: float = 60.0
     targets: int | None = 1  # one missing hiker, drawn from the prior; None: a Bernoulli draw per cell
-
-
-PLANNED_ONCE = ("lawnmower", "survey", "tigris-once")  # flown as planned at take-off, never replanned
-
-
-def settings_text(planner: str, limit: PlanningLimit, replan_period_s: float, mission_file: str, mavlink_url: str,
-                  observations_url: str, data_dir: Path, reuse_tree: bool = True) -> str:
-    """Service settings for flying the local SITL (like deploy/companion-sitl.yaml).
-
-    `tigris-once` is TIGRIS with every replan trigger off (what replanning on observations is worth).
-    """
-    once = planner in PLANNED_ONCE
-    return f"""
-link:
-  url: {mavlink_url}
-  autopilot: ardupilot
-  link_timeout_s: 5.0
-mission_file: {json.dumps(mission_file)}
-data_dir: {json.dumps(str(data_dir.resolve()))}
-observations:
-  url: {observations_url}
-replanning:
-  planner: {"tigris" if planner == "tigris-once" else planner}
-  period_s: {"null" if once else replan_period_s}
-  min_interval_s: 20.0
-  on_detection: {"false" if once else "true"}
-  entropy_drop_bits: {"null" if once else 25.0}
-  planning_time_s: {json.dumps(limit.time_s)}
-  planning_iterations: {json.dumps(limit.iterations)}
-  upload_time_s: 2.0
-  reuse_tree: {"true" if reuse_tree else "false"}
-control:
-  may_set_auto: true
-  end_action: loiter
-"""
-
-
-def read_truth(path: Path) -> tuple[np.ndarray, list[dict], list[dict]]:
-    """(targets (K, 2) east/north, poses, frames) from the SITL's truth log."""
-    targets = np.empty((0, 2))
-    poses, frames = [], []
-    if not path.exists():
-        return targets, poses, frames
-    for line in path.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # the SITL was stopped mid-line
-        if rec.get("type") == "targets" and rec["east_m"]:
-            targets = np.column_stack([rec["east_m"], rec["north_m"]])
-        elif rec.get("type") == "pose":
-            poses.append(rec)
-        elif rec.get("type") == "frame":
-            frames.append(rec)
-    return targets, poses, frames
-
-
-def summarize(sup: Supervisor, targets: np.ndarray, truth_frames: list[dict],
-              start_unix_s: float | None) -> dict:
-    """The numbers a search is judged by: targets found, time to first detection, entropy, distance.
-
-    A target is *detected* when the camera reported it at least once, and *found* when a confirmed
-    target of the final belief (P >= confirm_threshold) lies within TRUE_DETECTION_RADIUS_M of it:
-    the service would send a team there. (Its own cell need not be the one: geolocation errs.)
-    """
-    detected = sorted({t["target"] for f in truth_frames for t in f.get("truth", []) if t["target"] >= 0})
-    confirmed = np.array([[c.east_m, c.north_m] for c in sup.beliefs.confirmed_targets()]).reshape(-1, 2)
-    found = len({int(k) for k in nearest_targets(confirmed, targets) if k >= 0})
-    first = next((f for f in truth_frames if any(t["target"] >= 0 for t in f.get("truth", []))), None)
-    t0 = truth_frames[0]["capture_time_unix_s"] if truth_frames else start_unix_s
-    s = sup.summary()
-    s.update({
-        "planner": sup.settings.replanning.planner,
-        "targets_total": int(len(targets)),
-        "targets_detected": len(detected),
-        "targets_found": found,
-        "likely_target_cells": int(np.count_nonzero(sup.belief.prob[sup.belief.inside] >= CONFIDENCE_THRESHOLD)),
-        "time_to_first_detection_s": None if first is None or t0 is None else round(first["capture_time_unix_s"] - t0, 1),
-        "false_detections": sum(1 for f in truth_frames for t in f.get("truth", []) if t["target"] < 0),
-        "true_detections": sum(1 for f in truth_frames for t in f.get("truth", []) if t["target"] >= 0),
-        "plan_iterations": plan_iterations(sup.store.run_dir / "events.jsonl"),
-        "entropy_reduction_bits": round(sup.prior_entropy_bits - sup.belief.entropy_bits(), 2),
-        "entropy_over_time": [{"t_s": round(t - (t0 or t), 1), "entropy_bits": round(h, 2)} for t, h in sup.entropy_track],
-    })
-    return s
-
-
-def plan_iterations(events_path: Path) -> list[int]:
-    """The iteration count of each plan of the flight, in order, from the event log."""
-    counts = []
-    for line in events_path.read_text().splitlines() if events_path.exists() else []:
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if rec.get("event") == "planned":
-            counts.append(int(rec["iterations"]))
-    return counts
-
-
-def nearest_targets(points_en_m: np.ndarray, targets_en_m: np.ndarray, radius_m: float = TRUE_DETECTION_RADIUS_M) -> np.ndarray:
-    """Per point, the index of the nearest true target within `radius_m` [m], or -1: the truth rule of
-    the report's true detections, the summary's found targets and the campaign's true confirmations."""
-    points, targets = np.asarray(points_en_m, dtype=float).reshape(-1, 2), np.asarray(targets_en_m, dtype=float).reshape(-1, 2)
-    if not len(points) or not len(targets):
-        return np.full(len(points), -1, dtype=np.int64)
-    d = np.linalg.norm(points[:, None, :] - targets[None, :, :], axis=-1)
-    nearest = d.argmin(axis=1)
-    return np.where(d[np.arange(len(points)), nearest] <= radius_m, nearest, -1)
-
-
-def near_a_target(points_en_m: np.ndarray, targets_en_m: np.ndarray, radius_m: float = TRUE_DETECTION_RADIUS_M) -> np.ndarray:
-    """Per point, whether a true target lies within `radius_m` [m]: the report's true detections."""
-    return nearest_targets(points_en_m, targets_en_m, radius_m) >= 0
 
 
 def run_demo(opts: DemoOptions, mission: Mission) -> dict:
@@ -213,9 +98,9 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
                 "--speedup", opts.speedup, "--seed", str(opts.seed), "--truth-log", str(truth_log)]
     if opts.targets is not None:
         sitl_cmd += ["--targets", str(opts.targets)]
-    settings = parse_settings(settings_text(opts.planner, opts.planning_limit, opts.replan_period_s,
-                                            str(opts.mission_path.resolve()), f"udpout:127.0.0.1:{mav_port}",
-                                            f"udp:127.0.0.1:{obs_port}", out / "run"), source="demo settings")
+    settings = sitl_settings(opts.planner, opts.planning_limit, opts.replan_period_s, str(opts.mission_path.resolve()),
+                             f"udpout:127.0.0.1:{mav_port}", f"udp:127.0.0.1:{obs_port}", out / "run")
+    check_against_mission(settings, mission, "demo")  # on the wall clock a plan needs a planning time
     store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": opts.planner, "demo": True})
     with open(out / "sitl.log", "wb") as sitl_log:
         sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
@@ -246,8 +131,7 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
         raise DemoError(f"the search stopped in {final.value} (see {out / 'sitl.log'} and {store.run_dir / 'events.jsonl'})")
     targets, poses, frames = read_truth(truth_log)
     summary = summarize(sup, targets, frames, start_unix[0] if start_unix else None)
-    if opts.planner == "tigris-once":
-        summary["planner"] = opts.planner
+    summary["planner"] = opts.planner
     summary["wall_clock"] = {"elapsed_s": round(time.monotonic() - wall0, 1), "speedup": opts.speedup}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]) if poses else np.empty((0, 2))
     detections = np.array(sup.detections_en_m) if sup.detections_en_m else np.empty((0, 2))

@@ -100,7 +100,11 @@ def _rules(texts: list[str] | None) -> tuple[AddressRule, ...] | None:
     return None if texts is None else tuple(parse_address_rule(t) for t in texts)
 
 
+REPLAN_TRIGGERS = ("period_s", "on_detection", "entropy_drop_bits")
+
+
 class ReplanSettings(StrictModel):
+    replan: bool = True  # false: plan once at take-off and never replan (every trigger off)
     period_s: float | None = Field(default=60.0, gt=0, le=3600)  # null: no periodic replans
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
@@ -110,6 +114,17 @@ class ReplanSettings(StrictModel):
     planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
     reuse_tree: bool = True
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plan_once(cls, data):
+        """`replan: false` turns every trigger off; a trigger given beside it would never fire, so it is refused."""
+        if not isinstance(data, dict) or data.get("replan") is not False:
+            return data
+        given = [k for k in REPLAN_TRIGGERS if k in data]
+        if given:
+            raise ValueError(f"replan is false (plan once, never replan): remove {', '.join(given)}")
+        return {**data, "period_s": None, "on_detection": False, "entropy_drop_bits": None}
 
 
 class ControlSettings(StrictModel):

@@ -1,0 +1,56 @@
+"""The settings the demo and lock-step flights fly with: objects, never YAML text; `replanning.replan`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from pydantic import ValidationError
+
+from tigris_companion.errors import ConfigError
+from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import ARMS, parse_arm
+from tigris_companion.service.settings import ReplanSettings, Settings, parse_settings
+from tigris_companion.service.sitl_settings import sitl_settings
+
+
+def _settings(arm: str, monkeypatch) -> Settings:
+    def no_yaml(*args, **kw):
+        raise AssertionError("settings parsed from YAML text")
+
+    monkeypatch.setattr("tigris_companion.service.settings.parse_yaml_model", no_yaml)
+    return sitl_settings(arm, PlanningLimit(2.0, 50), 60.0, "m.yaml", "udpin:127.0.0.1:0", "udp:127.0.0.1:0",
+                         Path("runs"))
+
+
+def test_a_replanning_arm_keeps_every_trigger(monkeypatch):
+    r = _settings("tigris", monkeypatch).replanning
+    assert (r.planner, r.replan, r.period_s, r.on_detection, r.entropy_drop_bits) == ("tigris", True, 60.0, True, 25.0)
+    assert (r.planning_time_s, r.planning_iterations, r.min_interval_s) == (2.0, 50, 20.0)
+
+
+@pytest.mark.parametrize("arm, planner", [("tigris-once", "tigris"), ("rig-tree-once", "rig-tree"),
+                                          ("lawnmower", "lawnmower"), ("survey", "survey")])
+def test_planned_once_arms_turn_every_trigger_off(monkeypatch, arm, planner):
+    r = _settings(arm, monkeypatch).replanning
+    assert (r.planner, r.replan, r.period_s, r.on_detection, r.entropy_drop_bits) == (planner, False, None, False, None)
+
+
+def test_arms_come_from_the_planner_registry():
+    assert ARMS == ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once", "rig-tree-once")
+    assert parse_arm("tigris") == ("tigris", True) and parse_arm("survey") == ("survey", False)
+    with pytest.raises(ValueError, match="unknown planner 'survey-once'"):
+        parse_arm("survey-once")
+
+
+def test_plan_once_refuses_a_trigger_beside_it():
+    with pytest.raises(ValidationError, match="remove period_s"):
+        ReplanSettings(replan=False, period_s=30.0)
+    text = "link: {url: 'udpin:127.0.0.1:14551'}\nmission_file: m.yaml\ndata_dir: runs\n" \
+           "replanning:\n  replan: false\n  on_detection: true\n"
+    with pytest.raises(ConfigError) as info:
+        parse_settings(text, "s.yaml")
+    [problem] = info.value.problems
+    assert (problem.path, problem.line) == ("replanning", 5) and "remove on_detection" in problem.message
+    plain = parse_settings(text.replace("  on_detection: true\n", ""), "s.yaml").replanning
+    assert (plain.period_s, plain.on_detection, plain.entropy_drop_bits) == (None, False, None)
