@@ -35,7 +35,7 @@ def test_a_straight_scores_the_same_however_it_is_cut(problem):
 @pytest.mark.slow
 @pytest.mark.parametrize("planner", ["tigris", "rig-tree", "lawnmower"])
 def test_plans_score_as_the_brute_force_camera_sees_them(problem, planner):
-    plan = run_planner(problem, planner, seed=4, limit=PlanningLimit(limit=PlanningLimit(iterations=60)))
+    plan = run_planner(problem, planner, seed=4, limit=PlanningLimit(iterations=60))
     reference = brute_force_frames(problem, plan.poses_enu, FRAME_RATE_HZ)
     assert plan.frame_reward == pytest.approx(reference, rel=1e-9)
     # the same path given as poses every 2 m instead of the planner's: nearly the same frames (the 2 m

@@ -31,9 +31,9 @@ from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.progress import Progress
 from tigris_companion.service.confirmed import ConfirmedTarget
+from tigris_companion.service.flight_summary import near_a_target, read_truth, summarize
 from tigris_companion.service.report import write_report
 from tigris_companion.service.run_store import RunStore
-from tigris_companion.service.flight_summary import near_a_target, read_truth, summarize
 from tigris_companion.service.settings import check_against_mission
 from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
