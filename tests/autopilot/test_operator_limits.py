@@ -11,7 +11,7 @@ import pytest
 
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
-from tigris_companion.autopilot.operator_files import resolve
+from tigris_companion.commands.operator_args import resolve
 from tigris_companion.autopilot.plan_file import load_plan, plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, violations
 from tigris_companion.cli import main

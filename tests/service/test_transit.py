@@ -8,6 +8,7 @@ import pytest
 from tigris_companion import geometry
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.planner_worker import PlanRequest, plan_request
 from tigris_companion.service.transit import entry_pose, outside_m, transit_path
 
@@ -39,7 +40,7 @@ def test_a_plan_from_outside_starts_with_the_transit_and_charges_it_to_the_budge
     area = default_mission.area_en_m
     start = (float(area[:, 0].min()) - 2000.0, float(np.median(area[:, 1])), 120.0, 0.0)
     prob = BeliefGrid.from_mission(default_mission).prob.copy()
-    plan = plan_request(PlanRequest(default_mission, prob, start, 4000.0, "tigris", 0, 0.3))
+    plan = plan_request(PlanRequest(default_mission, prob, start, 4000.0, "tigris", 0, PlanningLimit(0.3)))
     out = geometry.distance_outside_m(area, plan.poses_enu[:, 0], plan.poses_enu[:, 1])
     assert plan.poses_enu[0] == pytest.approx(start) and out[0] == pytest.approx(2000.0)
     transit_m = float(arc_length_m(transit_path(area, start, default_mission.vehicle.min_turn_radius_m, 10.0))[-1])
@@ -53,7 +54,7 @@ def test_a_budget_the_transit_uses_up_leaves_a_transit_only_plan(default_mission
     area = default_mission.area_en_m
     start = (float(area[:, 0].min()) - 2000.0, float(np.median(area[:, 1])), 120.0, 0.0)
     prob = BeliefGrid.from_mission(default_mission).prob.copy()
-    plan = plan_request(PlanRequest(default_mission, prob, start, 1500.0, "tigris", 0, 0.2))
+    plan = plan_request(PlanRequest(default_mission, prob, start, 1500.0, "tigris", 0, PlanningLimit(0.2)))
     assert plan.budget_m == 0.0 and outside_m(area, plan.poses_enu[-1]) == 0.0  # it ends inside, then loiters
 
 
@@ -63,7 +64,7 @@ def test_a_start_at_the_edge_heading_out_gets_a_transit_back_in(default_mission)
     west = float(area[:, 0].min())
     start = (west - default_mission.area.margin_m + 5.0, float(np.median(area[:, 1])), 120.0, np.pi)  # heading west
     prob = BeliefGrid.from_mission(default_mission).prob.copy()
-    plan = plan_request(PlanRequest(default_mission, prob, start, 3000.0, "tigris", 0, 0.3))
+    plan = plan_request(PlanRequest(default_mission, prob, start, 3000.0, "tigris", 0, PlanningLimit(0.3)))
     assert plan.poses_enu[0] == pytest.approx(start) and len(plan.poses_enu) > 100
     out = geometry.distance_outside_m(area, plan.poses_enu[:, 0], plan.poses_enu[:, 1])
     assert out.max() < default_mission.area.margin_m + 2 * default_mission.vehicle.min_turn_radius_m
