@@ -21,9 +21,9 @@ class Progress:
         if target > self._bar.n:
             self._bar.update(target - self._bar.n)
 
-    def describe(self, text: str) -> None:
-        """Replace the bar's description (a status line)."""
-        self._bar.set_description_str(text, refresh=False)
+    def describe(self, text: str, refresh: bool = False) -> None:
+        """Replace the bar's description (a status line); shown at the next move, or now with `refresh`."""
+        self._bar.set_description_str(text, refresh=refresh)
 
     def __enter__(self) -> "Progress":
         return self

@@ -147,6 +147,19 @@ def _children() -> set[str]:
             for c in Path(f"/proc/self/task/{task}/children").read_text().split()}
 
 
+def test_a_flight_reports_its_progress_from_the_warm_up_on(short):
+    """What the demo's progress line shows: the warm-up first, then once a simulated second the state,
+    the distance, the plans and the detections, time and distance never going back."""
+    seen = []
+    result = fly(short, FlightOptions(planner="lawnmower", seed=2, sim_limit_s=40.0), on_progress=seen.append)
+    assert seen[0].stage == "warming up" and "warming up the planner" in seen[0].line()
+    flying = seen[1:]
+    assert len(flying) >= 30 and all(b.sim_s - a.sim_s >= 1.0 for a, b in zip(flying, flying[1:]))
+    assert all(b.flown_m >= a.flown_m for a, b in zip(flying, flying[1:]))
+    assert flying[-1].plans == 1 and flying[-1].sim_s <= result.sim_s
+    assert "plans=1" in flying[-1].line() and " km " in flying[-1].line()
+
+
 def test_a_flight_leaves_no_socket_process_or_folder_behind(short, tmp_path, monkeypatch):
     """After fly() with no out_dir: the same open files (no socket left), no child process, no
     extra thread, and its temporary run folder removed."""

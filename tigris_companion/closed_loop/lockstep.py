@@ -45,11 +45,11 @@ from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
-__all__ = ["FlightOptions", "Confirmation", "FlightResult", "FlightError", "fly"]
+__all__ = ["FlightOptions", "FlightProgress", "Confirmation", "FlightResult", "FlightError", "fly"]
 
 STALL_PASSES = 200_000  # service loop passes in a row without simulated time moving: a bug, not a flight
 SIM_LIMIT_SLACK_S = 900.0  # the hard limit: twice the budget's flying time plus this [s of simulated time]
-PROGRESS_STEP = 0.01  # on_progress is called each time this fraction more of the budget is flown
+PROGRESS_STEP_S = 1.0  # on_progress is called once a simulated second
 
 
 class FlightError(TigrisError):
@@ -81,6 +81,24 @@ class FlightOptions:
     def plan_cost(self) -> PlanningLimit:
         """What each plan runs and costs: `planner.lockstep_limit`."""
         return lockstep_limit(self.planning_limit, self.iterations_per_s)
+
+
+@dataclass(frozen=True)
+class FlightProgress:
+    """Where a flight is, for a progress line: `stage` is "warming up" before the flight, else the service's state."""
+
+    stage: str
+    sim_s: float = 0.0  # simulated time [s]
+    flown_m: float = 0.0
+    budget_m: float = 1.0
+    plans: int = 0
+    detections: int = 0
+
+    def line(self) -> str:
+        if self.stage == "warming up":
+            return "warming up the planner (its compiled kernels; about 30 s on a fresh install)"
+        return (f"t={self.sim_s:5.0f} s  {self.flown_m / 1000:4.1f}/{self.budget_m / 1000:.1f} km  "
+                f"plans={self.plans}  detections={self.detections}  {self.stage}")
 
 
 @dataclass(frozen=True)
@@ -120,8 +138,10 @@ class FlightResult:
     confirmed: tuple[ConfirmedTarget, ...] = ()  # the final belief's cells at or above confirm_threshold
 
 
-def fly(mission: Mission, options: FlightOptions, on_progress: Callable[[float], None] | None = None) -> FlightResult:
-    """Fly one search in lock-step; `on_progress(fraction of the budget flown)` as it goes.
+def fly(mission: Mission, options: FlightOptions,
+        on_progress: Callable[[FlightProgress], None] | None = None) -> FlightResult:
+    """Fly one search in lock-step; `on_progress(FlightProgress)` before the planner warms up and once a
+    simulated second as it flies.
 
     Bounded: the search ends with the budget, at `sim_limit_s`, or (FlightError) at a hard
     limit of simulated time. Every socket is closed and a temporary folder removed on return.
@@ -174,7 +194,7 @@ class _Lockstep:
             self.why_stopped = f"{STALL_PASSES} service loop passes without simulated time moving"
         return bool(self.why_stopped)
 
-    def on_step(self, sup: Supervisor, on_progress: Callable[[float], None] | None) -> None:
+    def on_step(self, sup: Supervisor, on_progress: Callable[[FlightProgress], None] | None) -> None:
         now = self.clock()
         self.stall_passes = self.stall_passes + 1 if now == self._last_s else 0
         self._last_s = now
@@ -184,10 +204,11 @@ class _Lockstep:
         if len(sup.confirmed) > len(self.confirmations):
             for target in list(sup.confirmed.values())[len(self.confirmations):]:
                 self.confirmations.append(self._confirmation(target, now, sup.odometer.flown_m))
-        fraction = sup.odometer.flown_m / self.budget_m
-        if on_progress is not None and fraction >= self._shown + PROGRESS_STEP:
-            self._shown = fraction
-            on_progress(min(fraction, 1.0))
+        if on_progress is not None and now >= self._shown + PROGRESS_STEP_S:
+            self._shown = now
+            c = sup.counters
+            on_progress(FlightProgress(sup.state.value, now, sup.odometer.flown_m, self.budget_m, c.plans,
+                                       c.detections))
 
     def _confirmation(self, target: ConfirmedTarget, t_s: float, flown_m: float) -> Confirmation:
         t = self.sitl.targets
@@ -207,6 +228,8 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
         settings = sitl_settings(options.planner, options.plan_cost, options.replan_period_s,
                                  options.mission_file or mission.name, sitl.link.local_url(), "udp:127.0.0.1:0",
                                  out / "run", reuse_tree=False)
+        if on_progress is not None:
+            on_progress(FlightProgress("warming up"))
         planner = LockstepPlanner(mission, settings.replanning.planner, clock)
         lock = _Lockstep(sitl, clock, planner, mission, options)
         store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": options.planner,

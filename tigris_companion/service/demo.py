@@ -71,7 +71,7 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
 
 
 def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
-    from tigris_companion.closed_loop.lockstep import FlightOptions, fly  # imports the SITL: the [sitl] extra
+    from tigris_companion.closed_loop.lockstep import FlightOptions, FlightProgress, fly  # the SITL: [sitl] extra
 
     flight = FlightOptions(planner=opts.planner, seed=opts.seed, targets=opts.targets,
                            planning_limit=opts.planning_limit, iterations_per_s=opts.iterations_per_s,
@@ -79,7 +79,11 @@ def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
                            mission_file=str(opts.mission_path.resolve()))
     wall0, cpu0 = time.monotonic(), time.process_time()
     with Progress(f"demo ({opts.planner}, lock-step)", total=mission.vehicle.budget_m, unit="m") as bar:
-        result = fly(mission, flight, on_progress=bar.fraction)
+        def show(p: FlightProgress) -> None:
+            bar.fraction(p.flown_m / p.budget_m)
+            bar.describe(f"demo ({opts.planner}) {p.line()}", refresh=p.stage == "warming up")
+
+        result = fly(mission, flight, on_progress=show)
     summary = dict(result.summary, wall_clock={"elapsed_s": round(time.monotonic() - wall0, 1),
                                                "cpu_s": round(time.process_time() - cpu0, 1)})
     final = BeliefGrid.from_mission(mission)
