@@ -68,3 +68,15 @@ def test_the_pure_layers_import_neither_the_service_nor_the_autopilot_nor_the_si
     """belief/, planning/ and feed/ sit under the service, the autopilot stage and the SITL, which all
     use them: an import upwards would make a cycle and pull sockets and MAVLink into pure code."""
     assert _reaching(folder, "tigris_companion.service", "tigris_companion.autopilot", "tigris_companion.sitl") == set()
+
+
+def test_nothing_below_the_demo_command_imports_it():
+    """service/demo.py is the `demo` command's flight: what lock-step flights, the campaign and the
+    service share with it lives below it (service/flight_summary.py, service/sitl_settings.py)."""
+    importers = set()
+    for folder in ("closed_loop", "service"):
+        for path in (PACKAGE / folder).rglob("*.py"):
+            rel = path.relative_to(PACKAGE).as_posix()
+            if rel != "service/demo.py" and any(n == "tigris_companion.service.demo" for n in _imports(path)):
+                importers.add(rel)
+    assert importers == set()

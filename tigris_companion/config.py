@@ -18,14 +18,14 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry
 from tigris_companion.errors import InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
 from tigris_companion.package_data import MISSION_DIR
-from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
+from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
 
 DEFAULT_MISSION = MISSION_DIR / "default.yaml"
 
@@ -37,6 +37,7 @@ MAX_LATLON_DROP_M = 2_000.0  # a lat/lon point this far below the origin's tange
 MAX_GRID_CELLS = 1_000_000  # belief cells over the area's bounding box (8 MB per float64 layer)
 MAX_PRIOR_POLYGONS = 20  # each is rasterised over the whole grid
 MAX_EXPECTED_TARGETS = 1_000.0  # prior.expected_targets: the belief is an occupancy grid, not a crowd model
+RENAMED_KEYS = {"planner.time_limit_s": "planner.planning_time_s", "planner.iterations": "planner.planning_iterations"}
 
 Metres = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
 Point = tuple[Metres, Metres]
@@ -45,11 +46,7 @@ Polygon = Annotated[list[Point], Field(min_length=3, max_length=MAX_POLYGON_VERT
 LatLonPolygon = Annotated[list[LatLon], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
-
-class OriginConfig(_Strict):
+class OriginConfig(StrictModel):
     """The local frame's origin; the ground is taken as flat at its altitude."""
 
     lat_deg: float = Field(ge=-90, le=90)
@@ -60,7 +57,7 @@ class OriginConfig(_Strict):
         return GeoOrigin(self.lat_deg, self.lon_deg, self.alt_amsl_m)
 
 
-class _Placed(_Strict):
+class _Placed(StrictModel):
     """A shape given either in local metres or in latitude/longitude (exactly one)."""
 
     @model_validator(mode="after")
@@ -85,7 +82,7 @@ class AreaConfig(_Placed):
         return ("polygon_en_m", "polygon_latlon_deg")
 
 
-class GridConfig(_Strict):
+class GridConfig(StrictModel):
     cell_size_m: float = Field(ge=1, le=1000)
 
 
@@ -114,7 +111,7 @@ class PolygonPrior(_Placed):
         return ("polygon_en_m", "polygon_latlon_deg")
 
 
-class PriorConfig(_Strict):
+class PriorConfig(StrictModel):
     """The prior map; with `expected_targets` it is a shape, scaled so that its cells sum to that count."""
 
     background_probability: float = Field(ge=0, lt=1)
@@ -123,7 +120,7 @@ class PriorConfig(_Strict):
     expected_targets: float | None = Field(default=None, gt=0, le=MAX_EXPECTED_TARGETS)
 
 
-class AltitudeBand(_Strict):
+class AltitudeBand(StrictModel):
     min_m: float = Field(gt=0, le=5000)
     max_m: float = Field(gt=0, le=5000)
 
@@ -134,7 +131,7 @@ class AltitudeBand(_Strict):
         return self
 
 
-class StartPose(_Strict):
+class StartPose(StrictModel):
     """Where planning starts when no vehicle position is known; heading is a compass heading."""
 
     east_m: Metres
@@ -148,7 +145,7 @@ class StartPose(_Strict):
         return wrap_pi(math.radians(90.0 - self.heading_deg))
 
 
-class VehicleConfig(_Strict):
+class VehicleConfig(StrictModel):
     airspeed_m_s: float = Field(ge=1, le=100)
     min_turn_radius_m: float = Field(ge=1, le=5000)
     altitude_agl_m: AltitudeBand
@@ -157,7 +154,7 @@ class VehicleConfig(_Strict):
     start: StartPose
 
 
-class CameraConfig(_Strict):
+class CameraConfig(StrictModel):
     """A forward-facing camera at a fixed pitch, measured from straight down (nadir)."""
 
     hfov_deg: float = Field(ge=1, le=150)  # a pinhole model: wider lenses need another model
@@ -177,7 +174,7 @@ class CameraConfig(_Strict):
 MAX_FALSE_ALARMS_PER_FRAME = 100.0
 
 
-class _FalsePositives(_Strict):
+class _FalsePositives(StrictModel):
     """How the detector errs when nothing is there (both sensor models).
 
     `paper`: FPR = 1 - TPR(range) in every cell in view (the paper's form; the iros2022 protocol);
@@ -223,27 +220,33 @@ class TableSensor(_FalsePositives):
 SensorConfig = Annotated[Union[LogisticSensor, TableSensor], Field(discriminator="model")]
 
 
-class RewardConfig(_Strict):
+class RewardConfig(StrictModel):
     """The paper's R_p (positive, belief >= 0.5) and R_n (negative, belief < 0.5) weights."""
 
     positive_weight: float = Field(ge=0, le=1e6)
     negative_weight: float = Field(ge=0, le=1e6)
 
 
-class PlannerConfig(_Strict):
+class PlannerConfig(StrictModel):
     extend_distance_m: float = Field(ge=1, le=100_000)
     near_radius_m: float = Field(gt=0, le=MAX_COORD_M)
     prune_radius_m: float = Field(ge=0, le=MAX_COORD_M)
-    time_limit_s: float = Field(default=5.0, gt=0, le=3600)
-    iterations: int | None = Field(default=None, gt=0, le=10_000_000)
+    planning_time_s: float | None = Field(default=5.0, gt=0, le=3600)  # null: no time limit (give planning_iterations)
+    planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)  # with a time: whichever comes first
     seed: int = Field(default=0, ge=0, le=2**63 - 1)
     eval_piece_m: float | None = Field(default=None, ge=1, le=100_000)
     sample_spacing_m: float = Field(default=10.0, ge=1, le=50)  # pose spacing of sampled paths: budget_m / it poses
     viewpoint_v: float = Field(default=0.6, ge=-1, le=1)  # image row informed samples aim at (1 = bottom edge)
     near_loop: Literal["paper", "fast"] = "paper"  # when the Near loop runs (planning/tigris.py, docs/planning.md)
 
+    @model_validator(mode="after")
+    def _a_planning_limit(self):
+        if self.planning_time_s is None and self.planning_iterations is None:
+            raise ValueError("give planning_time_s, planning_iterations or both: a plan needs a limit")
+        return self
 
-class Mission(_Strict):
+
+class Mission(StrictModel):
     """A whole mission file, with every shape resolved to local east/north metres."""
 
     name: str = Field(min_length=1, max_length=200)
@@ -386,6 +389,7 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         text, Mission, source,
         semantic_check=_semantic_problems,
         union_tags={"sensor": ("logistic", "table")},  # pydantic puts the sensor's tag into locations
+        renamed=RENAMED_KEYS,
         top_level_hint="a mission file is a mapping of keys (name, origin, area, ...)",
     )
     mission._source_sha256 = text_sha256(text)

@@ -23,9 +23,11 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.cli import main
 from tigris_companion.closed_loop import lockstep
 from tigris_companion.closed_loop.clock import EPOCH_UNIX_S, SimClock
-from tigris_companion.closed_loop.lockstep import PLANNERS, FlightOptions, FlightResult, fly
-from tigris_companion.closed_loop.planner import LockstepPlanner, plan_iterations
+from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
+from tigris_companion.closed_loop.planner import DEFAULT_PLANNING_LIMIT, LockstepPlanner, lockstep_limit
 from tigris_companion.config import DEFAULT_MISSION, Mission, load_mission
+from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import ARMS
 from tigris_companion.service.demo import DemoOptions, run_demo
 from tigris_companion.service.planner_worker import PlanRequest
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
@@ -52,16 +54,25 @@ def _events(result: FlightResult) -> list[dict]:
     return [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
 
 
-def test_a_demo_beside_a_cpu_hog_writes_the_same_summary(tmp_path):
+def _no_settings_yaml(monkeypatch) -> None:
+    """Settings parsed from YAML text fail the test: a flight builds its Settings as objects."""
+    def refuse(*args, **kw):
+        raise AssertionError("settings parsed from YAML text")
+
+    monkeypatch.setattr("tigris_companion.service.settings.parse_yaml_model", refuse)
+
+
+def test_a_demo_beside_a_cpu_hog_writes_the_same_summary(tmp_path, monkeypatch):
     """Two lock-step `demo` runs of the same mission file and seed write the same summary.json
     (apart from its `wall_clock` key), the same truth log and the same last mission, although a
     busy-loop process competes for the CPU during the second (the outcome does not depend on
-    how fast the machine runs it)."""
+    how fast the machine runs it). Neither parses settings YAML."""
     data = yaml.safe_load(DEFAULT_MISSION.read_text())
     data["vehicle"]["budget_m"] = BUDGET_M
     mission_path = tmp_path / "mission.yaml"
     mission_path.write_text(yaml.safe_dump(data, sort_keys=False))
     mission = load_mission(mission_path)
+    _no_settings_yaml(monkeypatch)
     run_demo(DemoOptions(mission_path=mission_path, out_dir=tmp_path / "quiet", seed=4), mission)
     hog = subprocess.Popen([sys.executable, "-c", HOG])  # one: the machine is shared
     try:
@@ -84,14 +95,13 @@ def test_another_seed_flies_another_search(short, quiet_flight):
     assert other.summary != quiet_flight.summary
 
 
-def test_the_first_plan_gets_its_full_budget_after_the_warm_up(quiet_flight):
+def test_the_first_plan_gets_its_full_limit_after_the_warm_up(quiet_flight):
     """Every plan runs iterations_per_s x planning_time_s iterations, the first included (at least
     half of the second's, as issue 12 asks), and the planner warmed up before the vehicle was
     reported known (READY) and the first plan was asked for."""
     iterations = quiet_flight.iterations
-    budget = plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0)
     assert len(iterations) >= 2 and iterations[0] >= iterations[1] / 2
-    assert set(iterations) == {budget}
+    assert set(iterations) == {50}  # 25 per simulated second, 2 s
     names = [e["event"] for e in _events(quiet_flight)]
     assert names.index("planner_warm") < names.index("vehicle_known") < names.index("planned")
 
@@ -108,13 +118,15 @@ def test_a_plan_costs_its_planning_time_of_simulated_flight(quiet_flight):
     assert gaps and all(1.75 <= g <= 2.3 for g in gaps), gaps  # vehicle time is the newest telemetry's
 
 
-def test_tigris_once_uploads_once_and_never_replans(short):
-    """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end."""
+def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
+    """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end (its
+    settings built as objects, with replanning.replan false)."""
+    _no_settings_yaml(monkeypatch)
     result = fly(short, FlightOptions(planner="tigris-once", seed=4))
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
     assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
-    assert result.iterations == (plan_iterations(lockstep.DEFAULT_ITERATIONS_PER_S, 2.0),)
+    assert result.iterations == (lockstep_limit(DEFAULT_PLANNING_LIMIT, lockstep.DEFAULT_ITERATIONS_PER_S).iterations,)
     assert result.flown_m > 0.8 * BUDGET_M
 
 
@@ -133,6 +145,19 @@ def _open_fds() -> set[str]:
 def _children() -> set[str]:
     return {c for task in os.listdir("/proc/self/task")
             for c in Path(f"/proc/self/task/{task}/children").read_text().split()}
+
+
+def test_a_flight_reports_its_progress_from_the_warm_up_on(short):
+    """What the demo's progress line shows: the warm-up first, then once a simulated second the state,
+    the distance, the plans and the detections, time and distance never going back."""
+    seen = []
+    result = fly(short, FlightOptions(planner="lawnmower", seed=2, sim_limit_s=40.0), on_progress=seen.append)
+    assert seen[0].stage == "warming up" and "warming up the planner" in seen[0].line()
+    flying = seen[1:]
+    assert len(flying) >= 30 and all(b.sim_s - a.sim_s >= 1.0 for a, b in zip(flying, flying[1:]))
+    assert all(b.flown_m >= a.flown_m for a, b in zip(flying, flying[1:]))
+    assert flying[-1].plans == 1 and flying[-1].sim_s <= result.sim_s
+    assert "plans=1" in flying[-1].line() and " km " in flying[-1].line()
 
 
 def test_a_flight_leaves_no_socket_process_or_folder_behind(short, tmp_path, monkeypatch):
@@ -163,7 +188,7 @@ def test_the_clock_moves_only_when_the_sitl_steps(short, tmp_path):
         for _ in range(4):
             sitl.step()
         assert clock() - t0 == pytest.approx(0.1, abs=1e-9)
-        planner = LockstepPlanner(short, "lawnmower", clock, iterations_per_s=25.0)
+        planner = LockstepPlanner(short, "lawnmower", clock)
         wait = lockstep._Lockstep(sitl, clock, planner, short, FlightOptions()).wait
         r, w = os.pipe()
         try:
@@ -179,12 +204,13 @@ def test_the_clock_moves_only_when_the_sitl_steps(short, tmp_path):
 
 def test_a_plan_is_released_after_its_simulated_planning_time(short):
     """The in-process planner plans at submit time, from the request's belief, and its Future is
-    done only once the clock reaches submit time + time_limit_s."""
+    done only once the clock reaches submit time + the limit's time; it runs the limit's iterations."""
     now = [100.0]
-    planner = LockstepPlanner(short, "tigris", lambda: now[0], iterations_per_s=10.0)
+    planner = LockstepPlanner(short, "tigris", lambda: now[0])
     assert planner.warm.done() and planner.warm.result().iterations > 0
     start = tuple(float(v) for v in (short.vehicle.start.east_m, short.vehicle.start.north_m, 120.0, math.pi / 4))
-    request = PlanRequest(short, BeliefGrid.from_mission(short).prob.copy(), start, BUDGET_M, "tigris", 3, 1.5)
+    request = PlanRequest(short, BeliefGrid.from_mission(short).prob.copy(), start, BUDGET_M, "tigris", 3,
+                          PlanningLimit(1.5, 15))
     future = planner.submit(request)
     planner.release(101.4)
     assert not future.done()
@@ -196,7 +222,7 @@ def test_a_plan_is_released_after_its_simulated_planning_time(short):
 
 
 def test_flight_options_refuse_an_unknown_planner():
-    assert "tigris-once" in PLANNERS
+    assert "tigris-once" in ARMS
     with pytest.raises(ValueError, match="unknown planner 'rrt'"):
         FlightOptions(planner="rrt")
     with pytest.raises(ValueError, match="iterations_per_s"):

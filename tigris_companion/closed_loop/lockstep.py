@@ -9,13 +9,14 @@ SITL (each step does its own non-blocking endpoint I/O) until one of the service
 readable or w of simulated time has passed. Blocking work (uploads, command retries) thus
 advances simulated time by the exchanges it makes, and nothing depends on the wall clock.
 
-Planning costs `planning_time_s` of simulated time and a fixed budget of iterations
-(`iterations_per_s` x `planning_time_s`, `planner.LockstepPlanner`), so the same mission,
-options and seed give the same flight on any machine, under any load. Each plan grows a fresh
-tree (`replanning.reuse_tree` off): an iteration's cost grows with the tree (TIGRIS on the
-default mission: 60 iterations 2 s, 100 iterations 11 s of one core), so a fixed iteration
-budget on a re-rooted tree would cost more CPU at every replan, where the wall clock would
-have given it fewer iterations.
+A plan runs a fixed number of iterations and costs a fixed simulated time: those of the
+planning limit on a planner doing `iterations_per_s` iterations per simulated second
+(`planner.lockstep_limit`, `planner.LockstepPlanner`), so the same mission, options and seed
+give the same flight on any machine, under any load. Each plan grows a fresh tree
+(`replanning.reuse_tree` off): an iteration's cost grows with the tree (TIGRIS on the default
+mission: 60 iterations 2 s, 100 iterations 11 s of one core), so a fixed iteration count on a
+re-rooted tree would cost more CPU at every replan, where the wall clock would have given it
+fewer iterations.
 """
 
 from __future__ import annotations
@@ -32,21 +33,23 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.closed_loop.clock import SimClock
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, PLANNERS, LockstepPlanner
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, LockstepPlanner, lockstep_limit
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import parse_arm
 from tigris_companion.service.confirmed import ConfirmedTarget
-from tigris_companion.service.demo import nearest_targets, read_truth, settings_text, summarize
+from tigris_companion.service.flight_summary import nearest_targets, read_truth, summarize
 from tigris_companion.service.run_store import RunStore
-from tigris_companion.service.settings import parse_settings
+from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
-__all__ = ["PLANNERS", "FlightOptions", "Confirmation", "FlightResult", "FlightError", "fly"]
+__all__ = ["FlightOptions", "FlightProgress", "Confirmation", "FlightResult", "FlightError", "fly"]
 
 STALL_PASSES = 200_000  # service loop passes in a row without simulated time moving: a bug, not a flight
 SIM_LIMIT_SLACK_S = 900.0  # the hard limit: twice the budget's flying time plus this [s of simulated time]
-PROGRESS_STEP = 0.01  # on_progress is called each time this fraction more of the budget is flown
+PROGRESS_STEP_S = 1.0  # on_progress is called once a simulated second
 
 
 class FlightError(TigrisError):
@@ -57,11 +60,11 @@ class FlightError(TigrisError):
 
 @dataclass(frozen=True)
 class FlightOptions:
-    planner: str = "tigris"
+    planner: str = "tigris"  # an arm (planning/planners.py): a planner, or NAME-once
     seed: int = 0  # the trial seed: SITL seed (targets, camera noise, wind) and planner seed
     targets: int | None = 1  # hidden targets drawn from the prior by the SITL's seeded rng (same
     # seed => same targets for every planner: paired trials); None: a Bernoulli draw per cell
-    planning_time_s: float = 2.0  # simulated seconds a plan costs
+    planning_limit: PlanningLimit = DEFAULT_PLANNING_LIMIT  # each plan's, in simulated seconds and iterations
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     replan_period_s: float = 60.0
     sim_limit_s: float | None = None  # end the search (end action) after this much simulated time
@@ -69,12 +72,33 @@ class FlightOptions:
     mission_file: str | None = None  # recorded in each plan.json; None: the mission's name
 
     def __post_init__(self):
-        if self.planner not in PLANNERS:
-            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
-        for name in ("planning_time_s", "iterations_per_s", "replan_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive and finite, got {value}")
+        parse_arm(self.planner)  # refuses an unknown one
+        if not (math.isfinite(self.replan_period_s) and self.replan_period_s > 0):
+            raise ValueError(f"replan_period_s must be positive and finite, got {self.replan_period_s}")
+        lockstep_limit(self.planning_limit, self.iterations_per_s)  # refuses a bad iterations_per_s
+
+    @property
+    def plan_cost(self) -> PlanningLimit:
+        """What each plan runs and costs: `planner.lockstep_limit`."""
+        return lockstep_limit(self.planning_limit, self.iterations_per_s)
+
+
+@dataclass(frozen=True)
+class FlightProgress:
+    """Where a flight is, for a progress line: `stage` is "warming up" before the flight, else the service's state."""
+
+    stage: str
+    sim_s: float = 0.0  # simulated time [s]
+    flown_m: float = 0.0
+    budget_m: float = 1.0
+    plans: int = 0
+    detections: int = 0
+
+    def line(self) -> str:
+        if self.stage == "warming up":
+            return "warming up the planner (its compiled kernels; about 30 s on a fresh install)"
+        return (f"t={self.sim_s:5.0f} s  {self.flown_m / 1000:4.1f}/{self.budget_m / 1000:.1f} km  "
+                f"plans={self.plans}  detections={self.detections}  {self.stage}")
 
 
 @dataclass(frozen=True)
@@ -114,8 +138,10 @@ class FlightResult:
     confirmed: tuple[ConfirmedTarget, ...] = ()  # the final belief's cells at or above confirm_threshold
 
 
-def fly(mission: Mission, options: FlightOptions, on_progress: Callable[[float], None] | None = None) -> FlightResult:
-    """Fly one search in lock-step; `on_progress(fraction of the budget flown)` as it goes.
+def fly(mission: Mission, options: FlightOptions,
+        on_progress: Callable[[FlightProgress], None] | None = None) -> FlightResult:
+    """Fly one search in lock-step; `on_progress(FlightProgress)` before the planner warms up and once a
+    simulated second as it flies.
 
     Bounded: the search ends with the budget, at `sim_limit_s`, or (FlightError) at a hard
     limit of simulated time. Every socket is closed and a temporary folder removed on return.
@@ -168,7 +194,7 @@ class _Lockstep:
             self.why_stopped = f"{STALL_PASSES} service loop passes without simulated time moving"
         return bool(self.why_stopped)
 
-    def on_step(self, sup: Supervisor, on_progress: Callable[[float], None] | None) -> None:
+    def on_step(self, sup: Supervisor, on_progress: Callable[[FlightProgress], None] | None) -> None:
         now = self.clock()
         self.stall_passes = self.stall_passes + 1 if now == self._last_s else 0
         self._last_s = now
@@ -178,10 +204,11 @@ class _Lockstep:
         if len(sup.confirmed) > len(self.confirmations):
             for target in list(sup.confirmed.values())[len(self.confirmations):]:
                 self.confirmations.append(self._confirmation(target, now, sup.odometer.flown_m))
-        fraction = sup.odometer.flown_m / self.budget_m
-        if on_progress is not None and fraction >= self._shown + PROGRESS_STEP:
-            self._shown = fraction
-            on_progress(min(fraction, 1.0))
+        if on_progress is not None and now >= self._shown + PROGRESS_STEP_S:
+            self._shown = now
+            c = sup.counters
+            on_progress(FlightProgress(sup.state.value, now, sup.odometer.flown_m, self.budget_m, c.plans,
+                                       c.detections))
 
     def _confirmation(self, target: ConfirmedTarget, t_s: float, flown_m: float) -> Confirmation:
         t = self.sitl.targets
@@ -198,11 +225,12 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
                        wall_clock=clock, unix_clock=clock.unix_s)
     try:
         clock.follow(sitl.aircraft)
-        settings = parse_settings(settings_text(options.planner, options.planning_time_s, options.replan_period_s,
-                                                options.mission_file or mission.name, sitl.link.local_url(),
-                                                "udp:127.0.0.1:0", out / "run", reuse_tree=False),
-                                  source="lock-step flight settings")
-        planner = LockstepPlanner(mission, settings.replanning.planner, clock, options.iterations_per_s)
+        settings = sitl_settings(options.planner, options.plan_cost, options.replan_period_s,
+                                 options.mission_file or mission.name, sitl.link.local_url(), "udp:127.0.0.1:0",
+                                 out / "run", reuse_tree=False)
+        if on_progress is not None:
+            on_progress(FlightProgress("warming up"))
+        planner = LockstepPlanner(mission, settings.replanning.planner, clock)
         lock = _Lockstep(sitl, clock, planner, mission, options)
         store = RunStore.create(Path(settings.data_dir), {"mission": mission.name, "planner": options.planner,
                                                           "lockstep": True, "seed": options.seed}, clock=clock.unix_s)
@@ -232,7 +260,7 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
     targets, poses, frames = read_truth(truth_log)
     summary = summarize(sup, targets, frames, lock.clock.unix_s())
     summary["planner"] = options.planner
-    summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.planning_time_s,
+    summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.plan_cost.time_s,
                            "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]).reshape(-1, 2)
     return FlightResult(

@@ -13,50 +13,45 @@ import socket
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.mission_protocol import Timeouts
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
+from tigris_companion.planning.limit import PlanningLimit, mission_planning_limit
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
-from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
-
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
+from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
 
 Text = Annotated[str, Field(min_length=1, max_length=4096, pattern=r"^[^\x00]*$")]  # a URL or a path
 
 
-class MissionTimeouts(_Strict):
+class MissionTimeouts(StrictModel):
     """MAVLink mission-protocol resend timeouts (spec defaults); raise them on slow radios."""
 
-    default_s: float = Field(default=1.5, gt=0, le=60)
-    item_s: float = Field(default=0.25, gt=0, le=60)
-    retries: int = Field(default=5, ge=0, le=100)
+    default_s: float = Field(default=Timeouts.default_s, gt=0, le=60)
+    item_s: float = Field(default=Timeouts.item_s, gt=0, le=60)
+    retries: int = Field(default=Timeouts.retries, ge=0, le=100)
 
     def protocol(self) -> Timeouts:
         return Timeouts(default_s=self.default_s, item_s=self.item_s, retries=self.retries)
 
 
-class CommandTimeoutSettings(_Strict):
+class CommandTimeoutSettings(StrictModel):
     """COMMAND_LONG resend timeouts (mode changes, set current item)."""
 
-    ack_s: float = Field(default=1.5, gt=0, le=60)
-    retries: int = Field(default=5, ge=0, le=100)
-    confirm_s: float = Field(default=5.0, gt=0, le=120)
+    ack_s: float = Field(default=CommandTimeouts.ack_s, gt=0, le=60)
+    retries: int = Field(default=CommandTimeouts.retries, ge=0, le=100)
+    confirm_s: float = Field(default=CommandTimeouts.confirm_s, gt=0, le=120)
 
     def protocol(self) -> CommandTimeouts:
         return CommandTimeouts(ack_s=self.ack_s, retries=self.retries, confirm_s=self.confirm_s)
 
 
-class LinkSettings(_Strict):
+class LinkSettings(StrictModel):
     url: Text
     autopilot_system_id: int = Field(default=1, ge=1, le=255)
     autopilot_component_id: int = Field(default=1, ge=1, le=255)
@@ -81,7 +76,7 @@ class LinkSettings(_Strict):
         return self
 
 
-class ObservationSettings(_Strict):
+class ObservationSettings(StrictModel):
     url: Text = "udp:127.0.0.1:14600"  # where the camera's detector sends frames (docs/observation-feed.md)
     max_pose_gap_s: float = Field(default=0.5, gt=0, le=10)  # telemetry needed this close on both sides
     min_score: float = Field(default=0.0, ge=0, le=1)  # detections scoring lower count as no detection
@@ -105,18 +100,33 @@ def _rules(texts: list[str] | None) -> tuple[AddressRule, ...] | None:
     return None if texts is None else tuple(parse_address_rule(t) for t in texts)
 
 
-class ReplanSettings(_Strict):
+REPLAN_TRIGGERS = ("period_s", "on_detection", "entropy_drop_bits")
+
+
+class ReplanSettings(StrictModel):
+    replan: bool = True  # false: plan once at take-off and never replan (every trigger off)
     period_s: float | None = Field(default=60.0, gt=0, le=3600)  # null: no periodic replans
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
     entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
     planner: Literal[PLANNERS] = "tigris"
-    planning_time_s: float = Field(default=3.0, gt=0, le=600)
+    planning_time_s: float | None = Field(default=None, gt=0, le=600)  # both null: the mission's planner limit
+    planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)
     upload_time_s: float = Field(default=5.0, ge=0, le=600)  # expected upload time, added to the lookahead
     reuse_tree: bool = True
 
+    @model_validator(mode="before")
+    @classmethod
+    def _plan_once(cls, data):
+        """`replan: false` turns every trigger off; a trigger given beside it would never fire, so it is refused."""
+        if not isinstance(data, dict) or data.get("replan") is not False:
+            return data
+        given = [k for k in REPLAN_TRIGGERS if k in data]
+        if given:
+            raise ValueError(f"replan is false (plan once, never replan): remove {', '.join(given)}")
+        return {**data, "period_s": None, "on_detection": False, "entropy_drop_bits": None}
 
-class UplinkSettings(_Strict):
+class UplinkSettings(StrictModel):
     """What is sent to the vehicle at a time (docs/service.md, "Uploads in flight")."""
 
     horizon_m: float = Field(default=2000.0, ge=200, le=100_000)  # the stretch of the plan the vehicle holds [m of path]
@@ -132,23 +142,23 @@ class UplinkSettings(_Strict):
         return self
 
 
-class ControlSettings(_Strict):
+class ControlSettings(StrictModel):
     may_set_auto: bool = True  # switch the vehicle to AUTO after the first verified upload
     may_retake_control: bool = False  # after an operator mode change, switch back to AUTO
     end_action: Literal["loiter", "rtl"] = "loiter"
 
 
-class LimitSettings(_Strict):
+class LimitSettings(StrictModel):
     max_items: int = Field(default=700, ge=3, le=65535)  # the autopilot's mission size limit
     altitude_agl_m: AltitudeBand | None = None  # null: the mission's vehicle.altitude_agl_m
     area_margin_m: float | None = Field(default=None, ge=0, le=5000)  # null: the mission's area.margin_m
 
 
-class ShutdownSettings(_Strict):
+class ShutdownSettings(StrictModel):
     graceful_timeout_s: float = Field(default=10.0, gt=0, le=300)  # SIGTERM -> exit, at most
 
 
-class Settings(_Strict):
+class Settings(StrictModel):
     link: LinkSettings
     mission_file: Text
     data_dir: Text
@@ -252,13 +262,30 @@ def load_settings(path: str | Path) -> Settings:
 
 
 def check_against_mission(settings: Settings, mission: Mission, source: str) -> None:
-    """Cross-checks with the mission: its altitude band must lie inside an overriding safety band."""
+    """Cross-checks with the mission: its altitude band must lie inside an overriding safety band, and
+    the planning limit must have a time (how far ahead a replan starts, and how long the aircraft waits for one)."""
+    problems = []
     band = settings.limits.altitude_agl_m
     mb = mission.vehicle.altitude_agl_m
     if band is not None and not band.min_m <= mb.min_m <= mb.max_m <= band.max_m:
-        raise ConfigError(source, [InputProblem(
+        problems.append(InputProblem(
             "limits.altitude_agl_m",
-            f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m")])
+            f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m"))
+    if planning_limit(settings, mission).time_s is None:
+        given = "mission's planner" if settings.replanning.planning_iterations is None else "replanning"
+        problems.append(InputProblem("replanning.planning_time_s", f"the {given}.planning_iterations alone is no limit "
+                                     "for the service, which needs a planning time too: give replanning.planning_time_s"))
+    if problems:
+        raise ConfigError(source, problems)
+
+
+def planning_limit(settings: Settings, mission: Mission) -> PlanningLimit:
+    """Each plan's compute, taken whole from one place: the settings' replanning.planning_time_s and
+    planning_iterations when either is given, else the mission's planner.planning_time_s and planning_iterations."""
+    r = settings.replanning
+    if r.planning_time_s is None and r.planning_iterations is None:
+        return mission_planning_limit(mission)
+    return PlanningLimit(r.planning_time_s, r.planning_iterations)
 
 
 def safety_band_m(settings: Settings, mission: Mission) -> tuple[float, float]:
