@@ -30,6 +30,7 @@ _DETECTION_KEYS = {"u", "v", "score", "label"}
 class DropReason(str, Enum):
     NOT_ALLOWED = "not_allowed"  # a source address or camera_id outside the configured allowlist
     UNAUTHENTICATED = "unauthenticated"  # with a feed key: no tag, or a tag that does not match
+    SHED = "shed"  # with a feed key: not checked, from an address not yet heard with a valid tag, in a flood
     MALFORMED_JSON = "malformed_json"  # not UTF-8 JSON, nested too deep, or larger than 65,000 bytes
     WRONG_VERSION = "wrong_version"  # an integer version other than 1
     SCHEMA = "schema"  # missing, unknown, duplicate or wrong-typed keys

@@ -34,12 +34,11 @@ from tigris_companion.feed.wire import (
     _untag,
     parse_frame,
 )
+from tigris_companion.service.feed_gate import BAD_TAGS_TO_BLOCK, BLOCK_S, Gate, TagGate
 from tigris_companion.service.feed_queues import _Dedup, _SourceQueues, _Verdict
 from tigris_companion.service.pose_history import PoseHistory, Refusal
 
-BAD_TAGS_TO_BLOCK = 64  # datagrams in a row without a valid tag from one address: it is ignored for BLOCK_S
-BLOCK_S = 10.0  # [s]
-_MAX_TRACKED_SOURCES = 256  # addresses with bad-tag counts or blocks remembered
+__all__ = ["BAD_TAGS_TO_BLOCK", "BLOCK_S", "DropCounters", "FeedPolicy", "ObservationFeed", "PosedFrame", "replayable"]
 
 log = logging.getLogger(__name__)
 
@@ -86,11 +85,12 @@ class FeedPolicy:
 
 
 class DropCounters:
-    """Frames received, accepted and dropped per reason."""
+    """Frames received, accepted and dropped per reason; with a feed key, the tags checked (HMACs computed)."""
 
     def __init__(self):
         self.received = 0
         self.accepted = 0
+        self.tags_checked = 0
         self.dropped = {reason: 0 for reason in DropReason}
 
     @property
@@ -98,7 +98,7 @@ class DropCounters:
         return sum(self.dropped.values())
 
     def to_json(self) -> dict:
-        return {"received": self.received, "accepted": self.accepted,
+        return {"received": self.received, "accepted": self.accepted, "tags_checked": self.tags_checked,
                 "dropped": {r.value: n for r, n in self.dropped.items()}}
 
 
@@ -132,8 +132,7 @@ class ObservationFeed:
         self._hosts = None if rules is None else {r.host for r in rules if r.port is None}  # any port
         self._exact = None if rules is None else {(r.host, r.port) for r in rules if r.port is not None}
         self._keyed = None if policy.key is None else _keyed(policy.key)
-        self._strikes: dict[tuple[str, int], int] = {}  # bad tags in a row per address
-        self._blocked: dict[tuple[str, int], float] = {}  # address -> ignored until [s, clock]
+        self._gate = None if policy.key is None else TagGate(TAG_BYTES)  # which datagrams get an HMAC
         self.pending_timeout_s = pending_timeout_s
         self.max_datagrams_per_poll = max_datagrams_per_poll
         self.max_receive_s = max_receive_s
@@ -207,17 +206,22 @@ class ObservationFeed:
     def receive(self) -> int:
         """Drain the socket within the budget: check, parse, drop repeats, queue. Returns datagrams read.
 
-        The source and tag checks come first and cost no more than a set lookup and one HMAC (none
-        for an address that sent BAD_TAGS_TO_BLOCK datagrams in a row without a valid tag: it is
-        ignored for BLOCK_S). A flood of unauthorised datagrams is counted in bulk, one log line per reason.
+        The source and tag checks come first. With a feed key, `TagGate` (service/feed_gate.py)
+        decides from the source address alone whether a datagram is worth an HMAC: a blocked
+        address costs a dict lookup, and a flood from addresses that never sent a valid tag is
+        shed once its pool of checks is spent, so the HMACs a flood causes are bounded and a
+        camera that sent a valid tag is always checked. A flood is counted in bulk, one log
+        line per reason.
         """
-        keyed, hosts, exact, blocked = self._keyed, self._hosts, self._exact, self._blocked
-        not_allowed = unauthenticated = 0
+        keyed, gate, hosts, exact = self._keyed, self._gate, self._hosts, self._exact
+        not_allowed = unauthenticated = shed = 0
         stranger = None
         recvfrom, size = self._sock.recvfrom, MAX_DATAGRAM_BYTES + TAG_BYTES + 1
         n = 0
         now_s = self.clock()
         deadline_s = now_s + self.max_receive_s
+        if gate is not None:
+            gate.refill(now_s)
         while n < self.max_datagrams_per_poll:
             if n and n % 64 == 0:
                 now_s = self.clock()
@@ -235,18 +239,23 @@ class ObservationFeed:
                 not_allowed += 1
                 stranger = source
                 continue
-            if keyed is not None:
-                if source in blocked and now_s < blocked[source]:
-                    unauthenticated += 1
+            if gate is not None:
+                verdict = gate.admit(source, len(data), now_s)
+                if verdict is not Gate.CHECK:
                     stranger = source
+                    if verdict is Gate.SHED:
+                        shed += 1
+                    else:
+                        unauthenticated += 1
                     continue
+                self.counters.tags_checked += 1
                 data = _untag(keyed, data)
                 if data is None:
                     unauthenticated += 1
                     stranger = source
-                    self._strike(source, now_s)
+                    gate.failed(source, now_s)
                     continue
-                self._strikes.pop(source, None)
+                gate.passed(source)
             parsed = self._admit(data)
             if isinstance(parsed, Rejected):
                 self.drop(parsed.reason, parsed.detail)
@@ -262,22 +271,11 @@ class ObservationFeed:
         if unauthenticated:
             self.drop(DropReason.UNAUTHENTICATED, f"from {stranger[0]}:{stranger[1]} (or another): "
                                                   f"no tag that matches the feed key", count=unauthenticated)
+        if shed:
+            self.drop(DropReason.SHED, f"from {stranger[0]}:{stranger[1]} (or another): not checked, the "
+                                       "tag checks for addresses not yet heard with a valid tag are spent (a flood)",
+                      count=shed)
         return n
-
-    def _strike(self, source: tuple[str, int], now_s: float) -> None:
-        """One more datagram without a valid tag from ``source``; block it at BAD_TAGS_TO_BLOCK."""
-        strikes = self._strikes[source] = self._strikes.get(source, 0) + 1
-        if strikes < BAD_TAGS_TO_BLOCK:
-            if len(self._strikes) > _MAX_TRACKED_SOURCES:
-                self._strikes.clear()  # many addresses, few datagrams each: nothing to block
-            return
-        del self._strikes[source]
-        if len(self._blocked) >= _MAX_TRACKED_SOURCES:
-            for address in [a for a, until_s in self._blocked.items() if until_s <= now_s]:
-                del self._blocked[address]
-            if len(self._blocked) >= _MAX_TRACKED_SOURCES:
-                return
-        self._blocked[source] = now_s + BLOCK_S
 
     def _posed(self, frame: Frame) -> None:
         """Remember the camera's newest posed capture time (the replay window's reference)."""
