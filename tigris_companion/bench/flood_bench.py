@@ -11,12 +11,18 @@ mission's belief) while a second process floods:
   127.0.0.2 to the feed, which allows 127.0.0.1 only;
 - ``key``: the same forged frames from 127.0.0.1 without a valid tag, the feed key on and the
   SITL camera tagging its frames;
+- ``key-rotating``: the same from 127.0.0.1, the camera's own host, rotating over
+  ``ROTATING_PORTS`` source ports (one datagram from each in turn), so that no single address
+  sends enough bad tags to be blocked;
 - ``open``: the same frames with no protection (the baseline the protections are for);
 - ``mavlink-garbage``: garbage datagrams (plausible MAVLink 2 headers) to the companion's
   MAVLink port from another local port, while a 100-item mission is uploaded and verified
   (after the same upload clean); the companion is ``udpout`` to the SITL (deploy/companion-sitl.yaml);
 - ``mavlink-garbage-udpin``: the same with the companion on ``udpin`` behind a relay process
-  that forwards like mavlink-router's UdpEndpoint (deploy/companion.yaml).
+  that forwards like mavlink-router's UdpEndpoint (deploy/companion.yaml);
+- ``intake``: no SITL and no flood process: the CPU per datagram of ``ObservationFeed.receive()``
+  on a filled socket, for each kind of datagram the floods above send (``--rate``, ``--seconds``
+  unused).
 
 Every flood goes to 127.0.0.1 only, sends at most ``rate x seconds`` datagrams and stops by
 itself after ``seconds`` (+5 s grace). Prints the figures: the real camera's frames sent during
@@ -30,6 +36,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import queue
 import socket
 import statistics
 import subprocess
@@ -48,7 +55,7 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.bench.upload_bench import synthetic_mission
 from tigris_companion.config import load_mission
-from tigris_companion.feed.wire import Frame
+from tigris_companion.feed.wire import Frame, sign_datagram
 from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.service.observations import FeedPolicy, ObservationFeed
 from tigris_companion.service.pose_history import PoseHistory
@@ -57,7 +64,8 @@ from tigris_companion.service.telemetry import Odometer, Telemetry
 
 FORGED_ID_BASE = 1_000_000_000  # forged frames' ids start here
 CAMERA_ID = "sitl-forward"
-SCENARIOS = ("allowlist", "key", "open", "mavlink-garbage", "mavlink-garbage-udpin")
+SCENARIOS = ("allowlist", "key", "key-rotating", "open", "mavlink-garbage", "mavlink-garbage-udpin", "intake")
+ROTATING_PORTS = 512  # source ports of the key-rotating flood: more than the feed tracks bad tags for
 
 
 def _forged(frame_id: int) -> bytes:
@@ -69,16 +77,21 @@ def _garbage(k: int) -> bytes:
     return (bytes([0xFD, 9, 0, k & 0xFF]) + bytes(17)) * 8
 
 
-def flood(dest: tuple[str, int], source_host: str, kind: str, rate_hz: float, seconds: float, out) -> None:
-    """Send ``rate_hz`` datagrams per second to ``dest`` (127.0.0.1 only) for ``seconds``; put (sent, elapsed_s)."""
+def flood(dest: tuple[str, int], source_host: str, kind: str, rate_hz: float, seconds: float, out,
+          ports: int = 1) -> None:
+    """Send ``rate_hz`` datagrams per second to ``dest`` (127.0.0.1 only) for ``seconds`` from ``ports``
+    source ports in turn; put (sent, elapsed_s)."""
     assert dest[0] == "127.0.0.1"
     payloads = [_garbage(k) if kind == "garbage" else _forged(FORGED_ID_BASE + k) for k in range(2000)]
     if kind == "bad-tag":
         payloads = [p + os.urandom(32) for p in payloads]
     total = int(rate_hz * seconds)
-    sent, t0 = 0, time.monotonic()
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((source_host, 0))
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(ports)]
+    try:
+        for s in socks:
+            s.bind((source_host, 0))
+        out.put("sending")  # the measurement starts now (a loaded machine may take seconds to get here)
+        sent, t0 = 0, time.monotonic()
         while sent < total:
             elapsed = time.monotonic() - t0
             if elapsed > seconds + 5.0:
@@ -89,10 +102,13 @@ def flood(dest: tuple[str, int], source_host: str, kind: str, rate_hz: float, se
                 continue
             for k in range(min(due, 500)):
                 try:
-                    s.sendto(payloads[(sent + k) % len(payloads)], dest)
+                    socks[(sent + k) % ports].sendto(payloads[(sent + k) % len(payloads)], dest)
                 except OSError:
                     pass
             sent += min(due, 500)
+    finally:
+        for s in socks:
+            s.close()
     out.put((sent, time.monotonic() - t0))
 
 
@@ -191,12 +207,22 @@ def relay(sitl_port: int, companion_port: int, seconds: float) -> None:
                     pass
 
 
-def _flooder(dest, source_host, kind, rate, seconds):
+def _flooder(dest, source_host, kind, rate, seconds, ports: int = 1, keep_going=lambda: time.sleep(0.01)):
+    """Start the flood process and return (process, its queue) once it sends; ``keep_going()`` runs meanwhile."""
     ctx = multiprocessing.get_context("spawn")
     out = ctx.Queue()
-    proc = ctx.Process(target=flood, args=(dest, source_host, kind, rate, seconds, out), daemon=True)
+    proc = ctx.Process(target=flood, args=(dest, source_host, kind, rate, seconds, out, ports), daemon=True)
     proc.start()
-    return proc, out
+    deadline = time.monotonic() + 120.0
+    while True:
+        try:
+            if out.get_nowait() == "sending":
+                return proc, out
+        except queue.Empty:
+            pass
+        if time.monotonic() > deadline:
+            raise RuntimeError("the flood process did not start within 120 s")
+        keep_going()
 
 
 def _pass_times(passes_s: list[float]) -> str:
@@ -215,12 +241,14 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
         tmp = Path(tmp_name)
         key = os.urandom(32)
         key_file = None
-        if scenario == "key":
+        keyed = scenario.startswith("key")
+        if keyed:
             key_file = tmp / "feed.key"
             key_file.write_text(key.hex())
             key_file.chmod(0o600)
         policy = {"allowlist": FeedPolicy(allow_from=(AddressRule("127.0.0.1"),), camera_ids=frozenset({CAMERA_ID})),
                   "key": FeedPolicy(key=key, camera_ids=frozenset({CAMERA_ID})),
+                  "key-rotating": FeedPolicy(key=key, camera_ids=frozenset({CAMERA_ID})),
                   "open": FeedPolicy()}[scenario]
         warm_s, tail_s = 8.0, 5.0
         sitl = _start_sitl(tmp, mav_port, feed_port, key_file, warm_s + seconds + tail_s + 30.0)
@@ -229,12 +257,13 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
             loop.session.wait_heartbeat(60.0)
             loop.session.request_streams()
             loop.run_for(warm_s)
+            source = "127.0.0.2" if scenario == "allowlist" else "127.0.0.1"
+            ports = ROTATING_PORTS if scenario == "key-rotating" else 1
+            proc, out = _flooder(("127.0.0.1", feed_port), source, "bad-tag" if keyed else "frame",
+                                 rate, seconds, ports, keep_going=loop.step)
             before = len(loop.pass_s)
             start_unix = loop.history.newest_unix_s
             cpu0, received0 = time.process_time(), loop.feed.counters.received
-            source = "127.0.0.2" if scenario == "allowlist" else "127.0.0.1"
-            proc, out = _flooder(("127.0.0.1", feed_port), source, "bad-tag" if scenario == "key" else "frame",
-                                 rate, seconds)
             loop.run_for(seconds)
             cpu_s, received = time.process_time() - cpu0, loop.feed.counters.received - received0
             end_unix = loop.history.newest_unix_s
@@ -252,15 +281,17 @@ def run_feed(scenario: str, rate: float, seconds: float) -> None:
         got = sum(1 for i, _ in real if i in applied_real)
         c = loop.feed.counters
         print(f"scenario {scenario}: flood {sent} datagrams in {elapsed_s:.1f} s ({sent / elapsed_s:,.0f}/s) "
-              f"from {source}; load average {_load()}")
+              f"from {source}{f' ({ports} ports in turn)' if ports > 1 else ''}; load average {_load()}")
         print(f"  real camera frames during the flood: {got}/{len(real)} applied ({100 * got / max(1, len(real)):.1f} %)")
         print(f"  forged frames applied: {forged}")
         print(f"  the service loop used {cpu_s:.1f} s CPU in the {seconds:g} s flood ({100 * cpu_s / seconds:.0f} % of a core) "
               f"and read {received} datagrams ({100 * min(1.0, received / max(1, sent)):.1f} % of those sent; "
               f"the kernel dropped the rest when the socket buffer was full)")
         print(f"  {_pass_times(flood_passes)}, {len(flood_passes)} passes")
-        print(f"  feed counters: received {c.received}, dropped "
-              + ", ".join(f"{r.value} {n}" for r, n in c.dropped.items() if n))
+        checked = getattr(c, "tags_checked", None)  # (a feed before tags were counted: not printed)
+        print(f"  feed counters: received {c.received}, "
+              + (f"tags checked (HMACs) {checked}, " if checked is not None and keyed else "")
+              + "dropped " + ", ".join(f"{r.value} {n}" for r, n in c.dropped.items() if n))
 
 
 def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
@@ -282,7 +313,8 @@ def run_mavlink_garbage(rate: float, seconds: float, udpin: bool) -> None:
             clean = _timed_upload(loop.session, items)
             before = len(loop.pass_s)
             cpu0 = time.process_time()
-            proc, out = _flooder(("127.0.0.1", loop.link.local_address[1]), "127.0.0.1", "garbage", rate, seconds)
+            proc, out = _flooder(("127.0.0.1", loop.link.local_address[1]), "127.0.0.1", "garbage", rate, seconds,
+                                 keep_going=loop.step)
             time.sleep(1.0)  # let the flood run before the upload starts
             flooded = _timed_upload(loop.session, items)
             loop.run_for(max(0.0, seconds - 2.0 - flooded[0]))
@@ -310,6 +342,45 @@ def _timed_upload(session: VehicleSession, items) -> tuple[float, int]:
     return time.perf_counter() - t0, report.upload_resends + report.download_resends
 
 
+def _intake_us(policy: FeedPolicy, datagrams: list[bytes], ports: int, rounds: int = 20) -> float:
+    """CPU per datagram [us] of ``receive()`` draining a socket filled with ``datagrams`` sent from
+    ``ports`` source ports in turn (each round refills it)."""
+    senders = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(ports)]
+    try:
+        with ObservationFeed("127.0.0.1", 0, policy=policy, max_datagrams_per_poll=1 << 20, max_receive_s=60.0) as feed:
+            cpu_s, n = 0.0, 0
+            for _ in range(rounds):
+                for k, d in enumerate(datagrams):
+                    senders[k % ports].sendto(d, feed.address)
+                t0 = time.process_time()
+                while feed.receive():
+                    pass
+                cpu_s += time.process_time() - t0
+                n = feed.counters.received
+    finally:
+        for s in senders:
+            s.close()
+    return 1e6 * cpu_s / max(1, n)
+
+
+def run_intake() -> None:
+    key = os.urandom(32)
+    forged = [_forged(FORGED_ID_BASE + k) for k in range(2000)]
+    bad_tag = [d + os.urandom(32) for d in forged]
+    good = [sign_datagram(key, d) for d in forged]
+    keyed = FeedPolicy(key=key, camera_ids=frozenset({CAMERA_ID}))
+    rows = [
+        ("refused by address (allowlist)", FeedPolicy(allow_from=(AddressRule("127.0.0.2"),)), forged, 1),
+        ("bad tag, one port (blocked after 64)", keyed, bad_tag, 1),
+        (f"bad tag, {ROTATING_PORTS} ports in turn", keyed, bad_tag, ROTATING_PORTS),
+        ("valid tag, parsed and queued", keyed, good[:256], 1),
+        ("no key, parsed and queued", FeedPolicy(), forged[:256], 1),
+    ]
+    print(f"feed.receive() CPU per datagram, a {len(forged[0]) + 32}-byte datagram; load average {_load()}")
+    for name, policy, datagrams, ports in rows:
+        print(f"  {name}: {_intake_us(policy, datagrams, ports):.2f} us")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", choices=SCENARIOS, required=True)
@@ -317,7 +388,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=None, help="datagrams per second (default 50000; 30000 for garbage)")
     args = parser.parse_args(argv)
     seconds = min(args.seconds, 60.0)
-    if args.scenario.startswith("mavlink-garbage"):
+    if args.scenario == "intake":
+        run_intake()
+    elif args.scenario.startswith("mavlink-garbage"):
         run_mavlink_garbage(args.rate or 30_000.0, seconds, udpin=args.scenario.endswith("udpin"))
     else:
         run_feed(args.scenario, args.rate or 50_000.0, seconds)
