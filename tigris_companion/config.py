@@ -19,6 +19,7 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import AfterValidator
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry
@@ -41,8 +42,18 @@ MAX_EXPECTED_TARGETS = 1_000.0  # prior.expected_targets: the belief is an occup
 Metres = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
 Point = tuple[Metres, Metres]
 LatLon = tuple[Annotated[float, Field(ge=-90, le=90)], Annotated[float, Field(ge=-180, le=180)]]
-Polygon = Annotated[list[Point], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
-LatLonPolygon = Annotated[list[LatLon], Field(min_length=3, max_length=MAX_POLYGON_VERTICES)]
+
+
+def _a_shape(vertices: list) -> list:
+    """A polygon's vertices must make a shape: none repeated, not all on one line (geometry.degeneracy)."""
+    why = geometry.degeneracy(np.asarray(vertices, dtype=float))
+    if why is not None:
+        raise ValueError(why)
+    return vertices
+
+
+Polygon = Annotated[list[Point], Field(min_length=3, max_length=MAX_POLYGON_VERTICES), AfterValidator(_a_shape)]
+LatLonPolygon = Annotated[list[LatLon], Field(min_length=3, max_length=MAX_POLYGON_VERTICES), AfterValidator(_a_shape)]
 
 
 class _Strict(BaseModel):
@@ -338,6 +349,8 @@ def _semantic_problems(m: Mission) -> list[InputProblem]:
         problems.append(InputProblem(area_key, f"the polygon intersects itself (edges {cross[0]} and {cross[1]})"))
     elif abs(geometry.signed_area_m2(area)) < m.grid.cell_size_m**2:
         problems.append(InputProblem(area_key, "the polygon's area is smaller than one grid cell"))
+    elif empty := _empty_grid_problems(m, area):
+        return empty  # nothing to search: the checks below would say it again
     for k, g in enumerate(m.prior.gaussians):
         e, n = g.center_en_m
         if not geometry.contains(area, e, n):
@@ -358,6 +371,17 @@ def _semantic_problems(m: Mission) -> list[InputProblem]:
     if m.planner.near_radius_m < m.planner.extend_distance_m:
         problems.append(InputProblem("planner.near_radius_m", f"{m.planner.near_radius_m} is smaller than extend_distance_m ({m.planner.extend_distance_m})"))
     return problems
+
+
+def _empty_grid_problems(m: Mission, area: np.ndarray) -> list[InputProblem]:
+    """A sliver of an area, thinner than a cell, holds no cell's centre: there would be nothing to search."""
+    from tigris_companion.belief.grid import grid_geometry  # the grid module imports this one
+
+    east, north = grid_geometry(m).centres_en_m()
+    if np.any(geometry.contains(area, east, north)):
+        return []
+    return [InputProblem("area.polygon_en_m", f"no {m.grid.cell_size_m:g} m grid cell has its centre inside the "
+                                              "polygon (it is thinner than a cell): use smaller cells")]
 
 
 def _expected_targets_problems(m: Mission) -> list[InputProblem]:

@@ -11,6 +11,33 @@ def signed_area_m2(polygon_en_m: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
+COLLINEAR_REL = 1e-9  # vertices spread across a line less than this times along it lie on that line
+
+
+def degeneracy(polygon: np.ndarray) -> str | None:
+    """Why (N, 2) vertices make no polygon, or None: a vertex given twice, or every vertex on one line.
+
+    Exact repeats only, in any unit (metres or degrees); a nearly flat but real shape is the
+    caller's business (e.g. smaller than one grid cell).
+    """
+    poly = np.asarray(polygon, dtype=float)
+    first: dict[tuple[float, float], int] = {}
+    for k, vertex in enumerate(map(tuple, poly.tolist())):
+        if vertex in first:
+            i = first[vertex]
+            if i == 0 and k == len(poly) - 1:
+                return (f"the last vertex repeats the first ({vertex[0]:g}, {vertex[1]:g}): the polygon closes "
+                        "by itself, leave the repeat out")
+            return f"vertex {k} repeats vertex {i} ({vertex[0]:g}, {vertex[1]:g}): every vertex must be a distinct point"
+        first[vertex] = k
+    # Spread across the best-fitting line against spread along it (not the signed area: a bow tie's
+    # two lobes cancel, and self_intersection names that one).
+    along, across = np.linalg.svd(poly - poly.mean(axis=0), compute_uv=False)
+    if across <= COLLINEAR_REL * along:
+        return "every vertex lies on one line: the polygon has no area"
+    return None
+
+
 def _orient(ax, ay, bx, by, cx, cy):
     """Twice the signed area of triangle abc (vectorised): > 0 when c is left of a->b."""
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)

@@ -90,17 +90,23 @@ class BeliefGrid:
         np.save(path, self.as_image())
 
 
+def grid_geometry(mission: Mission) -> GridGeometry:
+    """The cells over the bounding box of the mission's search area."""
+    area = mission.area_en_m
+    s = mission.grid.cell_size_m
+    lo = area.min(axis=0)
+    hi = area.max(axis=0)
+    shape = (int(np.ceil((hi[1] - lo[1]) / s)), int(np.ceil((hi[0] - lo[0]) / s)))
+    return GridGeometry((float(lo[0]), float(lo[1])), s, shape)
+
+
 def prior_map(mission: Mission) -> tuple[GridGeometry, np.ndarray, np.ndarray]:
     """The mission's grid, its prior map (flat, 0 outside the area, unscaled) and which cells are inside.
 
     Each cell takes the highest of the background, each Gaussian and each polygon that covers it.
     """
     area = mission.area_en_m
-    s = mission.grid.cell_size_m
-    lo = area.min(axis=0)
-    hi = area.max(axis=0)
-    shape = (int(np.ceil((hi[1] - lo[1]) / s)), int(np.ceil((hi[0] - lo[0]) / s)))
-    geom = GridGeometry((float(lo[0]), float(lo[1])), s, shape)
+    geom = grid_geometry(mission)
     east, north = geom.centres_en_m()
     inside = geometry.contains(area, east, north)
     prob = np.full(geom.size, mission.prior.background_probability)
