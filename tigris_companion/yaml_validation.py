@@ -13,12 +13,19 @@ anchors), the number of aliases and of nodes once aliases are expanded (`MAX_ALI
 `MAX_NODES`: a "billion laughs" is refused at once), integer digits (`MAX_INT_DIGITS`), and
 only YAML's plain core types may appear (no `!!binary`, `!!set`, `!custom` tags). Every number
 must be finite: NaN and infinities are reported with their key path.
+
+A message names keys, never echoes a file that is not YAML (`/etc/shadow` given as a mission
+file): a top level whose keys are not names (`KEY_NAME`: letters, digits and `_`, at most 64) is
+refused as a whole, without quoting it; a key that is not a name is shown as `(a key that is
+not a name)` wherever it sits; a custom tag, an anchor's name and whatever longer than one
+character a YAML syntax error quotes are left out.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import TypeVar
@@ -36,6 +43,10 @@ MAX_ALIASES = 100
 MAX_NODES = 100_000  # scalars, lists and mappings, counting every alias expansion
 MAX_INT_DIGITS = 30
 _TAG = "tag:yaml.org,2002:"
+KEY_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}")  # what a key must look like to be shown in a message
+HIDDEN_KEY = "(a key that is not a name)"
+_QUOTED = re.compile(r"'(?:[^'\\]|\\.)*'|\"(?:[^\"\\]|\\.)*\"")  # the quoted parts of a PyYAML message
+# (one quoted character, such as ':', is YAML's syntax and stays; anything longer is the file's)
 ALLOWED_TAGS = frozenset(_TAG + t for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp", "merge"))
 
 
@@ -102,7 +113,7 @@ def _check_nodes(root: yaml.Node) -> None:
         if len(path) >= MAX_DEPTH:
             raise _Refused(f"nested deeper than {MAX_DEPTH} levels (a recursive anchor?)", node.start_mark, dotted(path))
         if node.tag not in ALLOWED_TAGS:
-            raise _Refused(f"tag {node.tag!r} is not allowed (only plain strings, numbers, booleans, "
+            raise _Refused(f"tag {_tag_shown(node.tag)} is not allowed (only plain strings, numbers, booleans, "
                            "null, lists and mappings)", node.start_mark, dotted(path))
         if isinstance(node, yaml.ScalarNode):
             if node.tag == _TAG + "int" and sum(c.isdigit() for c in node.value) > MAX_INT_DIGITS:
@@ -124,7 +135,8 @@ def _not_plain(data, lines: Mapping[tuple, int], path: tuple = ()) -> list[Input
     if isinstance(data, dict):
         for key, value in data.items():
             if not isinstance(key, str):
-                found.append(InputProblem(dotted(path), f"key {key!r} is not a string", line_for(path, lines)))
+                found.append(InputProblem(dotted(path), f"a key that is not a string ({type(key).__name__}, "
+                                                        "not shown)", line_for(path, lines)))
                 continue
             found += _not_plain(value, lines, path + (key,))
     elif isinstance(data, list):
@@ -155,7 +167,7 @@ def compose_bounded(text: str, source: str):
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
-        raise ConfigError(source, [InputProblem("(file)", f"not valid YAML: {getattr(err, 'problem', None) or err}", line)]) from None
+        raise ConfigError(source, [InputProblem("(file)", f"not valid YAML: {_unquoted(err)}", line)]) from None
     finally:
         if loader is not None:
             loader.dispose()
@@ -190,6 +202,7 @@ def dotted(loc: tuple) -> str:
     """('prior', 'gaussians', 2, 'peak') -> 'prior.gaussians[2].peak'."""
     text = ""
     for part in loc:
+        part = part if isinstance(part, int) or KEY_NAME.fullmatch(str(part)) else HIDDEN_KEY
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
     return text or "(top level)"
 
@@ -237,8 +250,9 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
                      top_level_hint: str = "the file is a mapping of keys") -> M:
     """Validate YAML `text` as `model_cls`; raise ConfigError(source, every problem found)."""
     data, root = compose_bounded(text, source)
-    if not isinstance(data, dict):
-        raise ConfigError(source, [InputProblem("(top level)", top_level_hint, 1)])
+    why = _not_a_mapping_of_names(data, top_level_hint)
+    if why is not None:
+        raise ConfigError(source, [InputProblem("(top level)", why, 1)])
     dupes: list[InputProblem] = []
     lines = node_lines(root, dupes=dupes)
     not_plain = _not_plain(data, lines)
@@ -254,6 +268,31 @@ def parse_yaml_model(text: str, model_cls: type[M], source: str, *,
     if problems:
         raise ConfigError(source, problems)
     return model
+
+
+def _not_a_mapping_of_names(data, hint: str) -> str | None:
+    """Why the top level is not a mapping of names (`hint` says what it should be), or None.
+
+    A mapping whose keys are not all names is not one of our files (`/etc/shadow`'s lines read as
+    keys): it is refused as a whole and none of it is quoted.
+    """
+    if not isinstance(data, dict):
+        return hint
+    if not all(isinstance(k, str) and KEY_NAME.fullmatch(k) for k in data):
+        return f"{hint}; this file's keys are not names, so nothing of it is shown"
+    return None
+
+
+def _tag_shown(tag: str) -> str:
+    """A YAML core tag by its name (`!!binary`); any other tag is content, and not shown."""
+    return f"!!{tag.removeprefix(_TAG)}" if tag.startswith(_TAG) and KEY_NAME.fullmatch(tag.removeprefix(_TAG)) \
+        else "(a custom tag, not shown)"
+
+
+def _unquoted(err: yaml.YAMLError) -> str:
+    """A YAML error's problem without what it quotes of the file (an alias's name, a character)."""
+    problem = str(getattr(err, "problem", None) or type(err).__name__)
+    return _QUOTED.sub(lambda m: m.group() if len(m.group()) <= 3 else "(not shown)", problem)  # ':' is syntax
 
 
 def read_config_text(path: Path) -> str:
