@@ -307,3 +307,12 @@ def read_config_text(path: Path) -> str:
         raise ConfigError(str(path), [InputProblem("(file)", f"cannot read: {err.strerror}")]) from None
     except UnicodeDecodeError as err:
         raise ConfigError(str(path), [InputProblem("(file)", f"not UTF-8 text (byte {err.start})")]) from None
+
+
+def key_line(path: str | Path, key: str) -> int | None:
+    """The 1-based line of the top-level ``key`` in the YAML file at ``path``; None if it cannot be told."""
+    try:
+        _, root = compose_bounded(read_config_text(Path(path)), str(path))
+    except ConfigError:
+        return None
+    return None if root is None else node_lines(root).get((key,))

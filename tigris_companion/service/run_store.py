@@ -80,6 +80,24 @@ def _dumps(doc: dict) -> bytes:
     return (json.dumps(doc, separators=(",", ":")) + "\n").encode()
 
 
+def _missing_dirs(directory: Path) -> list[Path]:
+    """``directory`` and those of its parents that do not exist yet, innermost first."""
+    missing = []
+    while directory != directory.parent and not directory.exists():
+        missing.append(directory)
+        directory = directory.parent
+    return missing
+
+
+def _remove_empty(directories: list[Path]) -> None:
+    """Remove each of ``directories`` that exists and is empty, in order."""
+    for d in directories:
+        try:
+            d.rmdir()
+        except OSError:
+            pass
+
+
 class _JsonLines:
     """An append-only JSON-lines file; `flush` returns once the lines are on disk, or raises OSError
     with the file cut back to its last whole line and the lines still pending (bounded)."""
@@ -305,12 +323,15 @@ class RunStore:
         data_dir = Path(data_dir)
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(clock()))
         run_id, k = stamp, 1
+        missing = _missing_dirs(data_dir)
         try:
             while (data_dir / run_id).exists():
                 k += 1
                 run_id = f"{stamp}-{k}"
             store = cls(data_dir / run_id, clock=clock, keep_snapshots=keep_snapshots)
         except OSError as err:
+            _remove_empty([data_dir / run_id / sub for sub in ("belief", "plans", "missions")]
+                          + [data_dir / run_id] + missing)  # nothing half-made is left behind
             raise RunStoreError(f"{data_dir}: cannot create a run directory: {err.strerror}") from None
         run = _dumps({"format": FORMAT, "version": 1, "run_id": run_id, "created_unix_s": clock(), **meta})
         store._write("run.json", lambda: write_atomic(store.run_dir / "run.json", run))

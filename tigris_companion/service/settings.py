@@ -22,8 +22,10 @@ from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
+from tigris_companion.service.data_dir import data_dir_problem
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
+from tigris_companion.yaml_validation import key_line
 
 
 
@@ -289,3 +291,11 @@ def check_startup(settings: Settings, source: str) -> None:
     problems = startup_problems(settings)
     if problems:
         raise UnusableSettingsError(source, problems)
+
+
+def check_data_dir(settings: Settings, source: str) -> None:
+    """ConfigError (exit code 3) naming `data_dir` and its line if serve cannot keep its runs there
+    (service/data_dir.py); looks, creates nothing. Only serve needs the directory."""
+    why = data_dir_problem(settings.data_path)
+    if why is not None:
+        raise ConfigError(source, [InputProblem("data_dir", why, key_line(source, "data_dir"))])
