@@ -221,6 +221,7 @@ class RunStore:
         self._next_retry_s = 0.0
         self._changes: list[HealthChange] = []
         self._dropped_files = 0
+        self._summary: bytes | None = None  # what finish() was given, once it has been called
         try:
             self._make_dirs()
         except OSError as err:
@@ -469,8 +470,14 @@ class RunStore:
         return path
 
     def finish(self, summary: dict) -> None:
-        """Mark the run finished (it will not be resumed) and clear the current-run pointer."""
+        """Mark the run finished (it will not be resumed) and clear the current-run pointer.
+
+        On a full disk finished.json waits in memory like any write, but the pointer is removed at
+        once (an unlink needs no space), so that a finished run is not resumed; if it is still not
+        written at `close()`, the summary goes to the journal instead (`finished_on_disk`).
+        """
         data = _dumps({"unix_s": self.clock(), **summary})
+        self._summary = data
 
         def write() -> None:
             write_atomic(self.run_dir / "finished.json", data)
@@ -484,11 +491,35 @@ class RunStore:
                 fsync_dir(self.run_dir.parent)
 
         self._write("finished", write)
+        if "finished" in self._deferred and not self.catch_up(force=True):  # the end is worth one more try
+            self._release_current()
+
+    @property
+    def finished_on_disk(self) -> bool:
+        """`finish()` was called and finished.json is written."""
+        return self._summary is not None and "finished" not in self._deferred
+
+    def _release_current(self) -> None:
+        """Remove `<data_dir>/current.json` if it names this run (no space needed); quiet if it cannot."""
+        current = self.run_dir.parent / CURRENT
+        try:
+            if json.loads(current.read_text()).get("run_id") == self.run_dir.name:
+                current.unlink()
+        except (OSError, ValueError, AttributeError):
+            pass
 
     def close(self) -> None:
-        """Write what is still held in memory, if the disk lets us (never raises for a full disk)."""
+        """Write what is still held in memory, if the disk lets us (never raises for a full disk).
+
+        A finished run whose finished.json still cannot be written leaves its summary in the
+        journal, as one JSON line on one ERROR line.
+        """
         if not self.catch_up(force=True):
             log.error("%s: closing with writes still in memory only (%s)", self.run_dir, self._degraded_detail)
+            if self._summary is not None and "finished" in self._deferred:
+                log.error("%s: the run ended but finished.json could not be written (%s); the events written before "
+                          "are in events.jsonl; the run's summary, as finished.json would hold it: %s",
+                          self.run_dir, self._degraded_detail, self._summary.decode().strip())
         self._observations.close()
         self._events.close()
 

@@ -32,9 +32,10 @@ class Announcer:
         self._waiting = (severity, line)
         self.flush()
 
-    def flush(self) -> None:
+    def flush(self, force: bool = False) -> None:
+        """Send the waiting line if the rate allows (`force`: now, for a last word before the link closes)."""
         now = self._clock()
-        if self._waiting is None or now < self._next_s:
+        if self._waiting is None or (now < self._next_s and not force):
             return
         severity, line = self._waiting
         if self._send("STATUSTEXT", severity=severity, text=line.encode("ascii", "replace").decode()):

@@ -41,6 +41,7 @@ __all__ = ["LOOP_WAIT_S", "ServiceFailure", "State", "Supervisor"]
 log = logging.getLogger("tigris_companion.service")
 
 LOOP_WAIT_S = 0.02  # the loop waits at most this long for MAVLink traffic
+RECORD_NOT_SAVED = "DONE; run record not on disk (see journal)"  # STATUSTEXT: finished.json not written
 
 
 class Supervisor:
@@ -101,11 +102,14 @@ class Supervisor:
         A plan still being made gets half of `shutdown.graceful_timeout_s`; the rest is for the disk.
         """
         self.planner.worker.close(timeout_s=self.settings.shutdown.graceful_timeout_s / 2)
-        if self.ports is not None:
-            self.ports.close()
         self.beliefs.snapshot(self.clock(), self.odometer.flown_m, force=True)
         if self.state is State.DONE:
             self.store.finish(self.summary())
+            if not self.store.finished_on_disk and self.ports is not None:  # the store logs the summary
+                self.journal.say(RECORD_NOT_SAVED, "error")
+                self.journal.announcer.flush(force=True)  # the last word: the link closes next
+        if self.ports is not None:
+            self.ports.close()
         self.store.close()
 
     def run(self, on_step: Callable[["Supervisor"], None] | None = None) -> State:
