@@ -8,16 +8,14 @@ resumed at the next start (current.json is removed, which needs no space).
 
 from __future__ import annotations
 
-import errno
 import json
 import logging
-import os
 
 import pytest
 
 from tests.service.fake_flight import FakeFlight
 from tests.service.test_run_store import Wall
-from tests.service.test_run_store_full_disk import _fill, _no_debris, tmpfs
+from tests.service.test_run_store_full_disk import _fill, _no_debris, simulate_enospc, tmpfs
 from tigris_companion.service.run_store import CURRENT, RunStore
 from tigris_companion.service.supervisor import RECORD_NOT_SAVED, State
 
@@ -33,22 +31,7 @@ def _journal_summary(caplog, run_dir) -> dict:
 @pytest.fixture
 def disk_full(monkeypatch):
     """Simulated ENOSPC for every write syscall while on (the same paths as a real tmpfs, without root)."""
-    full = {"on": False}
-    real_write, real_open = os.write, open
-
-    def write(fd, data):
-        if full["on"]:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real_write(fd, data)
-
-    def open_(file, mode="r", *args, **kwargs):
-        if full["on"] and "w" in mode:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real_open(file, mode, *args, **kwargs)
-
-    monkeypatch.setattr(os, "write", write)
-    monkeypatch.setattr("builtins.open", open_)
-    return full
+    return simulate_enospc(monkeypatch)
 
 
 def test_a_finish_the_disk_cannot_take_goes_to_the_journal_and_is_not_resumed(tmp_path, disk_full, caplog):

@@ -138,8 +138,8 @@ def test_restart_on_a_full_tmpfs_still_runs(small_fs):
     _no_debris(small_fs)
 
 
-def test_simulated_enospc_degrades_and_catches_up(tmp_path, monkeypatch):
-    """The same flow where no tmpfs can be mounted: every write syscall fails with ENOSPC while 'full'."""
+def simulate_enospc(monkeypatch) -> dict:
+    """Every write syscall fails with ENOSPC while the returned ``{"on": ...}`` is on (no tmpfs needed)."""
     full = {"on": False}
     real_write, real_open = os.write, open
 
@@ -155,6 +155,12 @@ def test_simulated_enospc_degrades_and_catches_up(tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "write", write)
     monkeypatch.setattr("builtins.open", open_)
+    return full
+
+
+def test_simulated_enospc_degrades_and_catches_up(tmp_path, monkeypatch):
+    """The same flow where no tmpfs can be mounted: every write syscall fails with ENOSPC while 'full'."""
+    full = simulate_enospc(monkeypatch)
 
     def fill():
         full["on"] = True

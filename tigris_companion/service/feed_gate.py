@@ -67,7 +67,7 @@ class TagGate:
         self.min_bytes = min_bytes  # a datagram must be longer than this to hold a message and its tag
         self._trusted: OrderedDict[tuple[str, int], None] = OrderedDict()
         self._strikes: OrderedDict[tuple[str, int], int] = OrderedDict()  # bad tags in a row per address
-        self._blocked: dict[tuple[str, int], float] = {}  # address -> ignored until [s, clock]
+        self.blocked: dict[tuple[str, int], float] = {}  # address -> ignored until [s, clock] (read inline by the feed)
         self._fresh = _Pool(FRESH_CHECKS_PER_S, BURST_CHECKS)
         self._struck = _Pool(STRUCK_CHECKS_PER_S, BURST_CHECKS)
 
@@ -78,7 +78,7 @@ class TagGate:
 
     def admit(self, source: tuple[str, int], size: int, now_s: float) -> Gate:
         """What to do with a datagram of ``size`` bytes from ``source``: no HMAC is spent on REFUSE or SHED."""
-        blocked = self._blocked
+        blocked = self.blocked
         if blocked and source in blocked:
             if now_s < blocked[source]:
                 return Gate.REFUSE
@@ -112,7 +112,7 @@ class TagGate:
                 strikes.popitem(last=False)
             return
         self._trusted.pop(source, None)
-        blocked = self._blocked
+        blocked = self.blocked
         if len(blocked) >= MAX_BLOCKED:
             for address in [a for a, until_s in blocked.items() if until_s <= now_s]:
                 del blocked[address]

@@ -220,8 +220,10 @@ class ObservationFeed:
         n = 0
         now_s = self.clock()
         deadline_s = now_s + self.max_receive_s
+        blocked = None
         if gate is not None:
             gate.refill(now_s)
+            blocked = gate.blocked
         while n < self.max_datagrams_per_poll:
             if n and n % 64 == 0:
                 now_s = self.clock()
@@ -240,6 +242,10 @@ class ObservationFeed:
                 stranger = source
                 continue
             if gate is not None:
+                if blocked and now_s < blocked.get(source, 0.0):  # the commonest refusal in a flood, inline
+                    unauthenticated += 1
+                    stranger = source
+                    continue
                 verdict = gate.admit(source, len(data), now_s)
                 if verdict is not Gate.CHECK:
                     stranger = source
