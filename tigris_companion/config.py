@@ -16,10 +16,10 @@ import hashlib
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
+from pydantic import AfterValidator  # (its own line: the polygon shape check)
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
-from pydantic import AfterValidator
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry

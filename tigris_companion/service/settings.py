@@ -23,9 +23,9 @@ from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.service.data_dir import data_dir_problem
+from tigris_companion.yaml_validation import key_line
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
 from tigris_companion.yaml_validation import parse_yaml_model, read_config_text
-from tigris_companion.yaml_validation import key_line
 
 
 
