@@ -93,7 +93,7 @@ def test_plan_exits_3_naming_the_file_the_key_and_the_line(tmp_path, polygon, wh
     mission = tmp_path / "flat.yaml"
     text = _area(polygon)
     mission.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "tigris_companion.cli", "plan", str(mission), "--iterations", "1",
+    proc = subprocess.run([sys.executable, "-m", "tigris_companion.cli", "plan", str(mission),
                            "--out", str(tmp_path / "plan.json")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == ExitCode.CONFIG, proc.stderr
     assert "Traceback" not in proc.stderr
