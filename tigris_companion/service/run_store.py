@@ -80,6 +80,24 @@ def _dumps(doc: dict) -> bytes:
     return (json.dumps(doc, separators=(",", ":")) + "\n").encode()
 
 
+def _missing_dirs(directory: Path) -> list[Path]:
+    """``directory`` and those of its parents that do not exist yet, innermost first."""
+    missing = []
+    while directory != directory.parent and not directory.exists():
+        missing.append(directory)
+        directory = directory.parent
+    return missing
+
+
+def _remove_empty(directories: list[Path]) -> None:
+    """Remove each of ``directories`` that exists and is empty, in order."""
+    for d in directories:
+        try:
+            d.rmdir()
+        except OSError:
+            pass
+
+
 class _JsonLines:
     """An append-only JSON-lines file; `flush` returns once the lines are on disk, or raises OSError
     with the file cut back to its last whole line and the lines still pending (bounded)."""
@@ -203,6 +221,7 @@ class RunStore:
         self._next_retry_s = 0.0
         self._changes: list[HealthChange] = []
         self._dropped_files = 0
+        self._summary: bytes | None = None  # what finish() was given, once it has been called
         try:
             self._make_dirs()
         except OSError as err:
@@ -305,12 +324,15 @@ class RunStore:
         data_dir = Path(data_dir)
         stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(clock()))
         run_id, k = stamp, 1
+        missing = _missing_dirs(data_dir)
         try:
             while (data_dir / run_id).exists():
                 k += 1
                 run_id = f"{stamp}-{k}"
             store = cls(data_dir / run_id, clock=clock, keep_snapshots=keep_snapshots)
         except OSError as err:
+            _remove_empty([data_dir / run_id / sub for sub in ("belief", "plans", "missions")]
+                          + [data_dir / run_id] + missing)  # nothing half-made is left behind
             raise RunStoreError(f"{data_dir}: cannot create a run directory: {err.strerror}") from None
         run = _dumps({"format": FORMAT, "version": 1, "run_id": run_id, "created_unix_s": clock(), **meta})
         store._write("run.json", lambda: write_atomic(store.run_dir / "run.json", run))
@@ -448,8 +470,14 @@ class RunStore:
         return path
 
     def finish(self, summary: dict) -> None:
-        """Mark the run finished (it will not be resumed) and clear the current-run pointer."""
+        """Mark the run finished (it will not be resumed) and clear the current-run pointer.
+
+        On a full disk finished.json waits in memory like any write, but the pointer is removed at
+        once (an unlink needs no space), so that a finished run is not resumed; if it is still not
+        written at `close()`, the summary goes to the journal instead (`finished_on_disk`).
+        """
         data = _dumps({"unix_s": self.clock(), **summary})
+        self._summary = data
 
         def write() -> None:
             write_atomic(self.run_dir / "finished.json", data)
@@ -463,11 +491,35 @@ class RunStore:
                 fsync_dir(self.run_dir.parent)
 
         self._write("finished", write)
+        if "finished" in self._deferred and not self.catch_up(force=True):  # the end is worth one more try
+            self._release_current()
+
+    @property
+    def finished_on_disk(self) -> bool:
+        """`finish()` was called and finished.json is written."""
+        return self._summary is not None and "finished" not in self._deferred
+
+    def _release_current(self) -> None:
+        """Remove `<data_dir>/current.json` if it names this run (no space needed); quiet if it cannot."""
+        current = self.run_dir.parent / CURRENT
+        try:
+            if json.loads(current.read_text()).get("run_id") == self.run_dir.name:
+                current.unlink()
+        except (OSError, ValueError, AttributeError):
+            pass
 
     def close(self) -> None:
-        """Write what is still held in memory, if the disk lets us (never raises for a full disk)."""
+        """Write what is still held in memory, if the disk lets us (never raises for a full disk).
+
+        A finished run whose finished.json still cannot be written leaves its summary in the
+        journal, as one JSON line on one ERROR line.
+        """
         if not self.catch_up(force=True):
             log.error("%s: closing with writes still in memory only (%s)", self.run_dir, self._degraded_detail)
+            if self._summary is not None and "finished" in self._deferred:
+                log.error("%s: the run ended but finished.json could not be written (%s); the events written before "
+                          "are in events.jsonl; the run's summary, as finished.json would hold it: %s",
+                          self.run_dir, self._degraded_detail, self._summary.decode().strip())
         self._observations.close()
         self._events.close()
 
