@@ -11,7 +11,8 @@ import pytest
 import tigris_companion
 
 PACKAGE = Path(tigris_companion.__file__).resolve().parent
-SITL_IMPORTERS = {"commands/sitl.py", "bench/flight_check.py", "closed_loop/lockstep.py"}  # the SITL command, its flight bench, lock-step
+SITL_IMPORTERS = {"commands/sitl.py", "bench/flight_check.py", "bench/chord_bench.py",
+                  "closed_loop/lockstep.py"}  # the SITL command, its flight benches, lock-step
 
 
 def _imports(path: Path) -> set[str]:

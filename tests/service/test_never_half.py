@@ -12,7 +12,8 @@ update_active_mission); MAVSDK's server keeps an abandoned upload's items
 items, read-back, jump). The service replans
 every few seconds and writes the next stretch as each is flown. Whenever what the
 vehicle would fly from its current item changes (``held_log``), in AUTO it must be the tail of a
-stretch the service verified (every stretch is saved, verified, in the run store).
+stretch the service verified (every stretch is saved, verified, in the run store). And the loop
+never waited for any of it: a real NOTIFY_SOCKET listener got WATCHDOG=1 on time throughout.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import time
 import numpy as np
 import pytest
 
-from tests.service.fake_flight import FakeFlight
+from tests.service.fake_flight import WATCHDOG_USEC, FakeFlight
 from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.service.states import State
@@ -122,5 +123,9 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
     failures = [e for e in events if e["event"] == "upload_failed"]
     bad = [(round(t, 2), [i.seq for i in held]) for t, held in flown if not _tail_of_a_verified_stretch(held, stretches)]
     assert flown and not bad, f"{profile} flew what was never verified: {bad[:5]} ({len(flown)} samples)"
+    # the loop never waited for the vehicle: WATCHDOG=1 on time (every half WATCHDOG_USEC, one pass late at most)
+    pings = flight.watchdog_s
+    gaps = [b - a for a, b in zip(pings, pings[1:])]
+    assert len(pings) > FLY_S and max(gaps) < WATCHDOG_USEC / 2e6 + 0.25, max(gaps)
     assert len(stretches) >= 3 and cuts[0].count >= 1, (len(stretches), cuts[0].count)
     assert failures, "no transfer was cut: the test would prove nothing"
