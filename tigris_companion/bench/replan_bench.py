@@ -160,9 +160,9 @@ def main(argv: list[str] | None = None) -> int:
                 if k < args.today:
                     wholes.append(bench.whole(start))
                     bench.stretch(start)  # the slots back, not timed
-                print(f"  {profile} {k + 1}: " + ", ".join(f"{r['s']:.1f} s{'' if r['ok'] else ' FAILED'}"
-                                                       for r in (stretches[-1:] + wholes[-1:])), file=sys.stderr,
-                      flush=True)
+                print(f"  {profile} {k + 1}: " + ", ".join(
+                    f"{r['s']:.1f} s{'' if r['ok'] else ' FAILED: ' + r.get('error', 'not made current')}"
+                    for r in (stretches[-1:] + wholes[-1:])), file=sys.stderr, flush=True)
         finally:
             bench.close()
         print(_row(profile, "stretch", stretches), flush=True)

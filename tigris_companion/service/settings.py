@@ -134,7 +134,7 @@ class UplinkSettings(StrictModel):
     horizon_m: float = Field(default=2000.0, ge=200, le=100_000)  # the stretch of the plan the vehicle holds [m of path]
     extend_at_m: float = Field(default=800.0, ge=50, le=50_000)  # the next stretch is written when this much is left [m]
     region_items: int = Field(default=40, ge=8, le=300)  # slots of each of the two regions (ArduPilot)
-    chord_tolerance_m: float = Field(default=5.0, gt=0, le=50)  # largest distance of the planned curve from the chords [m]
+    chord_tolerance_m: float = Field(default=10.0, gt=0, le=50)  # largest distance of the planned curve from the chords [m]
     loiter_during_transfer: bool = False  # hold the loiter mode during each transfer (MAVSDK-built vehicles)
 
     @model_validator(mode="after")
