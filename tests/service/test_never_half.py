@@ -123,9 +123,9 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
     failures = [e for e in events if e["event"] == "upload_failed"]
     bad = [(round(t, 2), [i.seq for i in held]) for t, held in flown if not _tail_of_a_verified_stretch(held, stretches)]
     assert flown and not bad, f"{profile} flew what was never verified: {bad[:5]} ({len(flown)} samples)"
-    # the loop never waited for the vehicle: WATCHDOG=1 on time (every half WATCHDOG_USEC, one pass late at most)
+    # the loop never waited for the vehicle: WATCHDOG=1 every quarter WATCHDOG_USEC, no gap up to half of it
     pings = flight.watchdog_s
     gaps = [b - a for a, b in zip(pings, pings[1:])]
-    assert len(pings) > FLY_S and max(gaps) < WATCHDOG_USEC / 2e6 + 0.25, max(gaps)
+    assert len(pings) > 2 * FLY_S and max(gaps) < WATCHDOG_USEC / 2e6, max(gaps)
     assert len(stretches) >= 3 and cuts[0].count >= 1, (len(stretches), cuts[0].count)
     assert failures, "no transfer was cut: the test would prove nothing"

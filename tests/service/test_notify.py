@@ -71,8 +71,8 @@ def test_a_vanished_socket_is_counted_not_raised(tmp_path):
 
 
 @pytest.mark.parametrize("env, pid, interval_s", [
-    ({"WATCHDOG_USEC": "20000000"}, 7, 10.0),
-    ({"WATCHDOG_USEC": "20000000", "WATCHDOG_PID": "7"}, 7, 10.0),
+    ({"WATCHDOG_USEC": "20000000"}, 7, 5.0),
+    ({"WATCHDOG_USEC": "20000000", "WATCHDOG_PID": "7"}, 7, 5.0),
     ({"WATCHDOG_USEC": "20000000", "WATCHDOG_PID": "8"}, 7, None),  # meant for another process
     ({"WATCHDOG_USEC": "0"}, 7, None),
     ({"WATCHDOG_USEC": "soon"}, 7, None),
@@ -83,9 +83,9 @@ def test_watchdog_interval_from_the_environment(env, pid, interval_s):
     assert n.watchdog_interval_s == interval_s
 
 
-def test_watchdog_if_due_sends_at_half_the_timeout(listener):
+def test_watchdog_if_due_sends_at_a_quarter_of_the_timeout(listener):
     path, sock = listener
-    n = Notifier.from_environment({"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "4000000", "WATCHDOG_PID": str(os.getpid())})
+    n = Notifier.from_environment({"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "8000000", "WATCHDOG_PID": str(os.getpid())})
     sent = [t for t in (0.0, 0.5, 1.9, 2.0, 3.0, 4.1) if n.watchdog_if_due(t)]
     assert sent == [0.0, 2.0, 4.1]
     assert [received(sock) for _ in sent] == [["WATCHDOG=1"]] * 3

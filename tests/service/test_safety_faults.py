@@ -41,8 +41,10 @@ def _inside(mission) -> tuple[float, float]:
 
 def test_a_vehicle_whose_verification_keeps_failing_is_put_in_loiter_and_the_service_retries(tmp_path, default_mission):
     """The vehicle stores every upload but returns item 3 with a different altitude (a storage rule
-    the compare does not know): no verification ever succeeds. In AUTO on an unknown mission, the
-    service switches to LOITER once, says so, and keeps retrying; it never sets AUTO."""
+    the compare does not know): no verification ever succeeds. In AUTO, the vehicle is put in LOITER
+    once, before the first transfer (ArduPilot writes an upload into the mission it flies, item by
+    item: MissionItemProtocol.cpp handle_mission_item -> replace_item), stays there while the
+    service keeps retrying, and AUTO is never set."""
     east, north = _inside(default_mission)
     flight = FakeFlight(tmp_path, east_m=east, north_m=north, faults=Faults(corrupt_download_seq=3))
     final = flight.fly(until=lambda sup: sup.counters.upload_failures >= 3)
@@ -50,12 +52,12 @@ def test_a_vehicle_whose_verification_keeps_failing_is_put_in_loiter_and_the_ser
     assert final not in (State.DONE, State.SEARCHING), sup.summary()
     assert sup.counters.upload_failures >= 3 and sup.counters.uploads == 0
     assert flight.vehicle.uploads_accepted >= 3  # it did take every upload; only the read-back differs
-    assert sup.counters.safe_mode_switches == 1  # once in LOITER it stays there
     first_loiter = flight.modes.index(ARDUPLANE_LOITER)
     assert ARDUPLANE_AUTO not in flight.modes[first_loiter:], "AUTO set over an unverified mission"
     assert flight.vehicle.custom_mode == ARDUPLANE_LOITER
+    assert flight.vehicle.commands.count(176) == 1  # DO_SET_MODE once: LOITER for the first transfer
     kinds = [e["event"] for e in events(flight.data_dir)]
-    assert kinds.count("safe_mode") == 1 and kinds.count("upload_failed") >= 3
+    assert kinds.count("upload_failed") >= 3
     assert "STATUSTEXT" in flight.vehicle.received
     _alive(flight)
 
@@ -174,6 +176,7 @@ def test_a_mission_changed_on_the_vehicle_during_a_link_loss_stops_auto(tmp_path
     assert kinds.index("link_lost") < kinds.index("link_restored") < kinds.index("reverify_differs")
     assert kinds.index("reverify_differs") < kinds.index("safe_mode")
     assert flight.sup.counters.safe_mode_switches == 1 and flight.vehicle.custom_mode == ARDUPLANE_LOITER
-    after = flight.modes[flight.modes.index(ARDUPLANE_LOITER):]
-    assert ARDUPLANE_AUTO not in after
+    # (the first LOITER is the one held for the first, whole, transfer: AUTO follows it once verified)
+    last_auto = max(k for k, mode in enumerate(flight.modes) if mode == ARDUPLANE_AUTO)
+    assert set(flight.modes[last_auto + 1:]) == {ARDUPLANE_LOITER}
     _alive(flight)

@@ -10,7 +10,7 @@ of ``region_items`` slots (``Slots``). The aircraft flies one region, which ends
 and never runs into the other; a stretch is written into the other region with a partial
 write, read back, and only then made current. Until then the vehicle flies the verified
 stretch it had, whatever became of the transfer. Slots after a stretch's loiter hold copies
-of it (the first upload) or what an earlier stretch left there: never reached.
+of that loiter (the first upload) or what an earlier stretch left there: never reached.
 """
 
 from __future__ import annotations
@@ -87,8 +87,8 @@ class Slots:
         loiter = items[-1]
         return items + [loiter.with_seq(self.start(region) + k) for k in range(len(items), self.region_items)]
 
-    def whole(self, home: list[MissionItem], stretch: Stretch, region: int = 0) -> list[MissionItem]:
-        """The first upload: home, ``stretch`` in ``region``, and the other region a copy of it."""
-        other = 1 - region
-        regions = {region: self.filled(region, stretch), other: self.filled(other, stretch)}
-        return list(home[: self.base]) + regions[0] + regions[1]
+    def whole(self, home: list[MissionItem], stretch: Stretch) -> list[MissionItem]:
+        """The first upload: home, ``stretch`` in region 0, and every slot after it a copy of its loiter."""
+        first = self.filled(0, stretch)
+        loiter = first[-1]
+        return list(home[: self.base]) + first + [loiter.with_seq(self.start(1) + k) for k in range(self.region_items)]

@@ -246,18 +246,22 @@ def set_current_item(session: VehicleSession, seq: int, timeouts: CommandTimeout
         return m.name == "MISSION_CURRENT" and seq <= int(m["seq"]) <= highest
 
     try:
-        txn = yield session.transaction(MavCmd.DO_SET_MISSION_CURRENT, (seq,), confirm=confirmed, require_ack=True,
-                                        timeouts=timeouts)
-        if txn.succeeded:
-            return seq
-        if txn.result not in (None, MavResult.UNSUPPORTED):
-            raise MissionTransferError("set_current", txn.error.reason, seq=seq, result=txn.error.result,
-                                       vehicle_mission=VehicleMission.NEW)
-        # fallback for autopilots without the command: the MISSION_SET_CURRENT message
+        if not session.set_current_by_message:
+            txn = yield session.transaction(MavCmd.DO_SET_MISSION_CURRENT, (seq,), confirm=confirmed,
+                                            require_ack=True, timeouts=timeouts)
+            if txn.succeeded:
+                return seq
+            if txn.result not in (None, MavResult.UNSUPPORTED):
+                raise MissionTransferError("set_current", txn.error.reason, seq=seq, result=txn.error.result,
+                                           vehicle_mission=VehicleMission.NEW)
+        # fallback for autopilots without the command (MAVSDK's MissionRawServer handles only the
+        # message: mission_raw_server_impl.cpp process_mission_set_current): MISSION_SET_CURRENT,
+        # used straight away from then on
         fallback = msg("MISSION_SET_CURRENT", target_system=session.target_system,
                        target_component=session.target_component, seq=seq)
         waited = yield Await(fallback, confirmed, period_s=timeouts.ack_s, attempts=timeouts.retries + 1)
         if waited.matched is not None:
+            session.set_current_by_message = True
             return seq
     except LinkError as err:
         raise MissionTransferError("set_current", f"link: {err.reason}", seq=seq,

@@ -53,6 +53,7 @@ class VehicleSession:
         self.link_timeout_s = link_timeout_s
         self.on_message = on_message
         self.state = VehicleState()
+        self.set_current_by_message = False  # learned: the vehicle answers MISSION_SET_CURRENT, not the command
         self._next_heartbeat_s = -1.0
         self._opened_s = self.clock()
 

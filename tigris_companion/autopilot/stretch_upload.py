@@ -7,7 +7,8 @@
   region of slots the aircraft is not flying (``mission_slots.Slots``) with a partial write, is
   read back item by item, and only then made current (MAV_CMD_DO_SET_MISSION_CURRENT). The
   first upload, before the vehicle holds the slots, is a whole one; if the vehicle is in AUTO
-  then, it is first put in its loiter mode, so that it never flies a half-written mission.
+  then (and the service may set AUTO again), it is first put in its loiter mode, so that it never
+  flies a half-written mission.
 - PX4 writes an upload into its inactive dataman slot and switches to it only when complete
   (mavlink_mission.cpp handle_mission_count: ``_transfer_dataman_id``; update_active_mission),
   so a whole upload of the stretch is atomic; the item to fly first is marked current in it
@@ -129,7 +130,9 @@ def _whole(session: VehicleSession, stretch: Stretch, model: Dialect, slots: Slo
         items = [replace(i, current=int(i.seq == marked and model.current_from_upload)) for i in items]
     stages: dict[str, float] = {}
     in_auto = session.state.custom_mode == model.auto_mode.custom_mode
-    hold = in_auto and (config.loiter_during_transfer or (slots is not None and model.store_incrementally))
+    # (only where the service may set AUTO again: without, it commands no mode and only reports)
+    hold = in_auto and config.set_auto and (config.loiter_during_transfer or
+                                            (slots is not None and model.store_incrementally))
     if hold:  # never in AUTO over a half-written mission
         t0 = session.clock()
         yield from set_mode(session, model.loiter_mode, config.command_timeouts)
@@ -142,7 +145,7 @@ def _whole(session: VehicleSession, stretch: Stretch, model: Dialect, slots: Slo
     report = StretchReport(known=list(items), flown=flown, region=None if slots is None else 0, current_seq=-1,
                            whole=True, stage_s=stages, notes=up.notes)
     yield from _make_current(session, report, _index_of(flown, stretch), items, model,
-                             replace(config, set_auto=config.set_auto or hold), choose_current, progress)
+                             config, choose_current, progress)
     return report
 
 

@@ -3,7 +3,8 @@
     python -m tigris_companion.bench.replan_bench [--replans 50] [--today 10] [--loss 0.2]
         [--profiles ardupilot px4 mavsdk] [--seed 1]
 
-For each vehicle flavour, the independent test vehicle (testing/fake_vehicle.py, in AUTO) behind a
+For each vehicle flavour, the independent test vehicle (testing/fake_vehicle.py, in AUTO), and MAVSDK's
+own mission server (``mavsdk-server``: the mavsdk wheel's MissionRawServer, testing/mavsdk_peer.py), behind a
 seeded lossy UDP proxy (``--loss`` each way), and the default mission's TIGRIS plan (seed 3, 60
 iterations). Each replan starts from a random pose along the plan and is timed from its start to
 the vehicle holding the verified mission with the right item current:
@@ -27,7 +28,7 @@ import time
 
 import numpy as np
 
-from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, Dialect, dialect_for_heartbeat
+from tigris_companion.autopilot.dialect import PX4, VEHICLE_FLAVOURS, Dialect, dialect_for_heartbeat
 from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
@@ -45,8 +46,10 @@ from tigris_companion.planning.problem import Problem
 from tigris_companion.service.settings import LinkSettings, UplinkSettings
 from tigris_companion.testing.fake_vehicle import FakeVehicle
 from tigris_companion.testing.loopback import LossyUdpProxy
+from tigris_companion.testing.mavsdk_peer import MavsdkMissionServer
 
 TIMEOUT_S = 300.0  # one replan gives up after this long
+MAVSDK_SERVER = "mavsdk-server"  # MAVSDK's own MissionRawServer, from the mavsdk wheel
 
 
 def default_plan() -> PlanFile:
@@ -67,12 +70,16 @@ class Bench:
     """One vehicle and its radio; `stretch()` and `whole()` time one replan each from a path index."""
 
     def __init__(self, profile: str, plan: PlanFile, loss: float, seed: int):
-        self.flavour = VEHICLE_FLAVOURS[profile]
-        self.model = _companion(self.flavour)
         self.plan = plan
-        self.vehicle = FakeVehicle(profile=profile, seed=seed).start()
-        self.vehicle.custom_mode = self.flavour.auto_mode.custom_mode
-        port = int(self.vehicle.url.rsplit(":", 1)[1])
+        if profile == MAVSDK_SERVER:  # the real one (testing/mavsdk_peer.py); it says nothing of its autopilot
+            self.model = PX4
+            self.vehicle = MavsdkMissionServer()
+            port = self.vehicle.port
+        else:
+            self.model = _companion(VEHICLE_FLAVOURS[profile])
+            self.vehicle = FakeVehicle(profile=profile, seed=seed).start()
+            self.vehicle.custom_mode = VEHICLE_FLAVOURS[profile].auto_mode.custom_mode
+            port = int(self.vehicle.url.rsplit(":", 1)[1])
         self.proxy = LossyUdpProxy(("127.0.0.1", port), loss=loss, seed=seed).start()
         self.link = Link.open(self.proxy.url, source_system=1, source_component=COMP_ID_ONBOARD_COMPUTER,
                               accept=(1, 1))
@@ -89,7 +96,7 @@ class Bench:
     def close(self) -> None:
         self.link.close()
         self.proxy.stop()
-        self.vehicle.stop()
+        (self.vehicle.close if isinstance(self.vehicle, MavsdkMissionServer) else self.vehicle.stop)()
 
     def stretch(self, start_index: int) -> dict:
         stretch = cut_stretch(self.plan, self.options, start_index, self.uplink.horizon_m,
@@ -140,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replans", type=int, default=50, help="stretch replans per vehicle")
     parser.add_argument("--today", type=int, default=10, help="whole-plan replans per vehicle, beside them")
     parser.add_argument("--loss", type=float, default=0.2, help="loss each way")
-    parser.add_argument("--profiles", nargs="+", choices=tuple(VEHICLE_FLAVOURS), default=list(VEHICLE_FLAVOURS))
+    parser.add_argument("--profiles", nargs="+", choices=(*VEHICLE_FLAVOURS, MAVSDK_SERVER),
+                        default=[*VEHICLE_FLAVOURS, MAVSDK_SERVER])
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)
     plan = default_plan()

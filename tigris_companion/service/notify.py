@@ -3,7 +3,8 @@
 `Notifier.from_environment()` reads NOTIFY_SOCKET (a path, or an abstract name starting with
 '@'), WATCHDOG_USEC and WATCHDOG_PID. Outside systemd (no NOTIFY_SOCKET) every call does
 nothing. Send `ready()` once the vehicle is known, `watchdog()` from the main loop while it
-is healthy (at least every `watchdog_interval_s`, half of systemd's WatchdogSec), `stopping()`
+is healthy (every `watchdog_interval_s`, a quarter of systemd's WatchdogSec, so that the gap between
+two stays under half of it even when a ping is due just after a pass), `stopping()`
 on SIGTERM and `status("...")` for `systemctl status`. Simplest: call `alive(now_s)` from
 every healthy pass of the main loop; before READY it extends systemd's start timeout
 (EXTEND_TIMEOUT_USEC, so a hang while waiting for the vehicle is still caught), after it pings
@@ -47,8 +48,10 @@ class Notifier:
 
     @property
     def watchdog_interval_s(self) -> float | None:
-        """How often to send WATCHDOG=1 [s]: half the watchdog timeout, None if no watchdog."""
-        return None if self.watchdog_usec is None else self.watchdog_usec / 2e6
+        """How often to send WATCHDOG=1 [s]: a quarter of the watchdog timeout, None if no watchdog.
+
+        systemd recommends half (sd_watchdog_enabled(3)); a quarter keeps every gap under half."""
+        return None if self.watchdog_usec is None else self.watchdog_usec / 4e6
 
     def notify(self, *assignments: str) -> bool:
         """Send 'KEY=VALUE' lines in one datagram; True if sent (False outside systemd or on error)."""

@@ -233,6 +233,8 @@ class FakeVehicle:
             self._requests_for_expected = 0
             self._request(now)
         elif name == "MISSION_WRITE_PARTIAL_LIST" and self.flavour.partial_write:
+            if self.faults.deny_upload:  # read_only(): DENIED, as for MISSION_COUNT
+                return self._ack(mavlink.MAV_MISSION_DENIED, peer)
             if self.receiving:
                 return self._ack(mavlink.MAV_MISSION_DENIED, peer)
             count = len(self.mission)
