@@ -359,7 +359,8 @@ class MissionReader:
 
     For a vehicle that answers any seq outside a download (``Dialect.reads_any_item``): the
     check of a partial write reads back only what it wrote. Up to ``window`` requests are out
-    at once; each is asked again after ``timeouts.item_s``, ``timeouts.retries`` times.
+    at once; each is asked again after ``timeouts.item_s``, up to ``timeouts.retries`` times in a
+    row without any item arriving (the vehicle alive, as the downloader counts).
     ``items`` holds the result in the order of ``seqs``.
     """
 
@@ -407,6 +408,7 @@ class MissionReader:
             seq = int(message["seq"])
             del self._asked[seq]
             self.got[seq] = MissionItem.from_message(message)
+            self._asked = {s: (t, self.timeouts.retries) for s, (t, _) in self._asked.items()}
             if len(self.got) == len(self.seqs):
                 self.done, self.next_deadline_s = True, float("inf")
                 return []
