@@ -120,14 +120,17 @@ def test_a_plan_costs_its_planning_time_of_simulated_flight(quiet_flight):
 
 def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
     """tigris-once: one TIGRIS plan at take-off over the whole budget, flown to its end (its
-    settings built as objects, with replanning.replan false)."""
+    settings built as objects, with replanning.replan false), stretch after stretch: the vehicle
+    holds `uplink.horizon_m` of it at a time, and the next stretch is written as it is flown."""
     _no_settings_yaml(monkeypatch)
-    result = fly(short, FlightOptions(planner="tigris-once", seed=4))
+    longer = short.model_copy(update={"vehicle": short.vehicle.model_copy(update={"budget_m": 2.5 * BUDGET_M})})
+    result = fly(longer, FlightOptions(planner="tigris-once", seed=4))
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
     assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
+    assert s["extensions"] >= 1 and s["upload_failures"] == 0
     assert result.iterations == (lockstep_limit(DEFAULT_PLANNING_LIMIT, lockstep.DEFAULT_ITERATIONS_PER_S).iterations,)
-    assert result.flown_m > 0.8 * BUDGET_M
+    assert result.flown_m > 0.8 * 2.5 * BUDGET_M  # beyond the first stretch's 2 km
 
 
 def test_a_flight_crosses_process_boundaries(short, quiet_flight):
