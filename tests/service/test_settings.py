@@ -171,20 +171,14 @@ def test_settings_that_cannot_be_honoured_stop_serve_with_exit_2_before_anything
     assert code == 2 and "cannot listen on 192.0.2.1:14600: Cannot assign requested address" in capsys.readouterr().err
 
 
-def test_the_uplink_regions_must_fit_the_autopilots_mission_size():
-    """Home and two regions of `uplink.region_items` slots are the mission on ArduPilot: they must fit
-    `limits.max_items`; and the next stretch is written before the horizon is flown."""
-    text = """\
+def test_the_next_stretch_is_written_before_the_horizon_is_flown():
+    found = problems("""\
         link:
           url: udpin:0.0.0.0:14550
         mission_file: m.yaml
         data_dir: runs
         uplink:
-          region_items: 60
-        limits:
-          max_items: 100
-        """
-    found = problems(text)
-    assert found["uplink.region_items"][0] == 6 and "121 items, above limits.max_items (100)" in found["uplink.region_items"][1]
-    found = problems(text.replace("region_items: 60", "horizon_m: 1000\n          extend_at_m: 1500"))
-    assert "must be below horizon_m" in found["uplink"][1]
+          horizon_m: 1000
+          extend_at_m: 1500
+        """)
+    assert found["uplink"][0] == 6 and "must be below horizon_m" in found["uplink"][1]

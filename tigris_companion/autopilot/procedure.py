@@ -107,14 +107,7 @@ class Stepper:
         s = self.session
         while not self.done:
             machine = self.machine
-            for message in messages:
-                if not s.addressed_to_us(message):
-                    continue  # e.g. the autopilot answering another ground station
-                s.link.send_all(machine.handle(message, s.clock()))
-                if machine.done:
-                    break
-            if not machine.done:
-                s.link.send_all(machine.tick(s.clock()))
+            s.advance(machine, messages)
             if machine.done:
                 self._resume(machine, None)
                 messages = []  # the next machine starts on the next pass's messages

@@ -118,18 +118,20 @@ class VehicleSession:
             now = self.clock()
             if deadline_s is not None and now > deadline_s:
                 raise LinkError(self.link.url, "operation deadline passed")
-            wait = min(0.02, max(0.0, machine.next_deadline_s - now))
-            for m in self.pump(wait):
-                if not self.addressed_to_us(m):
-                    continue  # e.g. the autopilot answering another ground station
-                self.link.send_all(machine.handle(m, self.clock()))
-                if machine.done:
-                    break
-            if not machine.done:
-                self.link.send_all(machine.tick(self.clock()))
+            self.advance(machine, self.pump(min(0.02, max(0.0, machine.next_deadline_s - now))))
             if self.link_lost() and not machine.done:
                 raise LinkError(self.link.url, f"vehicle silent for more than {self.link_timeout_s:g} s")
         return machine
+
+    def advance(self, machine, messages: list[Message]) -> None:
+        """Feed `messages` addressed to us to `machine` until it is done, then let it resend or time out."""
+        for m in messages:
+            if not self.addressed_to_us(m):
+                continue  # e.g. the autopilot answering another ground station
+            self.link.send_all(machine.handle(m, self.clock()))
+            if machine.done:
+                return
+        self.link.send_all(machine.tick(self.clock()))
 
     def transaction(self, command: int, params=(), *, confirm=None, require_ack=False,
                     timeouts=CommandTimeouts()) -> CommandTransaction:

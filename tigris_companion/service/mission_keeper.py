@@ -166,7 +166,9 @@ class MissionKeeper:
         d = self.watch.dialect
         if d is None or not (d.store_incrementally and d.partial_write):
             return None
-        return Slots(base=1 if d.home_at_seq0 else 0, region_items=self.settings.uplink.region_items)
+        base = 1 if d.home_at_seq0 else 0  # two regions and home within the autopilot's mission size
+        return Slots(base=base, region_items=min(self.settings.uplink.region_items,
+                                                 (self.settings.limits.max_items - base) // 2))
 
     def _options(self, session: VehicleSession) -> MissionOptions:
         st, d = session.state, self.watch.dialect
@@ -199,7 +201,7 @@ class MissionKeeper:
     def _begin_write(self, session: VehicleSession, kind: str, tracked: Tracked, plan: PlanFile,
                      options: MissionOptions, start_index: int) -> Outcome | None:
         uplink, d, slots = self.settings.uplink, self.watch.dialect, self._slots()
-        max_items = uplink.region_items if slots is not None else self.settings.limits.max_items - 1
+        max_items = slots.region_items if slots is not None else self.settings.limits.max_items - 1
         stretch = cut_stretch(plan, options, start_index, uplink.horizon_m, max_items)
         a = self.active
         partial = slots is not None and a is not None and a.region is not None

@@ -196,10 +196,6 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[InputProblem]
     except UrlError as err:
         problems.append(InputProblem("observations.url", str(err)))
     problems += _access_problems(s)
-    slots = 1 + 2 * s.uplink.region_items
-    if slots > s.limits.max_items:
-        problems.append(InputProblem("uplink.region_items", f"two regions of {s.uplink.region_items} and home are "
-                                     f"{slots} items, above limits.max_items ({s.limits.max_items})"))
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(InputProblem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
