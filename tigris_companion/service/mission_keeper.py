@@ -225,9 +225,9 @@ class MissionKeeper:
         write = _Write(tracked, plan, options, stretch, [i.seq for i in sent])
         self._pending = write
 
-        def choose(index: dict[int, int]) -> int:  # the first waypoint still ahead of the aircraft
-            here = write.tracked.progress.index
-            return next((seq for seq, k in sorted(index.items()) if k > here), max(index))
+        def choose(index: dict[int, int]) -> int:
+            return first_ahead(index, write.tracked.poses_enu, self.telemetry.history.latest(),
+                               write.tracked.progress.index)
 
         def procedure() -> Procedure:
             return write_stretch(session, stretch, model=d, slots=slots, known=a.known if partial else None,
@@ -434,6 +434,21 @@ def _command(session: VehicleSession, mode, timeouts) -> Procedure[None]:
     txn = yield session.transaction(MavCmd.DO_SET_MODE, mode.params, timeouts=timeouts)
     if txn.error is not None:
         raise txn.error
+
+
+def first_ahead(index: dict[int, int], poses_enu: np.ndarray, pose, progress_index: int) -> int:
+    """The seq of the first waypoint the aircraft has not passed, by ArduPlane's rule for reaching one
+    (Plane::verify_nav_wp: past the line through it square to the leg), among those not behind its
+    progress along the path; the last waypoint if it passed them all. `index`: seq -> path index."""
+    for seq, k in sorted(index.items()):
+        if k < progress_index - 1:
+            continue
+        if pose is None:
+            return seq
+        e, n, _, yaw = poses_enu[k]
+        if (e - pose.east_m) * np.cos(yaw) + (n - pose.north_m) * np.sin(yaw) > 0.0:
+            return seq
+    return max(index)
 
 
 def _transit_items(items: list, limits: SafetyLimits) -> int:
