@@ -154,6 +154,8 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
 
     class Planner:
         remaining_budget_m = property(lambda self: pick((100.0, 0.0)))
+        final_leg = property(lambda self: pick(both))
+        replanning = property(lambda self: pick(both))
 
         def warm(self):
             return pick(both)

@@ -17,6 +17,7 @@ import numpy as np
 
 from tigris_companion.config import Mission
 from tigris_companion.planning.plan import Plan, plan_json
+from tigris_companion.planning.planners import replans
 from tigris_companion.service.belief_keeper import BeliefKeeper
 from tigris_companion.service.journal import Journal
 from tigris_companion.service.mission_keeper import ActiveMission, MissionKeeper
@@ -95,6 +96,11 @@ class Replanner:
         self.mark = PlanMark(None, beliefs.prior_entropy_bits, 0)
         self.final_leg = False  # the budget left is the current mission's: no more replans
         self.plans: list[np.ndarray] = []  # every plan's dense path, for the report
+
+    @property
+    def replanning(self) -> bool:
+        """Whether this flight replans: `replanning.replan` and a planner that does (planners.replans)."""
+        return self.settings.replanning.replan and replans(self.settings.replanning.planner)
 
     @property
     def remaining_budget_m(self) -> float:

@@ -238,9 +238,12 @@ class Supervisor:
         if self.planner.remaining_budget_m <= 0:
             self._apply(Outcome(Event.BUDGET_SPENT, "budget spent"))
             return
-        if active.flown and active.progress.length_m > 0:
-            self._apply(Outcome(Event.MISSION_FLOWN, "mission flown"))
-            return
+        if active.flown and active.progress.length_m > 0:  # the budget left is the search's, not the plan's
+            if self.planner.final_leg:
+                self._apply(Outcome(Event.MISSION_FLOWN, "mission flown"))
+            elif self.planner.replanning:
+                self._start_plan("mission flown, budget left")
+            return  # (a pattern flown once: its final loiter until the budget is spent)
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
         if self.keeper.extension_due(self.session):  # the plan's next stretch, no change of state
