@@ -176,8 +176,8 @@ class MissionUploader:
                 return []
             self.requests_seen += 1
             # the vehicle is alive and in the transfer; after the last item it only re-requests that
-            # one if it was lost, so one silent period more means its ACK was: settle by a read-back
-            self._retries_left = self.timeouts.retries if seq < self.last_seq else min(self.timeouts.retries, 1)
+            # one if it was lost, so two silent periods more mean its ACK was: settle by a read-back
+            self._retries_left = self.timeouts.retries if seq < self.last_seq else min(self.timeouts.retries, 2)
             if seq > self.highest_requested:
                 self.highest_requested = seq
                 self._progress_s = now_s
@@ -234,7 +234,7 @@ class MissionUploader:
                 return self._fail(stage, f"timeout: no MISSION_REQUEST after MISSION_COUNT "
                                          f"({self.timeouts.retries} resends)")
             what = "the vehicle stopped requesting items" if stage == "items" else "no MISSION_ACK after the last item"
-            patience = self.timeouts.retries if stage == "items" else min(self.timeouts.retries, 1)
+            patience = self.timeouts.retries if stage == "items" else min(self.timeouts.retries, 2)
             silent_s = (patience + 1) * self.request_wait_s
             return self._fail(stage, f"timeout: {what} (no request for {silent_s:.2f} s, "
                                      f"{self.dialect.name} re-requests every {self.dialect.rerequest_s:g} s)", seq=seq)
@@ -413,7 +413,9 @@ class MissionReader:
                 self.done, self.next_deadline_s = True, float("inf")
                 return []
             return self._ask(now_s)
-        if message.name == "MISSION_ACK" and int(message["type"]) != MavMissionResult.ACCEPTED and self._asked:
+        if message.name == "MISSION_ACK" and int(message["type"]) not in (MavMissionResult.ACCEPTED,
+                                                                           MavMissionResult.DENIED) and self._asked:
+            # (DENIED: an upload is still being received, handle_mission_request_int: asked again on the timer)
             self.error = MissionTransferError("read", "the vehicle refused to send an item", seq=min(self._asked),
                                               result=_result_name(int(message["type"])))
             self.done, self.next_deadline_s = True, float("inf")

@@ -12,8 +12,9 @@ the vehicle holding the verified mission with the right item current:
 - ``stretch`` (this release): the next ``uplink.horizon_m`` of the plan, as the service writes it
   (autopilot/stretch_upload.py: ArduPilot's other region by a partial write and item reads,
   PX4 and MAVSDK a whole stretch), the settings' default timeouts;
-- ``whole plan`` (the release before): the plan from that pose to its end, uploaded whole,
-  downloaded and compared, then set current (``upload_mission``), the same timeouts.
+- ``whole plan`` (the release before): the plan from that pose to its end, with the release
+  before's method on the same wire: chords within 5 m, uploaded whole answering requests only (no
+  sends ahead), downloaded and compared, then set current (``upload_mission``), the same timeouts.
 
 The two kinds alternate, so that both see the same load. Prints one Markdown table.
 """
@@ -111,7 +112,8 @@ class Bench:
         try:
             report = run(self.session, procedure, deadline_s=self.session.clock() + TIMEOUT_S)
         except (MissionTransferError, CommandError, LinkError) as err:
-            self.known = None if self.slots is None else self.known
+            if getattr(err, "result", None) == "MAV_MISSION_ERROR" and getattr(err, "stage", None) == "count":
+                self.known = None  # the slots are not the vehicle's: a whole stretch next, as the service does
             return {"ok": False, "s": time.perf_counter() - t0, "error": str(err).splitlines()[0][:80]}
         took = time.perf_counter() - t0
         if self.slots is not None:
@@ -120,12 +122,13 @@ class Bench:
 
     def whole(self, start_index: int) -> dict:
         rest = dataclasses.replace(self.plan, poses_enu=self.plan.poses_enu[start_index:])
-        items = plan_to_items(rest, self.options)
+        before = dataclasses.replace(self.model, takes_next_unasked=False, reads_any_item=False)
+        items = plan_to_items(rest, dataclasses.replace(self.options, max_deviation_m=5.0))
         config = UploadConfig(timeouts=self.timeouts, command_timeouts=self.command_timeouts,
                               set_current=self.model.first_new_item, timeout_s=TIMEOUT_S)
         t0 = time.perf_counter()
         try:
-            report = upload_mission(self.session, items, kind=self.model, config=config)
+            report = upload_mission(self.session, items, kind=before, config=config)
         except (MissionTransferError, CommandError, LinkError) as err:
             return {"ok": False, "s": time.perf_counter() - t0, "error": str(err).splitlines()[0][:80]}
         self.known = None  # the slots are gone: the next stretch is a whole one again
