@@ -111,3 +111,19 @@ def test_px4_switches_to_the_marked_current_item_with_the_new_mission():
         up = MissionUploader(items, target_system=1, target_component=1, dialect=PX4)
         run_pair(up, vehicle)
         assert up.succeeded and vehicle.current_seq == expected
+
+
+def test_a_partial_write_waits_out_an_earlier_transfer_the_vehicle_still_receives():
+    """Newer ArduPilot answers a partial write DENIED while it still receives another transfer
+    (handle_mission_write_partial_list: `if (receiving)`), until upload_timeout_ms ends it: the
+    uploader resends on its timer instead of giving up."""
+    vehicle = _holding(ReceiverOptions.ardupilot(), 30)
+    vehicle.handle(_stamp(msg("MISSION_WRITE_PARTIAL_LIST", start_index=12, end_index=13, mission_type=0), GCS), 0.0)
+    assert vehicle.receiving  # a write this GCS left unfinished
+    new = [replace(i, z=300.0) for i in _items(3)]
+    up = MissionUploader(new, target_system=1, target_component=1, dialect=ARDUPILOT, first_seq=20,
+                         timeouts=Timeouts(retries=8))
+    elapsed = run_pair(up, vehicle)
+    assert up.succeeded, up.error
+    assert elapsed > ARDUPILOT.upload_timeout_s  # it waited for the vehicle to give the old one up
+    assert vehicle.mission[20:23] == [ARDUPILOT.read_back(i.with_seq(20 + k)) for k, i in enumerate(new)]

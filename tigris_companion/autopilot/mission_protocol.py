@@ -203,6 +203,10 @@ class MissionUploader:
                 # OPERATION_CANCELLED upload_timeout_ms after its last item): not ours; COUNT is resent
                 return []
             stage = self._stage()
+            if self.partial and stage == "count" and result == MavMissionResult.DENIED:
+                # ArduPilot still receives an earlier, cut transfer (newer handle_mission_write_partial_list:
+                # `if (receiving) ... DENIED`) until its upload_timeout_ms: the request is resent on the timer
+                return []
             seq = None if stage == "count" else self.last_requested
             return self._fail(stage, "the vehicle ended the upload", seq=seq, result=_result_name(result))
         return []

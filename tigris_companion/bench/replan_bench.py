@@ -51,6 +51,7 @@ from tigris_companion.testing.mavsdk_peer import MavsdkMissionServer
 
 TIMEOUT_S = 300.0  # one replan gives up after this long
 MAVSDK_SERVER = "mavsdk-server"  # MAVSDK's own MissionRawServer, from the mavsdk wheel
+RETRY_S = 3.0  # after a failed stretch the next waits this long, as the service's (mission_keeper.EXTEND_RETRY_S)
 
 
 def default_plan() -> PlanFile:
@@ -114,7 +115,9 @@ class Bench:
         except (MissionTransferError, CommandError, LinkError) as err:
             if getattr(err, "result", None) == "MAV_MISSION_ERROR" and getattr(err, "stage", None) == "count":
                 self.known = None  # the slots are not the vehicle's: a whole stretch next, as the service does
-            return {"ok": False, "s": time.perf_counter() - t0, "error": str(err).splitlines()[0][:80]}
+            took = time.perf_counter() - t0
+            time.sleep(RETRY_S)  # the service tries a failed stretch again after this long (EXTEND_RETRY_S)
+            return {"ok": False, "s": took, "error": str(err).splitlines()[0][:120]}
         took = time.perf_counter() - t0
         if self.slots is not None:
             self.known, self.region = report.known, report.region
