@@ -11,12 +11,15 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 import pytest
 
 from tigris_companion.bench.store import BenchStoreError
 from tigris_companion.closed_loop.campaign import CampaignConfig, run_campaign
 from tigris_companion.closed_loop.campaign_trial import TRIAL_FIELDS, prior_mass_seen
+from tigris_companion.closed_loop.lockstep import TargetFunnel
 from tigris_companion.config import DEFAULT_MISSION
 from tigris_companion.errors import ExitCode
 from tigris_companion.planning.limit import PlanningLimit
@@ -43,6 +46,7 @@ class Flown:
     uploads: int
     frames: int
     entropy_reduction_bits: float
+    funnels: tuple = ()
 
 
 def straight_track(mission, length_m: float, step_m: float = 20.0) -> np.ndarray:
@@ -63,8 +67,12 @@ def fake_fly(mission, task) -> Flown:
         if task.seed == 1:
             confs.append(Conf(25.0, 500.0, -1))
     length = 2000.0 + 100.0 * task.seed
+    found = any(c.true_target >= 0 for c in confs)
+    funnel = TargetFunnel(in_view_frames=12 if found or task.seed == 7 else 0, closest_range_m=300.0 if found else
+                          (550.0 if task.seed == 7 else math.inf), first_in_view_flown_m=900.0 if found or task.seed == 7
+                          else math.nan, true_detections=3 if found else 0, max_posterior=0.95 if found else 0.1)
     return Flown(np.array([[float(task.seed), 0.0]]), tuple(confs), straight_track(mission, length), length,
-                 length / 20.0, 3, 4, 100, 12.5)
+                 length / 20.0, 3, 4, 100, 12.5, (funnel,))
 
 
 class Recorder:
@@ -112,6 +120,13 @@ def test_every_planner_flies_the_same_seeds_and_every_output_is_written(tmp_path
     assert (mow9["found"], mow9["first_true_flown_m"]) == ("1", "1500.0")
     assert by[(7, "tigris")]["found"] == "0" and by[(7, "tigris")]["first_true_flown_m"] == ""
     assert (tig8["replans"], tig8["uploads"], tig8["frames"], tig8["flown_m"]) == ("3", "4", "100", "2800.0")
+    assert (tig8["in_view_frames"], tig8["closest_range_m"], tig8["true_detections"], tig8["max_posterior"]) == \
+        ("12", "300.0", "3", "0.9500")
+    tig9 = by[(9, "tigris")]  # never in view: no range, no first distance
+    assert (tig9["in_view_frames"], tig9["closest_range_m"], tig9["first_in_view_flown_m"]) == ("0", "", "")
+    # TIGRIS: in view on seeds 7 and 8 of 7..9, detected and found on 8 only
+    funnel = (tmp_path / "table.md").read_text().split("## The funnel")[1]
+    assert "| TIGRIS | 0.667 | 0.333 | 0.333 | 0.333 | 0.500 |" in funnel
     for name in ("table.md", "found.png", "campaign.json", "mass_seen.csv"):
         assert (tmp_path / name).exists()
     assert (tmp_path / "found.png").read_bytes()[:4] == b"\x89PNG"

@@ -133,6 +133,19 @@ def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
     assert result.flown_m > 0.8 * 2.5 * BUDGET_M  # beyond the first stretch's 2 km
 
 
+def test_a_flights_funnel_follows_its_target_from_view_to_confirmation(quiet_flight):
+    """One funnel per hidden target, from the truth log and the belief as it was: frames in view at least
+    the true detections, a closest range within the sensor cutoff, and a target found only where the belief
+    near it reached the confirmation threshold."""
+    (funnel,) = quiet_flight.funnels
+    assert funnel.in_view_frames >= funnel.true_detections >= 0
+    if funnel.in_view_frames:
+        assert 0 < funnel.closest_range_m <= 600.0 and 0 <= funnel.first_in_view_flown_m <= quiet_flight.flown_m
+    found = any(c.true_target >= 0 for c in quiet_flight.confirmations)
+    assert not found or (funnel.true_detections > 0 and funnel.max_posterior >= 0.9)
+    assert 0.0 < funnel.max_posterior <= 1.0
+
+
 def test_a_flight_crosses_process_boundaries(short, quiet_flight):
     """fly() can run in a worker process: its mission and options pickle, and so does its result."""
     options = FlightOptions(planner="tigris-once", seed=9, sim_limit_s=30.0)

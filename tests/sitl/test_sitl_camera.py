@@ -105,6 +105,26 @@ def test_detection_rate_matches_tpr_by_range(default_mission, grid):
     assert observed[0] / n[0] > observed[-1] / n[-1], "near targets are seen more often"
 
 
+def test_every_target_in_the_footprint_is_in_view_detected_or_not(default_mission, grid):
+    """The funnel's truth: a frame lists each target inside the footprint within the cutoff, whether the
+    detector saw it or not, with its slant range; the same random draws as `capture` (a flight is unchanged)."""
+    sim0 = _exact(default_mission, grid, _no_targets())
+    ground = math.sqrt(400.0**2 - LEVEL_NORTH.up_m**2)
+    east = np.array([LEVEL_NORTH.east_m, LEVEL_NORTH.east_m, LEVEL_NORTH.east_m + 5000.0])
+    north = np.array([LEVEL_NORTH.north_m + ground, LEVEL_NORTH.north_m - 300.0, LEVEL_NORTH.north_m])
+    sim = _exact(default_mission, grid, Targets(east, north, grid.geometry.cell_index(east, north)))
+    assert sim0.sensor.tpr(400.0) < 1.0
+    missed = 0
+    for seed in range(40):
+        dets, in_view = sim.capture_and_view(LEVEL_NORTH, np.random.default_rng(seed))
+        assert [k for k, _ in in_view] == [0]  # ahead: in view; behind and far: not
+        assert in_view[0][1] == pytest.approx(400.0, rel=1e-6)
+        missed += not any(d.target == 0 for d in dets)
+        same = sim.capture(LEVEL_NORTH, np.random.default_rng(seed))
+        assert [(d.u, d.v, d.target) for d in same] == [(d.u, d.v, d.target) for d in dets]
+    assert 0 < missed < 40  # in view whether the detector saw it or not
+
+
 def test_paper_false_detections_follow_one_minus_tpr_per_cell(default_mission, grid):
     """`false_positive: paper`: each empty cell in view yields one with probability 1 - TPR."""
     sim = _exact(_with_false_positives(default_mission, "paper"), grid, _no_targets())

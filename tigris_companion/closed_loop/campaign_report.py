@@ -15,10 +15,12 @@ import numpy as np
 from tigris_companion.bench.report import complete_rows
 from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, paired_difference, wilson_interval
 from tigris_companion.closed_loop.campaign_store import load_mass_seen, load_trials
+from tigris_companion.service.settings import ObservationSettings
 from tigris_companion.planning.planners import ONCE
 
 NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey"}
 REFERENCE = "tigris"  # the planner every other is tested against
+CONFIRM_P = ObservationSettings().confirm_threshold  # the lock-step flights' confirmation threshold
 
 
 def _name(arm: str) -> str:
@@ -63,6 +65,7 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
                    f"{np.mean(_column(rows, p, 'false_confirmations')):.3f} | {np.mean(_column(rows, p, 'prior_mass_seen')):.3f} | "
                    f"{np.mean(_column(rows, p, 'entropy_reduction_bits')):.1f} | {np.mean(_column(rows, p, 'replans')):.1f} | "
                    f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} |")
+    out += _funnel(rows, planners)
     if REFERENCE in planners and len(planners) > 1:
         ref = _name(REFERENCE)
         out += ["", f"## Paired: {ref} against each baseline (exact McNemar test on the discordant trials)", "",
@@ -78,6 +81,29 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
                        f"{_fmt_p(m.p_two_sided)} | {_fmt_p(m.p_a_better)} |")
         out += _paired_figures(rows, planners)
     return "\n".join(out) + "\n"
+
+
+def _funnel(rows: list[dict], planners: list[str]) -> list[str]:
+    """Where each trial's target was lost: in view -> detected -> its belief at the confirmation threshold -> found."""
+    out = ["", "## The funnel: where the targets were lost", "",
+           "Shares of the trials. In view: a target in the camera's footprint within the sensor cutoff at "
+           "least once (the SITL's truth). Detected: at least one true detection. Confirmable: a cell within "
+           "100 m of it reached the confirmation threshold. Found: confirmed within the budget.", "",
+           "| planner | in view | detected | confirmable | found | found / in view | median frames in view "
+           "| median closest range [m] | median true detections | median highest belief near it |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for p in planners:
+        frames, found = _column(rows, p, "in_view_frames"), _column(rows, p, "found")
+        if not len(frames):
+            continue
+        seen = frames > 0
+        detections, belief = _column(rows, p, "true_detections"), _column(rows, p, "max_posterior")
+        share = lambda mask: f"{np.mean(mask):.3f}"  # noqa: E731
+        out.append(f"| {_name(p)} | {share(seen)} | {share(detections > 0)} | {share(belief >= CONFIRM_P)} "
+                   f"| {share(found > 0)} | {found[seen].sum() / max(seen.sum(), 1):.3f} "
+                   f"| {_median(frames[seen])} | {_median(_column(rows, p, 'closest_range_m'))} "
+                   f"| {_median(detections[seen])} | {_median(belief[seen], '{:.3f}')} |")
+    return out
 
 
 PAIRED_FIGURES = (("prior_mass_seen", "prior mass seen", "{:+.4f}"), ("entropy_reduction_bits", "entropy reduction [bit]", "{:+.1f}"))
@@ -125,12 +151,14 @@ def found_png(path: Path, rows: list[dict], mass: list[dict], planners: list[str
         ax.plot(at, found_by(_column(rows, p, "first_true_flown_m"), at), color=colour, lw=2 if p == REFERENCE else 1.5,
                 label=_name(p))
         ax.plot(at, mean_curve(curves[p], at), color=colour, ls="--", lw=1)
+        ax.plot(at, found_by(_column(rows, p, "first_in_view_flown_m"), at), color=colour, ls=":", lw=1)
     ax.set_xlabel("distance flown [m]")
     ax.set_ylabel("P(found) / prior mass seen")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(f"{title}: P(found) against distance flown\n{len(seeds)} paired trials; dashed: prior mass seen, the ceiling of P(found)", fontsize=9)
+    ax.set_title(f"{title}: P(found) against distance flown\n{len(seeds)} paired trials; dashed: prior mass seen, "
+                 f"the ceiling of P(found); dotted: P(in view)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -27,8 +27,10 @@ MASS_STEP_M = 100.0  # spacing of the prior-mass-seen curve along the flown trac
 TRIAL_FIELDS = (
     "seed", "planner", "targets", "true_confirmed", "false_confirmations", "found", "first_true_flown_m",
     "first_true_t_s", "confirmations", "entropy_reduction_bits", "replans", "uploads", "frames", "flown_m", "sim_s",
-    "prior_mass_seen", "wall_s", "cpu_s",
+    "prior_mass_seen", "in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections",
+    "max_posterior", "wall_s", "cpu_s",
 )
+FUNNEL_FIELDS = ("in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections", "max_posterior")
 MASS_FIELDS = ("seed", "planner", "flown_m", "prior_mass_seen")
 
 
@@ -139,10 +141,25 @@ def run_flight(task: FlightTask, fly: Callable = lockstep_fly) -> FlightOutcome:
         "flown_m": f"{result.flown_m:.1f}",
         "sim_s": f"{result.sim_s:.1f}",
         "prior_mass_seen": f"{mass[-1]:.6f}",
+        **funnel_fields(result.funnels),
         "wall_s": f"{wall_s:.2f}",
         "cpu_s": f"{cpu_s:.2f}",
     }
     return FlightOutcome(row, tuple((float(a), float(m)) for a, m in zip(at_m, mass)))
+
+
+def funnel_fields(funnels) -> dict:
+    """The trial's funnel over its hidden targets: frames with one in view, the closest range, the distance
+    flown when one was first in view, true detections, the highest belief near one ('' where none was)."""
+    if not funnels:
+        return {k: "" for k in FUNNEL_FIELDS}
+    first = min(f.first_in_view_flown_m for f in funnels)
+    closest = min(f.closest_range_m for f in funnels)
+    return {"in_view_frames": sum(f.in_view_frames for f in funnels),
+            "closest_range_m": f"{closest:.1f}" if np.isfinite(closest) else "",
+            "first_in_view_flown_m": f"{first:.1f}" if np.isfinite(first) else "",
+            "true_detections": sum(f.true_detections for f in funnels),
+            "max_posterior": f"{max(f.max_posterior for f in funnels):.4f}"}
 
 
 def warm_flight(task: FlightTask) -> None:

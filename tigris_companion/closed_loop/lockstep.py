@@ -39,13 +39,13 @@ from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.planners import parse_arm
 from tigris_companion.service.confirmed import ConfirmedTarget
-from tigris_companion.service.flight_summary import nearest_targets, read_truth, summarize
+from tigris_companion.service.flight_summary import TRUE_DETECTION_RADIUS_M, nearest_targets, read_truth, summarize
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
-__all__ = ["FlightOptions", "FlightProgress", "Confirmation", "FlightResult", "FlightError", "fly"]
+__all__ = ["FlightOptions", "FlightProgress", "Confirmation", "TargetFunnel", "FlightResult", "FlightError", "fly"]
 
 STALL_PASSES = 200_000  # service loop passes in a row without simulated time moving: a bug, not a flight
 SIM_LIMIT_SLACK_S = 900.0  # the hard limit: twice the budget's flying time plus this [s of simulated time]
@@ -116,6 +116,30 @@ class Confirmation:
 
 
 @dataclass(frozen=True)
+class TargetFunnel:
+    """Where one hidden target stood on the way to being found: in view, detected, its cell's belief."""
+
+    in_view_frames: int  # frames with it in the footprint within the sensor cutoff
+    closest_range_m: float  # the closest slant range of those frames [m] (inf: never in view)
+    first_in_view_flown_m: float  # distance flown of the budget when it was first in view [m] (nan: never)
+    true_detections: int  # frames that detected it
+    max_posterior: float  # the highest belief of a cell within TRUE_DETECTION_RADIUS_M of it
+
+
+def target_funnels(frames: list[dict], n_targets: int, flown_at: Callable[[float], float],
+                   max_posterior: np.ndarray) -> tuple[TargetFunnel, ...]:
+    """Each target's funnel from the truth log's frames (`in_view`, `truth`), the flown distance at a
+    simulated time `flown_at(t_s)`, and the highest belief of each target's cell."""
+    out = []
+    for k in range(n_targets):
+        seen = [(f["t_s"], v["range_m"]) for f in frames for v in f.get("in_view", []) if v["target"] == k]
+        detected = sum(1 for f in frames for t in f.get("truth", []) if t["target"] == k)
+        out.append(TargetFunnel(len(seen), min((r for _, r in seen), default=math.inf),
+                                flown_at(seen[0][0]) if seen else math.nan, detected, float(max_posterior[k])))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class FlightResult:
     summary: dict  # what demo writes to summary.json (no wall-clock fields)
     targets_en_m: np.ndarray  # (K, 2) the hidden targets
@@ -136,6 +160,7 @@ class FlightResult:
     run_dir: Path | None = None  # the service's run folder (None once a temporary one is removed)
     last_mission_plan: Path | None = None  # the last uploaded mission as a QGC .plan (in run_dir)
     confirmed: tuple[ConfirmedTarget, ...] = ()  # the final belief's cells at or above confirm_threshold
+    funnels: tuple[TargetFunnel, ...] = ()  # per hidden target
 
 
 def fly(mission: Mission, options: FlightOptions,
@@ -172,6 +197,13 @@ class _Lockstep:
         self.budget_m = mission.vehicle.budget_m
         self.hard_limit_s = 2 * self.budget_m / mission.vehicle.airspeed_m_s + SIM_LIMIT_SLACK_S
         self.confirmations: list[Confirmation] = []
+        # the cells near each target (within the truth rule's radius: a detection lands where the
+        # geolocation puts it, and the confirmation merges what lies that close), for its highest belief
+        grid, t = sitl.grid, sitl.targets
+        self.near_cells = [np.flatnonzero(grid.inside & (np.hypot(grid.centres_east_m - e, grid.centres_north_m - n)
+                                                         <= TRUE_DETECTION_RADIUS_M)) for e, n in zip(t.east_m, t.north_m)]
+        self.max_posterior = np.zeros(len(self.near_cells))  # the highest belief near each target
+        self.flown_track: list[tuple[float, float]] = []  # (simulated time [s], distance flown [m]) once a second
         self.stall_passes = 0
         self._last_s = -math.inf
         self._shown = -math.inf
@@ -201,6 +233,11 @@ class _Lockstep:
         limit = self.options.sim_limit_s
         if limit is not None and now > limit and sup.state is State.SEARCHING:
             sup.finish("simulated time limit")
+        for k, cells in enumerate(self.near_cells):
+            if len(cells):
+                self.max_posterior[k] = max(self.max_posterior[k], float(sup.belief.prob[cells].max()))
+        if not self.flown_track or now >= self.flown_track[-1][0] + 1.0:
+            self.flown_track.append((now, sup.odometer.flown_m))
         if len(sup.confirmed) > len(self.confirmations):
             for target in list(sup.confirmed.values())[len(self.confirmations):]:
                 self.confirmations.append(self._confirmation(target, now, sup.odometer.flown_m))
@@ -209,6 +246,13 @@ class _Lockstep:
             c = sup.counters
             on_progress(FlightProgress(sup.state.value, now, sup.odometer.flown_m, self.budget_m, c.plans,
                                        c.detections))
+
+    def flown_at(self, t_s: float) -> float:
+        """Distance flown [m] of the budget at simulated time `t_s` (from the once-a-second samples)."""
+        if not self.flown_track:
+            return 0.0
+        t, flown = np.array(self.flown_track).T
+        return float(np.interp(t_s, t, flown))
 
     def _confirmation(self, target: ConfirmedTarget, t_s: float, flown_m: float) -> Confirmation:
         t = self.sitl.targets
@@ -272,4 +316,5 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
         detections_en_m=np.array(sup.detections_en_m, dtype=float).reshape(-1, 2),
         iterations=tuple(summary["plan_iterations"]), run_dir=sup.store.run_dir if keep else None,
         last_mission_plan=sup.last_mission_plan if keep else None,
-        confirmed=tuple(sup.beliefs.confirmed_targets()))
+        confirmed=tuple(sup.beliefs.confirmed_targets()),
+        funnels=target_funnels(frames, len(targets), lock.flown_at, lock.max_posterior))

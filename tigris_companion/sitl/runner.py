@@ -197,7 +197,7 @@ class SitlSession:
         return CameraPose(n.east_m, n.north_m, t.alt_agl_m, t.roll_rad, t.pitch_rad, t.heading_rad)
 
     def _capture(self) -> None:
-        detections = self.camera.capture(self.camera_pose(), self.rng)
+        detections, in_view = self.camera.capture_and_view(self.camera_pose(), self.rng)
         frame_id = self.frames_sent
         self.frames_sent += 1
         frame = frame_json(frame_id, self.endpoint.vehicle_unix_s(), detections)
@@ -210,7 +210,8 @@ class SitlSession:
                 pass  # nobody listening yet: UDP drops it, as a real camera feed would
         if self._log is not None:
             record = dict(frame["frame"], type="frame", t_s=round(self.aircraft.time_s, 3),
-                          truth=[{"target": d.target, "range_m": round(d.range_m, 1)} for d in detections])
+                          truth=[{"target": d.target, "range_m": round(d.range_m, 1)} for d in detections],
+                          in_view=[{"target": k, "range_m": round(r, 1)} for k, r in in_view])
             self._write(record)
 
     def step(self) -> None:

@@ -138,19 +138,27 @@ class CameraSim:
 
     def capture(self, telemetry_pose: CameraPose, rng: np.random.Generator) -> list[SimulatedDetection]:
         """One frame's detections (true and false), in no particular order, from the pose the telemetry reports."""
+        return self.capture_and_view(telemetry_pose, rng)[0]
+
+    def capture_and_view(self, telemetry_pose: CameraPose, rng: np.random.Generator
+                         ) -> tuple[list[SimulatedDetection], list[tuple[int, float]]]:
+        """`capture`'s detections, and the targets in the frame's footprint within the sensor cutoff,
+        detected or not: (target index, slant range [m]) each (truth only, never sent)."""
         pose = telemetry_pose.perturbed(rng, self.attitude_error_rad)
         out: list[SimulatedDetection] = []
+        in_view: list[tuple[int, float]] = []
         t = self.targets
         if len(t):
             u, v, r, ok = self.project(pose, t.east_m, t.north_m)
             idx = np.flatnonzero(ok)
+            in_view = [(int(k), float(r[k])) for k in idx]
             hit = rng.random(idx.size) < self.sensor.tpr(r[idx])
             out += [self._detection(rng, u[k], v[k], int(k), r[k]) for k in idx[hit]]
         if self.sensor.false_alarms_per_frame is None:
             out += self._paper_false(pose, rng)
         else:
             out += self._poisson_false(pose, rng, self.sensor.false_alarms_per_frame)
-        return out
+        return out, in_view
 
     def _detection(self, rng: np.random.Generator, u: float, v: float, target: int, range_m: float) -> SimulatedDetection:
         nu, nv = np.clip(np.array([u, v], dtype=float) + rng.normal(0.0, self.uv_noise, 2), -1.0, 1.0) \
