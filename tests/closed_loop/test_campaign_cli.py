@@ -4,6 +4,7 @@ and real lock-step flights at a tiny budget fill trials.csv with paired trials."
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -54,22 +55,30 @@ def test_a_folder_of_another_campaign_is_refused_on_the_command_line(tmp_path, c
 @pytest.mark.slow
 def test_real_lockstep_flights_are_paired_and_recorded(tmp_path, capsys):
     """Two planners, one trial, 40 simulated seconds each, through the real lock-step flight: both
-    flights hide the same target, and the command writes every output with sane figures."""
+    flights hide the same target, and the command writes every output with sane figures. At equal CPU
+    (the default) RIG-tree's iterations are calibrated first, recorded, and reused when the campaign resumes."""
     targets = {}
 
     out = tmp_path / "c"
-    code = main(["campaign", "--trials", "1", "--seed", "3", "--planners", "tigris,lawnmower", "--sim-limit", "40",
-                 "--out", str(out)])
-    assert code == 0 and "2 flight(s) now, 0 already done" in capsys.readouterr().out
+    argv = ["campaign", "--trials", "1", "--seed", "3", "--planners", "tigris,rig-tree", "--sim-limit", "40",
+            "--out", str(out)]
+    code = main(argv)
+    said = capsys.readouterr()
+    assert code == 0 and "2 flight(s) now, 0 already done" in said.out and "calibrated: " in said.err
+    calibration = json.loads((out / "campaign.json").read_text())["calibration"]
+    assert calibration["iterations"]["tigris"] == 50 and calibration["iterations"]["rig-tree"] > 50  # a cheaper iteration
+    assert main(argv) == 0
+    said = capsys.readouterr()
+    assert "0 flight(s) now, 2 already done" in said.out and "calibrat" not in said.err
     with open(out / "trials.csv", newline="") as f:
         rows = {r["planner"]: r for r in csv.DictReader(f)}
-    assert set(rows) == {"tigris", "lawnmower"}
+    assert set(rows) == {"tigris", "rig-tree"}
     for r in rows.values():
         assert r["seed"] == "3" and r["targets"] == "1"
         assert 300.0 < float(r["flown_m"]) < 1200.0  # 40 s at 20 m/s, less the climb-out
         assert float(r["sim_s"]) >= 40.0 and int(r["frames"]) > 0
         assert 0.0 <= float(r["prior_mass_seen"]) < 0.5
-    assert rows["tigris"]["prior_mass_seen"] != rows["lawnmower"]["prior_mass_seen"]  # two different tracks
+    assert rows["tigris"]["prior_mass_seen"] != rows["rig-tree"]["prior_mass_seen"]  # two different tracks
     assert "1 paired trials" in (out / "table.md").read_text() and (out / "found.png").exists()
 
     def recording_fly(mission, task):

@@ -16,10 +16,12 @@ from typing import Callable
 from tigris_companion.bench import execute, iros2022
 from tigris_companion.bench.runner import BenchSummary
 from tigris_companion.closed_loop import campaign_report
+from tigris_companion.closed_loop.calibration import Calibration
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import parse_arm
 from tigris_companion.progress import trial_bar
 
 PROTOCOLS = (iros2022.NAME,)  # --protocol: a mission per seed instead of one mission file
@@ -43,6 +45,7 @@ class CampaignConfig:
     replan_period_s: float = 60.0
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S
     sim_limit_s: float | None = None
+    calibration: Calibration | None = None  # equal CPU (closed_loop/calibration.py); None: equal iterations
 
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.trials)
@@ -53,7 +56,15 @@ class CampaignConfig:
         else:
             text, source = self.mission_text, self.mission_source
         return FlightTask(seed, planner, text, source, self.targets, self.planning_limit, self.replan_period_s,
-                          self.iterations_per_s, self.sim_limit_s)
+                          self.rate(planner), self.sim_limit_s)
+
+    def rate(self, arm: str) -> float:
+        """The arm's planner iterations per simulated second: the calibrated count over the planning time
+        (equal CPU), else `iterations_per_s` for all (equal iterations)."""
+        planner = parse_arm(arm)[0]
+        if self.calibration is None or planner not in self.calibration.iterations:
+            return self.iterations_per_s
+        return self.calibration.iterations[planner] / self.planning_limit.time_s
 
     def tasks(self) -> list[FlightTask]:
         """Seed by seed, so that an interrupted campaign leaves complete pairs."""
@@ -65,6 +76,8 @@ class CampaignConfig:
                 "mission_sha256": sha, "targets": self.targets, "planning_time_s": self.planning_limit.time_s,
                 "planning_iterations": self.planning_limit.iterations,
                 "replan_period_s": self.replan_period_s, "iterations_per_s": self.iterations_per_s,
+                "compute": "equal-iterations" if self.calibration is None else "equal-cpu",
+                "calibration": None if self.calibration is None else self.calibration.to_json(),
                 "sim_limit_s": self.sim_limit_s, "mass_step_m": MASS_STEP_M, "first_seed": self.first_seed,
                 "trials": self.trials, "planners": list(self.planners)}
 

@@ -3,19 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import sys
 from pathlib import Path
 
 from tigris_companion.argtypes import comma_list, non_negative, positive
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
-from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
+from tigris_companion.closed_loop.calibration import Calibration, calibrate
+from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, lockstep_limit
 from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.errors import ExitCode, TigrisError
+from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.planners import ARMS
 from tigris_companion.yaml_validation import read_config_text
 
 HELP = ("fly every planner on the same seeded hidden targets in lock-step (resumable); "
         "write trials.csv, mass_seen.csv, table.md, found.png")
-DEFAULT_PLANNERS = ("tigris", "rig-tree", "lawnmower", "tigris-once")
+DEFAULT_PLANNERS = ("tigris", "survey", "rig-tree")  # the survey: what a search team flies
+COMPUTE = ("equal-cpu", "equal-iterations")
+
+
+class CampaignUsageError(TigrisError):
+    exit_code = ExitCode.USAGE
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -39,6 +50,35 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="the planner's iterations per simulated second, which turns the planning limit into each "
                         f"plan's iterations and simulated cost (default {DEFAULT_ITERATIONS_PER_S:g})")
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end each flight after S simulated seconds")
+    parser.add_argument("--compute", choices=COMPUTE, default="equal-cpu",
+                        help="equal-cpu (default): every tree search's iterations per plan calibrated on this machine "
+                        "so that each costs the CPU of TIGRIS's plan (recorded in campaign.json, reused on resume); "
+                        "equal-iterations: --iterations-per-s for every planner")
+
+
+def _calibration(cfg: CampaignConfig, limit: PlanningLimit, iterations_per_s: float) -> Calibration | None:
+    """The calibration recorded in the output folder (a resumed campaign), else one measured now; None
+    for a folder that holds something else (the campaign's store then says what)."""
+    if limit.time_s is None:
+        raise CampaignUsageError("--compute equal-cpu needs a planning time (each plan's simulated cost); "
+                                 "give --planning-time, or --compute equal-iterations")
+    manifest = cfg.out / "campaign.json"
+    if manifest.exists():
+        try:
+            recorded = json.loads(manifest.read_text())
+        except (OSError, ValueError):
+            return None
+        if not isinstance(recorded, dict) or recorded.get("compute") != "equal-cpu":
+            return None
+        return Calibration.from_json(recorded["calibration"])
+    print("calibrating: each tree search's iterations for the CPU of TIGRIS's plan, on this machine",
+          file=sys.stderr, flush=True)
+    reference = lockstep_limit(limit, iterations_per_s).iterations
+    mission = cfg.task(cfg.first_seed, cfg.planners[0]).mission()
+    found = calibrate(mission, cfg.planners, reference)
+    print("calibrated: " + ", ".join(f"{p} {n} iterations ({found.cpu_s[p]:.2f} s of CPU)"
+                                     for p, n in found.iterations.items()), file=sys.stderr, flush=True)
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,9 +87,12 @@ def run(args: argparse.Namespace) -> int:
         path = args.mission or DEFAULT_MISSION
         load_mission(path)  # a bad mission file is a ConfigError here, not in every worker
         text, source = read_config_text(path), str(path)
+    limit = planning_limit(args, DEFAULT_PLANNING_LIMIT)
     cfg = CampaignConfig(args.planners, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
-                         args.jobs, args.cluster, args.cluster_timeout, args.targets, planning_limit(args, DEFAULT_PLANNING_LIMIT),
+                         args.jobs, args.cluster, args.cluster_timeout, args.targets, limit,
                          args.replan_period, args.iterations_per_s, args.sim_limit)
+    if args.compute == "equal-cpu":
+        cfg = dataclasses.replace(cfg, calibration=_calibration(cfg, limit, args.iterations_per_s))
     summary = run_campaign(cfg)
     print(f"{summary.ran} flight(s) now, {summary.skipped} already done; wrote {cfg.out / 'trials.csv'}, "
           f"{cfg.out / 'mass_seen.csv'}, {summary.table_path}, {summary.plot_path}")
