@@ -42,6 +42,20 @@ def test_default_mission_loads_in_local_metres(default_mission):
     assert m.vehicle.start.yaw_rad == pytest.approx(math.pi / 4)
 
 
+def test_the_second_campaign_mission_is_another_prior_shape_over_one_angler(default_mission):
+    """mission/river-clues.yaml: three clue areas and a river corridor, one expected target, the default
+    mission's camera, sensor and budget (the campaign compares planners on both shapes)."""
+    from tigris_companion.belief.grid import BeliefGrid
+    from tigris_companion.package_data import MISSION_DIR
+
+    river = load_mission(MISSION_DIR / "river-clues.yaml")
+    assert len(river.prior.gaussians) == 3 and len(river.prior.polygons) == 1 and river.prior.expected_targets == 1
+    assert (river.camera, river.sensor, river.vehicle.budget_m) == (default_mission.camera, default_mission.sensor,
+                                                                    default_mission.vehicle.budget_m)
+    grid = BeliefGrid.from_mission(river)
+    assert grid.prob[grid.inside].sum() == pytest.approx(1.0, rel=1e-9)
+
+
 def test_every_problem_is_reported_at_once_with_path_and_line():
     text = _text(vehicle__airspeed_m_s=-3, camera__hfov_deg="wide", grid__colour="red", planner__seed=...)
     problems = _problems(text)
