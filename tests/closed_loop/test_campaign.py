@@ -70,7 +70,8 @@ def fake_fly(mission, task) -> Flown:
     found = any(c.true_target >= 0 for c in confs)
     funnel = TargetFunnel(in_view_frames=12 if found or task.seed == 7 else 0, closest_range_m=300.0 if found else
                           (550.0 if task.seed == 7 else math.inf), first_in_view_flown_m=900.0 if found or task.seed == 7
-                          else math.nan, true_detections=3 if found else 0, max_posterior=0.95 if found else 0.1)
+                          else math.nan, true_detections=3 if found else 0, first_detection_t_s=20.0 if found else math.nan,
+                          max_posterior=0.95 if found else 0.1)
     return Flown(np.array([[float(task.seed), 0.0]]), tuple(confs), straight_track(mission, length), length,
                  length / 20.0, 3, 4, 100, 12.5, (funnel,))
 
@@ -125,8 +126,10 @@ def test_every_planner_flies_the_same_seeds_and_every_output_is_written(tmp_path
     tig9 = by[(9, "tigris")]  # never in view: no range, no first distance
     assert (tig9["in_view_frames"], tig9["closest_range_m"], tig9["first_in_view_flown_m"]) == ("0", "", "")
     # TIGRIS: in view on seeds 7 and 8 of 7..9, detected and found on 8 only
-    funnel = (tmp_path / "table.md").read_text().split("## The funnel")[1]
-    assert "| TIGRIS | 0.667 | 0.333 | 0.333 | 0.333 | 0.500 |" in funnel
+    funnel = (tmp_path / "table.md").read_text().split("## The funnel")[1].split("##")[0]
+    tigris_row = next(line for line in funnel.splitlines() if line.startswith("| TIGRIS |"))
+    assert tigris_row.startswith("| TIGRIS | 0.667 | 0.333 | 0.333 | 0.333 | 0.500 |")
+    assert tigris_row.endswith("| 30 / 30 (n = 1) |")  # found at 50 s, first detected at 20 s
     for name in ("table.md", "found.png", "campaign.json", "mass_seen.csv"):
         assert (tmp_path / name).exists()
     assert (tmp_path / "found.png").read_bytes()[:4] == b"\x89PNG"

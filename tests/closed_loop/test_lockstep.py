@@ -127,7 +127,8 @@ def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
     result = fly(longer, FlightOptions(planner="tigris-once", seed=4))
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
-    assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
+    assert (s["plans"], s["uploads"] - s["passes"], s["replans"], result.replans) == (1, 1, 0, 0)  # (and each
+    # confirming pass over a possible sighting an upload: service/look_again.py)
     assert s["extensions"] >= 1 and s["upload_failures"] == 0
     assert result.iterations == (lockstep_limit(DEFAULT_PLANNING_LIMIT, lockstep.DEFAULT_ITERATIONS_PER_S).iterations,)
     assert result.flown_m > 0.8 * 2.5 * BUDGET_M  # beyond the first stretch's 2 km

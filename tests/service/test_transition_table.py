@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.service import mission_keeper, replanner
+from tigris_companion.service.look_again import Sighting
 from tigris_companion.service.mission_keeper import UPLOAD_EVENTS, MissionKeeper
 from tigris_companion.service.replanner import POLL_EVENTS, START_EVENTS, ReadyPlan, Replanner
 from tigris_companion.service.states import Counters, State
@@ -84,7 +85,9 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
     both = (True, False)
 
     class Active:
-        progress = SimpleNamespace(length_m=1000.0)
+        progress = SimpleNamespace(length_m=1000.0, index=0)
+        poses_enu = np.column_stack([np.arange(0.0, 1000.0, 10.0), np.zeros((100, 2)), np.zeros(100)])
+        plan = "the active plan"
         flown = property(lambda self: pick(both))
 
         def track(self, *args):
@@ -127,6 +130,9 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
 
         def begin_upload(self, *args):  # refused by the safety checks at once, or under way
             return pick((None, self._upload()))
+
+        begin_path = begin_upload
+        busy = property(lambda self: pick(both))
 
         def upload_outcome(self):  # done, or still under way
             return pick((None, self._upload()))
@@ -173,12 +179,25 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
         def retry_later(self):
             return None
 
+    class Look:
+        def due(self, *args):  # a possible sighting waiting for a second look, or none
+            return pick((None, Sighting(900.0, 300.0, 3, 0.0)))
+
+        def mark(self, sighting):
+            return None
+
     sup = Supervisor.__new__(Supervisor)
-    sup.settings = SimpleNamespace(control=Control(), link=SimpleNamespace(url="udp:x"))
+    sup.settings = SimpleNamespace(control=Control(), link=SimpleNamespace(url="udp:x"),
+                                   replanning=SimpleNamespace(upload_time_s=2.0))
+    sup.mission = SimpleNamespace(vehicle=SimpleNamespace(airspeed_m_s=20.0, min_turn_radius_m=100.0),
+                                  planner=SimpleNamespace(sample_spacing_m=10.0))
+    sup.look = Look()
     sup.state, sup.counters, sup.clock = state, Counters(), lambda: 0.0
     sup.stop_requested = lambda: True
-    sup.journal, sup.notifier, sup.beliefs = _Anything(), Notifier(), _Anything()
-    sup.telemetry = SimpleNamespace(odometer=SimpleNamespace(flown_m=500.0), history=_Anything())
+    sup.journal, sup.notifier = _Anything(), Notifier()
+    sup.beliefs = SimpleNamespace(confirmed={}, detections_t_en_m=[], fold=lambda *a: None, snapshot=lambda *a: None)
+    sup.telemetry = SimpleNamespace(odometer=SimpleNamespace(flown_m=500.0), history=SimpleNamespace(
+        latest=lambda: None, newest_unix_s=100.0, set_home_alt_amsl_m=lambda *a: None), rate=SimpleNamespace(rate=1.0))
     sup.ports = SimpleNamespace(session=_Anything(), feed=_Anything())
     keeper = Keeper()
     sup.watch, sup.keeper, sup.planner, sup.jobs = Watch(), keeper, Planner(), _Anything()

@@ -90,8 +90,9 @@ def _funnel(rows: list[dict], planners: list[str]) -> list[str]:
            "least once (the SITL's truth). Detected: at least one true detection. Confirmable: a cell within "
            "100 m of it reached the confirmation threshold. Found: confirmed within the budget.", "",
            "| planner | in view | detected | confirmable | found | found / in view | median frames in view "
-           "| median closest range [m] | median true detections | median highest belief near it |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "| median closest range [m] | median true detections | median highest belief near it "
+           "| first detection to confirmation, median / 90th percentile [s] |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in planners:
         frames, found = _column(rows, p, "in_view_frames"), _column(rows, p, "found")
         if not len(frames):
@@ -102,8 +103,17 @@ def _funnel(rows: list[dict], planners: list[str]) -> list[str]:
         out.append(f"| {_name(p)} | {share(seen)} | {share(detections > 0)} | {share(belief >= CONFIRM_P)} "
                    f"| {share(found > 0)} | {found[seen].sum() / max(seen.sum(), 1):.3f} "
                    f"| {_median(frames[seen])} | {_median(_column(rows, p, 'closest_range_m'))} "
-                   f"| {_median(detections[seen])} | {_median(belief[seen], '{:.3f}')} |")
+                   f"| {_median(detections[seen])} | {_median(belief[seen], '{:.3f}')} | {_to_confirm(rows, p)} |")
     return out
+
+
+def _to_confirm(rows: list[dict], planner: str) -> str:
+    """Median and 90th percentile of the time from a target's first true detection to its confirmation."""
+    waited = _column(rows, planner, "first_true_t_s") - _column(rows, planner, "first_detection_t_s")
+    waited = waited[np.isfinite(waited)]
+    if not len(waited):
+        return "-"
+    return f"{np.median(waited):.0f} / {np.quantile(waited, 0.9):.0f} (n = {len(waited)})"
 
 
 PAIRED_FIGURES = (("prior_mass_seen", "prior mass seen", "{:+.4f}"), ("entropy_reduction_bits", "entropy reduction [bit]", "{:+.1f}"))

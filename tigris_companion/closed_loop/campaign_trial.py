@@ -28,9 +28,10 @@ TRIAL_FIELDS = (
     "seed", "planner", "targets", "true_confirmed", "false_confirmations", "found", "first_true_flown_m",
     "first_true_t_s", "confirmations", "entropy_reduction_bits", "replans", "uploads", "frames", "flown_m", "sim_s",
     "prior_mass_seen", "in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections",
-    "max_posterior", "wall_s", "cpu_s",
+    "first_detection_t_s", "max_posterior", "wall_s", "cpu_s",
 )
-FUNNEL_FIELDS = ("in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections", "max_posterior")
+FUNNEL_FIELDS = ("in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections", "first_detection_t_s",
+                 "max_posterior")
 MASS_FIELDS = ("seed", "planner", "flown_m", "prior_mass_seen")
 
 
@@ -155,10 +156,12 @@ def funnel_fields(funnels) -> dict:
         return {k: "" for k in FUNNEL_FIELDS}
     first = min(f.first_in_view_flown_m for f in funnels)
     closest = min(f.closest_range_m for f in funnels)
+    detected = min(f.first_detection_t_s for f in funnels)
     return {"in_view_frames": sum(f.in_view_frames for f in funnels),
             "closest_range_m": f"{closest:.1f}" if np.isfinite(closest) else "",
             "first_in_view_flown_m": f"{first:.1f}" if np.isfinite(first) else "",
             "true_detections": sum(f.true_detections for f in funnels),
+            "first_detection_t_s": f"{detected:.1f}" if np.isfinite(detected) else "",
             "max_posterior": f"{max(f.max_posterior for f in funnels):.4f}"}
 
 

@@ -123,6 +123,7 @@ class TargetFunnel:
     closest_range_m: float  # the closest slant range of those frames [m] (inf: never in view)
     first_in_view_flown_m: float  # distance flown of the budget when it was first in view [m] (nan: never)
     true_detections: int  # frames that detected it
+    first_detection_t_s: float  # simulated time of the first [s] (nan: never detected)
     max_posterior: float  # the highest belief of a cell within TRUE_DETECTION_RADIUS_M of it
 
 
@@ -133,9 +134,10 @@ def target_funnels(frames: list[dict], n_targets: int, flown_at: Callable[[float
     out = []
     for k in range(n_targets):
         seen = [(f["t_s"], v["range_m"]) for f in frames for v in f.get("in_view", []) if v["target"] == k]
-        detected = sum(1 for f in frames for t in f.get("truth", []) if t["target"] == k)
+        detected = [f["t_s"] for f in frames for t in f.get("truth", []) if t["target"] == k]
         out.append(TargetFunnel(len(seen), min((r for _, r in seen), default=math.inf),
-                                flown_at(seen[0][0]) if seen else math.nan, detected, float(max_posterior[k])))
+                                flown_at(seen[0][0]) if seen else math.nan, len(detected),
+                                detected[0] if detected else math.nan, float(max_posterior[k])))
     return tuple(out)
 
 

@@ -39,6 +39,7 @@ class BeliefKeeper:
         _, self.sensor, self.coverage = Sensing.of(mission, self.belief)
         self.prior_entropy_bits = self.belief.entropy_bits()
         self.detections_en_m: list[tuple[float, float]] = []
+        self.detections_t_en_m: list[tuple[float, float, float]] = []  # (vehicle Unix time [s], east, north)
         self.entropy_track: list[tuple[float, float]] = []  # (vehicle Unix time [s], belief entropy [bit])
         self.confirmed: dict[int, ConfirmedTarget] = {}  # cell -> target, announced once each (one per hiker)
         self.applied_seq = -1  # the last acknowledged observation folded into the belief
@@ -73,6 +74,7 @@ class BeliefKeeper:
                 continue
             records.append(pf.to_json())
             points += [[round(d.east_m, 1), round(d.north_m, 1)] for d in summary.placed]
+            self.detections_t_en_m += [(pf.frame.capture_time_unix_s, d.east_m, d.north_m) for d in summary.placed]
         if not records:
             return
         self.applied_seq = self.journal.store.append_observations(records)[-1]  # acknowledged: on disk

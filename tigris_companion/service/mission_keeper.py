@@ -177,7 +177,11 @@ class MissionKeeper:
 
     def begin_upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome | None:
         """UPLOADING: the first stretch of a new plan, checked and written; None while it is written, else the refusal."""
-        plan = dataclasses.replace(plan_from_dict(doc, source="plan"), poses_enu=path)
+        return self.begin_path(session, plan_from_dict(doc, source="plan"), path)
+
+    def begin_path(self, session: VehicleSession, plan: PlanFile, path: np.ndarray) -> Outcome | None:
+        """`begin_upload` of a dense path flown under `plan`'s geometry (a plan of its own, or a pass inserted)."""
+        plan = dataclasses.replace(plan, poses_enu=path)
         tracked = Tracked(path)
         tracked.track(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
         return self._begin_write(session, "upload", tracked, plan, self._options(session), tracked.progress.index)

@@ -89,6 +89,9 @@ class ObservationSettings(StrictModel):
     replay_window_s: float = Field(default=10.0, gt=0, le=600)  # older than the camera's newest frame by more: replay
     confirm_threshold: float = Field(default=0.9, gt=0.5, lt=1)  # P(target in cell) that confirms a target
     confirm_merge_m: float = Field(default=100.0, ge=0, le=2000)  # confirmed cells this close are one target [m]
+    look_again_detections: int | None = Field(default=3, ge=1, le=100)  # this many in one place, unconfirmed:
+    # a confirming pass (service/look_again.py); null: none
+    look_again_after_s: float = Field(default=10.0, ge=0, le=3600)  # ... once the last of them is this old [s]
 
     def policy(self) -> FeedPolicy:
         """The feed's access policy (reads the key file)."""

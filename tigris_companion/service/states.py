@@ -29,6 +29,7 @@ class Counters:
     plans: int = 0
     uploads: int = 0  # verified uploads of a new plan
     extensions: int = 0  # verified writes of a plan's next stretch
+    passes: int = 0  # confirming passes over a possible sighting (service/look_again.py)
     upload_failures: int = 0
     replans: int = 0
     link_losses: int = 0

@@ -24,11 +24,13 @@ from collections.abc import Callable
 from tigris_companion.config import Mission
 from tigris_companion.service.belief_keeper import BeliefKeeper
 from tigris_companion.service.journal import Journal
+from tigris_companion.service.look_again import LookAgain, with_pass
 from tigris_companion.service.mission_keeper import MissionKeeper
 from tigris_companion.service.notify import Notifier
 from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.ports import Ports
 from tigris_companion.service.pose_history import PoseHistory
+from tigris_companion.service.replan import lookahead_m
 from tigris_companion.service.replanner import ReadyPlan, Replanner
 from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings
@@ -70,6 +72,9 @@ class Supervisor:
         self.beliefs = BeliefKeeper(mission, settings.observations, self.journal, self.counters)
         self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch,
                                     self.jobs)
+        obs = settings.observations
+        self.look = None if obs.look_again_detections is None else LookAgain(
+            obs.look_again_detections, obs.look_again_after_s, obs.confirm_merge_m)
         worker = worker or PlannerWorker(mission, settings.replanning.planner)  # warms up before READY
         self.planner = Replanner(settings, mission, self.journal, self.counters, self.telemetry, self.beliefs,
                                  self.keeper, worker, mission.planner.seed if seed is None else seed, clock)
@@ -246,11 +251,36 @@ class Supervisor:
             return  # (a pattern flown once: its final loiter until the budget is spent)
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
+        if self._look_again(active):
+            return
         if self.keeper.extension_due(self.session):  # the plan's next stretch, no change of state
             self.keeper.begin_extension(self.session)
         why = self.planner.due()
         if why is not None:
             self._start_plan(why)
+
+    def _look_again(self, active) -> bool:
+        """A confirming pass over a possible sighting that waited unconfirmed (service/look_again.py); True if one starts."""
+        now = self.history.newest_unix_s
+        if self.look is None or now is None or self.keeper.busy or active.plan is None:
+            return False
+        sighting = self.look.due(self.beliefs.detections_t_en_m,
+                                 [(t.east_m, t.north_m) for t in self.confirmed.values()], now)
+        if sighting is None:
+            return False
+        self.look.mark(sighting)
+        v, rs = self.mission.vehicle, self.settings.replanning
+        path = with_pass(active.poses_enu, active.progress.index,
+                         lookahead_m(v.airspeed_m_s, 0.0, rs.upload_time_s, self.telemetry.rate.rate), sighting,
+                         v.min_turn_radius_m, self.mission.planner.sample_spacing_m)
+        self.counters.passes += 1
+        self.journal.event("look_again", east_m=round(sighting.east_m, 1), north_m=round(sighting.north_m, 1),
+                           detections=sighting.detections, last_s=round(now - sighting.last_s, 1))
+        self._apply(Outcome(Event.PASS_READY, f"a second look: {sighting.detections} detections"))
+        refused = self.keeper.begin_path(self.session, active.plan, path)
+        if refused is not None:
+            self._after_upload(refused)
+        return True
 
     def _finishing(self) -> None:
         if not self.keeper.end_action(self.session):
@@ -278,6 +308,7 @@ class Supervisor:
             "frames_dropped": feed.counters.to_json() if feed else {}, "detections": c.detections,
             "confirmed_targets": [t.to_json() for t in self.beliefs.confirmed_targets()],
             "plans": c.plans, "replans": c.replans, "uploads": c.uploads, "extensions": c.extensions,
+            "passes": c.passes,
             "upload_failures": c.upload_failures,
             "link_losses": c.link_losses, "operator_takeovers": c.operator_takeovers,
             "link_counters": vars(self.link.counters) if self.link else {},

@@ -24,6 +24,7 @@ class Event(str, Enum):
     NO_BUDGET = "no budget"  # too little budget left for one edge, and no verified mission to fly
     FINAL_LEG = "final leg"  # too little budget after the committed path: the verified mission is flown out
     PLAN_READY = "plan ready"  # a plan came back from the worker, to be uploaded
+    PASS_READY = "pass ready"  # a confirming pass over a possible sighting, to be uploaded (service/look_again.py)
     PLAN_KEPT = "plan kept"  # a plan came back while the operator holds the vehicle: not uploaded
     PLAN_FAILED_RETRY = "plan failed, retry"  # a plan failed (or had no edge) and no mission is verified
     PLAN_FAILED_KEPT = "plan failed, mission kept"  # a plan failed; the verified mission is flown on
@@ -58,7 +59,8 @@ TRANSITIONS: dict[State, dict[Event, State]] = {
     S.REPLANNING: {E.PLAN_SUBMITTED: S.REPLANNING, E.PLAN_FAILED_RETRY: S.REPLANNING, **_PLANNING_OUTCOMES},
     S.UPLOADING: {E.UPLOAD_VERIFIED: S.SEARCHING, E.UPLOAD_FAILED_RETRY: S.PLANNING,
                   E.UPLOAD_FAILED_KEPT: S.SEARCHING, E.FINISH_REQUESTED: S.FINISHING},
-    S.SEARCHING: {E.PLAN_SUBMITTED: S.REPLANNING, E.NO_BUDGET: S.FINISHING, E.FINAL_LEG: S.SEARCHING,
+    S.SEARCHING: {E.PLAN_SUBMITTED: S.REPLANNING, E.PASS_READY: S.UPLOADING, E.NO_BUDGET: S.FINISHING,
+                  E.FINAL_LEG: S.SEARCHING,
                   E.BUDGET_SPENT: S.FINISHING, E.MISSION_FLOWN: S.FINISHING, E.FINISH_REQUESTED: S.FINISHING},
     S.FINISHING: {E.END_ACTION_DONE: S.DONE, E.FINISH_REQUESTED: S.FINISHING},
     S.DONE: {},
