@@ -127,10 +127,24 @@ def test_tigris_once_uploads_once_and_never_replans(short, monkeypatch):
     result = fly(longer, FlightOptions(planner="tigris-once", seed=4))
     s = result.summary
     assert s["planner"] == "tigris-once" and s["state"] == "DONE"
-    assert (s["plans"], s["uploads"], s["replans"], result.replans) == (1, 1, 0, 0)
+    assert (s["plans"], s["uploads"] - s["passes"], s["replans"], result.replans) == (1, 1, 0, 0)  # (and each
+    # confirming pass over a possible sighting an upload: service/look_again.py)
     assert s["extensions"] >= 1 and s["upload_failures"] == 0
     assert result.iterations == (lockstep_limit(DEFAULT_PLANNING_LIMIT, lockstep.DEFAULT_ITERATIONS_PER_S).iterations,)
     assert result.flown_m > 0.8 * 2.5 * BUDGET_M  # beyond the first stretch's 2 km
+
+
+def test_a_flights_funnel_follows_its_target_from_view_to_confirmation(quiet_flight):
+    """One funnel per hidden target, from the truth log and the belief as it was: frames in view at least
+    the true detections, a closest range within the sensor cutoff, and a target found only where the belief
+    near it reached the confirmation threshold."""
+    (funnel,) = quiet_flight.funnels
+    assert funnel.in_view_frames >= funnel.true_detections >= 0
+    if funnel.in_view_frames:
+        assert 0 < funnel.closest_range_m <= 600.0 and 0 <= funnel.first_in_view_flown_m <= quiet_flight.flown_m
+    found = any(c.true_target >= 0 for c in quiet_flight.confirmations)
+    assert not found or (funnel.true_detections > 0 and funnel.max_posterior >= 0.9)
+    assert 0.0 < funnel.max_posterior <= 1.0
 
 
 def test_a_flight_crosses_process_boundaries(short, quiet_flight):
