@@ -2,8 +2,8 @@
 
 `PlacedVehicle` is the test vehicle (tigris_companion/testing/fake_vehicle.py) reporting a position in the
 mission's own frame, SYSTEM_TIME, and moving at a velocity the test sets. `FakeFlight` runs the
-Supervisor against it with a real sd_notify socket, and records the watchdog pings and the
-companion heartbeats the vehicle heard.
+Supervisor against it with a real sd_notify socket, and records the start-up extensions, READY=1,
+the watchdog pings and the companion heartbeats the vehicle heard.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from tigris_companion.testing.fake_vehicle import FakeVehicle
 ARDUPLANE_AUTO, ARDUPLANE_LOITER = 10, 12
 WATCHDOG_USEC = 1_000_000  # WATCHDOG=1 every 0.5 s
 UNIT_WATCHDOG_S = 20.0  # deploy/tigris-companion.service WatchdogSec
+EXTEND_S = 30.0  # what each EXTEND_TIMEOUT_USEC asks for (Notifier.alive's extend_s)
 
 
 class PlacedVehicle(FakeVehicle):
@@ -77,6 +78,8 @@ class FakeFlight:
         self.notify_sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.notify_sock.bind(self.notify_path)
         self.notify_sock.setblocking(False)
+        self.extend_s: list[float] = []  # wall times an EXTEND_TIMEOUT_USEC arrived (before READY=1)
+        self.ready_s: float | None = None  # wall time READY=1 arrived
         self.watchdog_s: list[float] = []  # wall times a WATCHDOG=1 arrived
         self.modes: list[int] = []  # the vehicle's mode, once per loop pass
         self.store = RunStore.create(self.data_dir, {"mission": self.mission.name})
@@ -94,8 +97,13 @@ class FakeFlight:
                 data = self.notify_sock.recv(4096)
             except BlockingIOError:
                 return
+            now = time.monotonic()
+            if b"EXTEND_TIMEOUT_USEC=" in data:
+                self.extend_s.append(now)
+            if b"READY=1" in data and self.ready_s is None:
+                self.ready_s = now
             if b"WATCHDOG=1" in data:
-                self.watchdog_s.append(time.monotonic())
+                self.watchdog_s.append(now)
 
     def fly(self, until, hook=None):
         """Run until `until(sup)` (or the wall limit); returns the final state."""
@@ -116,8 +124,28 @@ class FakeFlight:
             self.sup.notifier.close()
             self.vehicle.stop()
             self.notify_sock.close()
-            self.wall_s = time.monotonic() - self.t0
+            self.t1 = time.monotonic()
+            self.wall_s = self.t1 - self.t0
+
+    # systemd's rules: until READY=1 the start timeout, which each EXTEND_TIMEOUT_USEC renews; from
+    # READY=1 on the watchdog. Before READY=1 (the planner worker's warm-up, longer on a busy machine)
+    # no WATCHDOG=1 is due, so the watchdog's figures are taken from READY=1 on.
+
+    def max_start_gap_s(self) -> float:
+        """The longest wait for the next EXTEND_TIMEOUT_USEC or READY=1, from the start (inf: never READY)."""
+        if self.ready_s is None:
+            return float("inf")
+        times = [self.t0] + self.extend_s + [self.ready_s]
+        return max(b - a for a, b in zip(times, times[1:]))
+
+    @property
+    def watched_s(self) -> float:
+        """How long the watchdog ran: from READY=1 to the end [s] (0 if never READY)."""
+        return 0.0 if self.ready_s is None else self.t1 - self.ready_s
 
     def max_watchdog_gap_s(self) -> float:
-        times = [self.t0] + self.watchdog_s
+        """The longest wait for the next WATCHDOG=1, from READY=1 (inf: never READY, or no WATCHDOG=1)."""
+        if self.ready_s is None:
+            return float("inf")
+        times = [self.ready_s] + self.watchdog_s
         return max(b - a for a, b in zip(times, times[1:])) if len(times) > 1 else float("inf")

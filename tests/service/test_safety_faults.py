@@ -13,7 +13,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.service.fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, UNIT_WATCHDOG_S, FakeFlight
+from tests.service.fake_flight import ARDUPLANE_AUTO, ARDUPLANE_LOITER, EXTEND_S, UNIT_WATCHDOG_S, FakeFlight
 from tests.service.sitl_flight import events
 from tigris_companion import geometry
 from tigris_companion.autopilot.limits import default_params
@@ -26,10 +26,12 @@ pytestmark = pytest.mark.slow
 
 
 def _alive(flight: FakeFlight) -> None:
-    """The loop ran to the end: WATCHDOG=1 never further apart than the unit's WatchdogSec (a
-    parameter read or an upload blocks the loop for a few seconds), and our HEARTBEAT at about 1 Hz."""
+    """The loop ran to the end: until READY=1 each start-timeout extension renewed before the last
+    ran out, from then on WATCHDOG=1 never further apart than the unit's WatchdogSec (a parameter
+    read or an upload blocks the loop for a few seconds), and our HEARTBEAT at about 1 Hz."""
+    assert flight.max_start_gap_s() < EXTEND_S, (flight.max_start_gap_s(), flight.extend_s, flight.ready_s)
     assert flight.max_watchdog_gap_s() < UNIT_WATCHDOG_S, flight.max_watchdog_gap_s()
-    assert len(flight.watchdog_s) >= flight.wall_s / 4  # one every 0.5 s while the loop is not blocked
+    assert len(flight.watchdog_s) >= flight.watched_s / 4  # one every 0.5 s while the loop is not blocked
     ours = [h for h in flight.vehicle.peer_heartbeats if h[1] == 191]
     assert len(ours) >= 0.5 * flight.wall_s
 
