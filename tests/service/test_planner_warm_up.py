@@ -14,7 +14,7 @@ def _request(mission, time_limit_s: float, reuse: bool) -> PlanRequest:
     s = mission.vehicle.start
     prob = BeliefGrid.from_mission(mission).prob.copy()
     return PlanRequest(mission, prob, (s.east_m, s.north_m, s.alt_agl_m, s.yaw_rad), mission.vehicle.budget_m,
-                       "tigris", 0, time_limit_s, reuse)
+                       "tigris", 0, time_limit_s, reuse, clock="cpu")
 
 
 @pytest.mark.slow
@@ -22,7 +22,12 @@ def test_a_cold_cache_costs_the_warm_up_not_the_first_plan(default_mission, tmp_
     """NUMBA_CACHE_DIR is an empty directory, so the spawned worker compiles every kernel. The
     warm-up does that (its WARM_UP_ITERATIONS iterations take the compile time); the first and the
     second plan, with the same 1 s limit and seed, then run about as many iterations (ratio, not
-    time, asserted). Before the warm-up the first plan of a fresh install ran 1 iteration."""
+    time, asserted). Before the warm-up the first plan of a fresh install ran 1 iteration.
+
+    The limit is 1 s of the worker's CPU time: a compile inside the first plan would still spend it
+    (it is the worker's own CPU time), while other processes' load, which the suite's parallel
+    workers vary from one second to the next, would not (on the wall clock a busy first second
+    and a quiet second one could differ by more than the 0.6 allowed)."""
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba-cache"))
     worker = PlannerWorker(default_mission, "tigris")
     try:

@@ -44,6 +44,12 @@ class PlanRequest:
     time_limit_s: float
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
     iterations: int | None = None  # a fixed budget of planner iterations instead of time_limit_s of the wall clock
+    clock: str = "wall"  # time_limit_s's clock (CLOCKS): "wall", a flight's; "cpu", the worker's own CPU time
+
+
+# "cpu" gives a plan the same work on a busy machine as on an idle one (a test comparing two plans'
+# iterations); it counts the worker process's CPU time, a compile inside the plan included.
+CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 
 
 def problem_for(request: PlanRequest) -> Problem:
@@ -59,7 +65,7 @@ def _search(request: PlanRequest, previous: dict[str, Plan]) -> Plan:
     reuse = previous.get(request.mission.name) if request.reuse_tree else None
     plan = run_planner(problem_for(request), request.planner, seed=request.seed,
                        time_limit_s=None if request.iterations is not None else request.time_limit_s,
-                       iterations=request.iterations, reuse=reuse)
+                       iterations=request.iterations, clock=CLOCKS[request.clock], reuse=reuse)
     previous[request.mission.name] = plan
     return plan
 
