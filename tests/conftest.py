@@ -2,10 +2,44 @@
 
 from __future__ import annotations
 
+import fcntl
+from contextlib import contextmanager
+
 import pytest
 
+from tigris_companion import jit
 from tigris_companion.bench.trial import TrialSpec, warm_up
 from tigris_companion.config import load_mission
+
+
+@contextmanager
+def _one_compiler_at_a_time():
+    """An exclusive lock on the kernel cache while this process warms it.
+
+    The suite runs in several processes (pytest-xdist), all warming the same on-disk cache. numba
+    writes each cache file atomically, but it saves a function's index (signature -> data file)
+    by read-modify-write without a lock: two processes compiling two signatures of one function
+    (tigris._reserve has three) can both name their code `.1.nbc`, and the index then maps one
+    signature to the other's machine code. Under the lock the first process compiles every
+    signature in turn; the others wait, then load them (no compile: no write at all).
+    """
+    if jit.CACHE_DIR is None:  # nothing is cached: every process compiles its own
+        yield
+        return
+    with open(jit.CACHE_DIR / "warm-up.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The `slow` tests first, each group in its collected order (every xdist worker sorts alike).
+
+    pyproject.toml's addopts hand the workers one test at a time in this order, so the minute-long
+    ones start while there are short ones left to balance the workers' ends."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -13,8 +47,10 @@ def compiled_kernels() -> None:
     """Compile the planner's numba kernels (or load them from the on-disk cache, about 1.5 s) before
     the first test, so a cold cache's compile (a minute on two busy cores) is not counted in
     whichever test touches a kernel first. Child processes (the service, the bench's workers) then
-    load them from the same cache."""
-    warm_up(TrialSpec("iros2022", seed=0, planner="tigris", time_limit_s=None, iterations=2, checkpoints=()))
+    load them from the same cache. With pytest-xdist each worker process does this once; the
+    first compiles, the others load (`_one_compiler_at_a_time`)."""
+    with _one_compiler_at_a_time():
+        warm_up(TrialSpec("iros2022", seed=0, planner="tigris", time_limit_s=None, iterations=2, checkpoints=()))
 
 
 @pytest.fixture(scope="session")
