@@ -164,6 +164,20 @@ def test_open_errors_are_link_errors():
             link.send("NOT_A_MESSAGE")
 
 
+def test_a_udpin_port_is_never_shared():
+    """A second udpin on a taken port is an error, and port 0 never hands out a taken one (with
+    SO_REUSEADDR both happened: two SITLs of parallel tests shared a port and crossed replies)."""
+    held = [Link.open("udpin:127.0.0.1:0", source_system=1, source_component=1) for _ in range(200)]
+    try:
+        ports = [link.local_address[1] for link in held]
+        assert len(set(ports)) == len(ports)
+        with pytest.raises(LinkError, match="in use"):
+            Link.open(f"udpin:127.0.0.1:{ports[0]}", source_system=1, source_component=1).close()
+    finally:
+        for link in held:
+            link.close()
+
+
 def test_stream_bogus_header_does_not_hold_back_real_frames():
     """On a stream, garbage ending in a start marker with a large length byte would make the
     framer wait for 267 bytes; after a short stall the real frames behind it come through."""

@@ -91,7 +91,10 @@ class _Udp(_Transport):
         try:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF_BYTES)
             if endpoint.scheme == "udpin":
-                self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                # No SO_REUSEADDR: with it on both, Linux binds a second socket to a port another
+                # one holds (also for port 0, which then hands out ports already in use) and each
+                # datagram reaches only one of them. Without it a taken port is an error, and
+                # UDP has no TIME_WAIT that a restart would have to wait out.
                 self._sock.bind((endpoint.host, endpoint.port))
             else:
                 peer = (socket.gethostbyname(endpoint.host), endpoint.port)
