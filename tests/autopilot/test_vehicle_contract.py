@@ -65,3 +65,18 @@ def test_stream_rates_fall_back_to_request_data_stream():
         while not vehicle.data_streams and time.monotonic() < deadline:
             time.sleep(0.01)  # the vehicle thread handles the request; poll for it with a deadline
         assert not vehicle.message_intervals and vehicle.data_streams
+
+
+def test_the_udp_vehicle_shares_its_port_with_no_later_socket():
+    """mavutil binds udpin with SO_REUSEADDR, which lets a later socket with it bind the same port
+    (port 0 may even pick it); the test vehicle clears it, so a second bind is refused."""
+    import socket
+
+    vehicle = FakeVehicle()
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+            other.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            with pytest.raises(OSError):
+                other.bind(("127.0.0.1", vehicle.port))
+    finally:
+        vehicle.stop()

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import os
 import select
+import socket
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -56,6 +57,15 @@ class Faults:
     no_message_interval: bool = False  # an old autopilot: only REQUEST_DATA_STREAM
     deny_mode: bool = False  # DO_SET_MODE answered MAV_RESULT_DENIED
     store_as_sent: bool = False  # a deliberately wrong storage rule: every field kept as uploaded
+
+
+def _unshared_udp_port(host: str) -> int:
+    """A UDP port no socket holds: picked by a bind without SO_REUSEADDR. mavutil binds udpin with
+    it, and port 0 with it may hand out a port another such socket holds (a parallel test's
+    vehicle), each datagram then reaching only one of the two."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind((host, 0))
+        return probe.getsockname()[1]
 
 
 def _home_item() -> MissionItem:
@@ -96,8 +106,12 @@ class FakeVehicle:
     def _open(self, url: str) -> None:
         # mavutil speaks MAVLink 1 unless told otherwise; ArduPilot and PX4 speak MAVLink 2.
         os.environ.setdefault("MAVLINK20", "1")
+        if self._scheme == "udpin" and url.endswith(":0"):
+            url = f"{url[:-2]}:{_unshared_udp_port(url.split(':')[1])}"
         self.conn = mavutil.mavlink_connection(url, source_system=self.sysid, source_component=self.compid,
                                                dialect="ardupilotmega")
+        if self._scheme == "udpin":  # mavutil sets SO_REUSEADDR; cleared, no later bind can share the port
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 0)
         sock = self.conn.port if self._scheme == "udpin" else self.conn.listen
         self.port = sock.getsockname()[1]
         self._url = f"{self._scheme}:127.0.0.1:{self.port}"
