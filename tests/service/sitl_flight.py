@@ -74,10 +74,12 @@ class Sitl:
 
 
 class Relay:
-    """A UDP relay between the service (udpout to `port`) and the SITL, with a blackout and injection."""
+    """A UDP relay between the service (udpout to `port`) and the SITL, with a blackout and injection.
 
-    def __init__(self, vehicle_port: int):
-        self.vehicle = ("127.0.0.1", vehicle_port)
+    Without `vehicle_port` it drops what the service sends until `vehicle_port` is set (the SITL started)."""
+
+    def __init__(self, vehicle_port: int | None = None):
+        self.vehicle_port = vehicle_port
         self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.front.bind(("127.0.0.1", 0))
         self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -90,6 +92,10 @@ class Relay:
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
         self._mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)  # a ground station
+
+    @property
+    def vehicle(self) -> tuple[str, int] | None:
+        return None if self.vehicle_port is None else ("127.0.0.1", self.vehicle_port)
 
     def blackout(self, seconds: float) -> None:
         self._blackout_until = time.monotonic() + seconds
@@ -107,7 +113,8 @@ class Relay:
                     continue
                 if sock is self.front:
                     self._service = addr
-                    self.back.sendto(data, self.vehicle)
+                    if self.vehicle is not None:
+                        self.back.sendto(data, self.vehicle)
                 elif self._service is not None:
                     self.front.sendto(data, self._service)
 

@@ -20,6 +20,7 @@ import pytest
 from tigris_companion import geometry
 from tigris_companion.config import load_mission
 from tigris_companion.service.run_store import RunStore
+from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
@@ -30,30 +31,40 @@ WALL_LIMIT_S = 150.0
 
 
 class Flight:
-    """SITL + relay + an in-process Supervisor, with a hook called on every loop pass."""
+    """SITL + relay + an in-process Supervisor, with a hook called on every loop pass.
+
+    The SITL starts in `fly`, once the service's planner worker has warmed up. Its clock runs at
+    10x the wall clock from its start, and at the start the aircraft loiters within sight of the
+    target: a warm-up outlasting the SITL's start-up (it takes seconds more on a busy machine)
+    would let it see the target before the first plan, which then already counts that likely
+    target, and no detection would trigger a replan."""
 
     def __init__(self, tmp_path, budget_m: float = 3000.0, **settings_over):
         self.tmp = tmp_path
         self.mission_path = short_mission(tmp_path, budget_m)
         self.mission = load_mission(self.mission_path)
         self.obs_port = free_udp_port()
-        self.sitl = Sitl(self.mission_path, tmp_path, self.obs_port)
-        self.relay = Relay(self.sitl.port)
+        self.relay = Relay()  # to the SITL once it runs
         self.data_dir = tmp_path / "runs"
         text = settings_yaml(self.mission_path, self.data_dir, self.relay.port, self.obs_port, **settings_over)
         self.settings = parse_settings(text, "test settings")
         self.store = RunStore.create(self.data_dir, {"mission": self.mission.name})
-        self.sup = Supervisor(self.settings, self.mission, store=self.store, seed=1,
+        self.worker = PlannerWorker(self.mission, self.settings.replanning.planner)  # warming up from now
+        self.sup = Supervisor(self.settings, self.mission, store=self.store, seed=1, worker=self.worker,
                               stop_requested=lambda: time.monotonic() - self.t0 > WALL_LIMIT_S)
 
     def fly(self, hook=None) -> State:
         self.t0 = time.monotonic()
         try:
+            self.worker.warm.result(timeout=WALL_LIMIT_S)
+            self.sitl = Sitl(self.mission_path, self.tmp, self.obs_port)
+            self.relay.vehicle_port = self.sitl.port
             return self.sup.run(on_step=hook)
         finally:
             self.sup.close()
             self.relay.close()
-            self.sitl.close()
+            if hasattr(self, "sitl"):
+                self.sitl.close()
 
     def truth_track(self) -> np.ndarray:
         """(N, 3) east, north, vehicle Unix time of the SITL's true poses."""
@@ -165,6 +176,14 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _budget_on_disk_m(run_dir: Path) -> float:
+    """The budget used as the service last wrote it (budget.json, replaced whole), 0 before any."""
+    try:
+        return float(json.loads((run_dir / "budget.json").read_text())["budget_used_m"])
+    except (OSError, ValueError, KeyError):
+        return 0.0
+
+
 def test_sigkill_mid_search_restores_belief_budget_and_mission(tmp_path):
     """The service as its own process (`serve`), killed with SIGKILL and started again."""
     mission_path = short_mission(tmp_path, 4000.0)
@@ -180,14 +199,13 @@ def test_sigkill_mid_search_restores_belief_budget_and_mission(tmp_path):
             first = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=log1)
             deadline = time.monotonic() + 90
             run_dir = None
-            while time.monotonic() < deadline:
+            while time.monotonic() < deadline:  # mid-search: a verified mission, snapshots, some budget on disk
                 run_dir = RunStore.current_run(data_dir)
                 if (run_dir is not None and (run_dir / "verified_mission.json").exists()
-                        and len(list((run_dir / "belief").glob("*.npz"))) >= 3):
+                        and len(list((run_dir / "belief").glob("*.npz"))) >= 3 and _budget_on_disk_m(run_dir) > 0):
                     break
                 time.sleep(0.2)
             assert run_dir is not None, "the service never verified a mission"
-            time.sleep(1.0)
             children = _children(first.pid)
             assert children, "the service runs its planner in a worker process"
             first.send_signal(signal.SIGKILL)
