@@ -29,6 +29,21 @@ from tigris_companion.wheel_check import EXIT_MISSING, EXIT_NO_INDEX, Answer
 REPO = Path(__file__).resolve().parents[1]
 NO_JSBSIM = "import sys; sys.modules['jsbsim'] = None  # `import jsbsim` now fails, as on the aircraft\n"
 RUN_CLI = NO_JSBSIM + "from tigris_companion.cli import main; sys.exit(main(sys.argv[1:]))"
+# `COMMAND --help` for each command given, in one interpreter: {command: [exit code, stdout]}
+HELP_EACH = NO_JSBSIM + (
+    "import contextlib, io, json\n"
+    "from tigris_companion.cli import main\n"
+    "out = {}\n"
+    "for command in sys.argv[1:]:\n"
+    "    printed = io.StringIO()\n"
+    "    try:\n"
+    "        with contextlib.redirect_stdout(printed):\n"
+    "            code = main([command, '--help'])\n"
+    "    except SystemExit as end:\n"
+    "        code = end.code\n"
+    "    out[command] = [code, printed.getvalue()]\n"
+    "print(json.dumps(out))"
+)
 ONBOARD_COMMANDS = ("serve", "plan", "mission", "upload", "status")
 
 
@@ -60,14 +75,18 @@ def test_every_module_imports_without_jsbsim():
 @pytest.mark.slow
 def test_plan_and_the_onboard_commands_run_without_jsbsim(tmp_path):
     """`plan` on the embedded default mission writes a plan, and every onboard command parses
-    its arguments (--help), with `import jsbsim` failing."""
+    its arguments (--help), with `import jsbsim` failing (the --help of all of them in one
+    interpreter: the CLI's parser imports every command's module whichever runs)."""
     out = tmp_path / "plan.json"
     done = _python(RUN_CLI, "plan", "--iterations", "3", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert json.loads(out.read_text())["tree_size"] > 1
-    for command in ONBOARD_COMMANDS:
-        helped = _python(RUN_CLI, command, "--help")
-        assert helped.returncode == 0 and f"usage: tigris-companion {command}" in helped.stdout, (command, helped.stderr)
+    helped = _python(HELP_EACH, *ONBOARD_COMMANDS)
+    assert helped.returncode == 0, helped.stderr
+    answers = json.loads(helped.stdout)
+    assert list(answers) == list(ONBOARD_COMMANDS)
+    for command, (code, printed) in answers.items():
+        assert code == 0 and f"usage: tigris-companion {command}" in printed, (command, code, printed, helped.stderr)
 
 
 @pytest.mark.parametrize("command", ["sitl", "demo"])
