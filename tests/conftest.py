@@ -35,22 +35,33 @@ def _one_compiler_at_a_time():
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The `slow` tests first, each group in its collected order (every xdist worker sorts alike).
+    """The `own_kernel_cache` tests first, then the `slow` ones, each group in its collected order
+    (every xdist worker sorts alike).
 
     pyproject.toml's addopts hand the workers one test at a time in this order, so the minute-long
-    ones start while there are short ones left to balance the workers' ends."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    ones start while there are short ones left to balance the workers' ends. On a cold cache the
+    first test compiles its own kernels while another worker compiles the shared ones (the others
+    wait for those), so both cores compile."""
+    items.sort(key=lambda item: (item.get_closest_marker("own_kernel_cache") is None,
+                                 item.get_closest_marker("slow") is None))
 
 
-@pytest.fixture(scope="session", autouse=True)
-def compiled_kernels() -> None:
-    """Compile the planner's numba kernels (or load them from the on-disk cache, about 1.5 s) before
-    the first test, so a cold cache's compile (a minute on two busy cores) is not counted in
-    whichever test touches a kernel first. Child processes (the service, the bench's workers) then
-    load them from the same cache. With pytest-xdist each worker process does this once; the
-    first compiles, the others load (`_one_compiler_at_a_time`)."""
+@pytest.fixture(scope="session")
+def _warm_kernel_cache() -> None:
     with _one_compiler_at_a_time():
         warm_up(TrialSpec("iros2022", seed=0, planner="tigris", time_limit_s=None, iterations=2, checkpoints=()))
+
+
+@pytest.fixture(autouse=True)
+def compiled_kernels(request: pytest.FixtureRequest) -> None:
+    """Compile the planner's numba kernels (or load them from the on-disk cache, about 1.5 s) before
+    this process's first test, so a cold cache's compile (a minute on two busy cores) is not
+    counted in whichever test touches a kernel first. Child processes (the service, the bench's
+    workers) then load them from the same cache. With pytest-xdist each worker process does this
+    once; the first compiles, the others load (`_one_compiler_at_a_time`). A test marked
+    `own_kernel_cache` compiles into a cache of its own and does not wait for it."""
+    if request.node.get_closest_marker("own_kernel_cache") is None:
+        request.getfixturevalue("_warm_kernel_cache")
 
 
 @pytest.fixture(scope="session")

@@ -18,6 +18,7 @@ def _request(mission, time_limit_s: float, reuse: bool) -> PlanRequest:
 
 
 @pytest.mark.slow
+@pytest.mark.own_kernel_cache
 def test_a_cold_cache_costs_the_warm_up_not_the_first_plan(default_mission, tmp_path, monkeypatch):
     """NUMBA_CACHE_DIR is an empty directory, so the spawned worker compiles every kernel. The
     warm-up does that (its WARM_UP_ITERATIONS iterations take the compile time); the first and the
