@@ -130,6 +130,42 @@ class Relay:
         self.back.close()
 
 
+class FeedGate:
+    """The camera feed from the SITL (to `port`) to the service's `service_port`, dropped until `open()`."""
+
+    def __init__(self, service_port: int):
+        self.service = ("127.0.0.1", service_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.is_open = False
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def open(self) -> None:
+        self.is_open = True
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            if not select.select([self.sock], [], [], 0.05)[0]:
+                continue
+            try:
+                data, _ = self.sock.recvfrom(65535)
+                if self.is_open:
+                    self.sock.sendto(data, self.service)
+                else:
+                    self.dropped += 1
+            except OSError:
+                continue
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.sock.close()
+
+
 def events(run_root: Path) -> list[dict]:
     import json
 

@@ -24,7 +24,7 @@ from tigris_companion.service.planner_worker import PlannerWorker
 from tigris_companion.service.settings import parse_settings
 from tigris_companion.service.supervisor import State, Supervisor
 
-from tests.service.sitl_flight import REPO, Relay, Sitl, events, free_udp_port, settings_yaml, short_mission
+from tests.service.sitl_flight import REPO, FeedGate, Relay, Sitl, events, free_udp_port, settings_yaml, short_mission
 
 pytestmark = pytest.mark.slow
 WALL_LIMIT_S = 150.0
@@ -33,17 +33,24 @@ WALL_LIMIT_S = 150.0
 class Flight:
     """SITL + relay + an in-process Supervisor, with a hook called on every loop pass.
 
-    The SITL starts in `fly`, once the service's planner worker has warmed up. Its clock runs at
-    10x the wall clock from its start, and at the start the aircraft loiters within sight of the
-    target: a warm-up outlasting the SITL's start-up (it takes seconds more on a busy machine)
-    would let it see the target before the first plan, which then already counts that likely
-    target, and no detection would trigger a replan."""
+    The SITL starts in `fly`, once the service's planner worker has warmed up: its clock runs at
+    10x the wall clock from its start, and a warm-up that outlasts the SITL's start-up (seconds
+    more on a busy machine) would spend the flight loitering (4 s more let it confirm the target
+    before the first plan).
 
-    def __init__(self, tmp_path, budget_m: float = 3000.0, **settings_over):
+    `frames_from_first_plan`: the camera's frames reach the service only from the first plan on
+    (FeedGate). From the start the aircraft heads for the target, 190 m ahead, and two frames
+    confirm it; whether they come before the first plan, which then counts that likely target
+    already, depends on how the SITL's first simulated second falls against the service's 1 Hz
+    heartbeat, which it waits for to answer (reproduced: a relay replaying the service's first
+    datagram until the SITL answered failed 1 of 2 flights without the gate, 0 of 8 with it)."""
+
+    def __init__(self, tmp_path, budget_m: float = 3000.0, frames_from_first_plan: bool = False, **settings_over):
         self.tmp = tmp_path
         self.mission_path = short_mission(tmp_path, budget_m)
         self.mission = load_mission(self.mission_path)
         self.obs_port = free_udp_port()
+        self.gate = FeedGate(self.obs_port) if frames_from_first_plan else None
         self.relay = Relay()  # to the SITL once it runs
         self.data_dir = tmp_path / "runs"
         text = settings_yaml(self.mission_path, self.data_dir, self.relay.port, self.obs_port, **settings_over)
@@ -55,14 +62,23 @@ class Flight:
 
     def fly(self, hook=None) -> State:
         self.t0 = time.monotonic()
+
+        def step(sup) -> None:
+            if self.gate is not None and not self.gate.is_open and sup.state is not State.WAITING_FOR_VEHICLE:
+                self.gate.open()  # the first plan was asked for in this pass
+            if hook is not None:
+                hook(sup)
+
         try:
             self.worker.warm.result(timeout=WALL_LIMIT_S)
-            self.sitl = Sitl(self.mission_path, self.tmp, self.obs_port)
+            self.sitl = Sitl(self.mission_path, self.tmp, self.obs_port if self.gate is None else self.gate.port)
             self.relay.vehicle_port = self.sitl.port
-            return self.sup.run(on_step=hook)
+            return self.sup.run(on_step=step)
         finally:
             self.sup.close()
             self.relay.close()
+            if self.gate is not None:
+                self.gate.close()
             if hasattr(self, "sitl"):
                 self.sitl.close()
 
@@ -75,7 +91,7 @@ class Flight:
 
 
 def test_search_replans_after_a_detection_within_area_and_budget(tmp_path):
-    flight = Flight(tmp_path)
+    flight = Flight(tmp_path, frames_from_first_plan=True)
     final = flight.fly()
     sup = flight.sup
     assert final is State.DONE, sup.summary()
