@@ -76,10 +76,18 @@ class Sitl:
 class Relay:
     """A UDP relay between the service (udpout to `port`) and the SITL, with a blackout and injection.
 
-    Without `vehicle_port` it drops what the service sends until `vehicle_port` is set (the SITL started)."""
+    Without `vehicle_port` it drops what the service sends until `vehicle_port` is set (the SITL
+    started). `repeat_until_answered`: until the vehicle first answers, the service's last datagram
+    (its HEARTBEAT) goes to the vehicle again every 20 ms, so that a SITL, which answers only a
+    peer it heard, hears the service at its first simulated step instead of up to a second later
+    (10 simulated seconds) at the service's next heartbeat."""
 
-    def __init__(self, vehicle_port: int | None = None):
+    REPEAT_S = 0.02
+
+    def __init__(self, vehicle_port: int | None = None, repeat_until_answered: bool = False):
         self.vehicle_port = vehicle_port
+        self._repeat: bytes | None = None  # the service's last datagram, while the vehicle never answered
+        self._repeating = repeat_until_answered
         self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.front.bind(("127.0.0.1", 0))
         self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -102,7 +110,7 @@ class Relay:
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            ready, _, _ = select.select([self.front, self.back], [], [], 0.05)
+            ready, _, _ = select.select([self.front, self.back], [], [], self.REPEAT_S if self._repeating else 0.05)
             for sock in ready:
                 try:
                     data, addr = sock.recvfrom(65535)
@@ -113,10 +121,14 @@ class Relay:
                     continue
                 if sock is self.front:
                     self._service = addr
+                    self._repeat = data
                     if self.vehicle is not None:
                         self.back.sendto(data, self.vehicle)
                 elif self._service is not None:
+                    self._repeating = False  # the vehicle answered
                     self.front.sendto(data, self._service)
+            if not ready and self._repeating and self._repeat is not None and self.vehicle is not None:
+                self.back.sendto(self._repeat, self.vehicle)
 
     def gcs_set_mode(self, custom_mode: int) -> None:
         """An operator's ground station commands a mode (DO_SET_MODE) straight to the vehicle."""
@@ -131,34 +143,45 @@ class Relay:
 
 
 class FeedGate:
-    """The camera feed from the SITL (to `port`) to the service's `service_port`, dropped until `open()`."""
+    """The camera feed from the SITL (to `port`) to the service's `service_port`, held until `open()`
+    (then sent on in order, and every later frame as it comes)."""
 
     def __init__(self, service_port: int):
         self.service = ("127.0.0.1", service_port)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.port = self.sock.getsockname()[1]
-        self.is_open = False
-        self.dropped = 0
+        self.held: list[bytes] = []
+        self.released = 0  # frames held, then sent on at `open()`
+        self._open = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
+    @property
+    def is_open(self) -> bool:
+        return self._open.is_set()
+
     def open(self) -> None:
-        self.is_open = True
+        self._open.set()
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            if not select.select([self.sock], [], [], 0.05)[0]:
+            if self._open.is_set() and self.held:
+                self.released = len(self.held)
+                for data in self.held:
+                    self.sock.sendto(data, self.service)
+                self.held = []
+            if not select.select([self.sock], [], [], 0.02)[0]:
                 continue
             try:
                 data, _ = self.sock.recvfrom(65535)
-                if self.is_open:
-                    self.sock.sendto(data, self.service)
-                else:
-                    self.dropped += 1
             except OSError:
                 continue
+            if self._open.is_set() and not self.held:
+                self.sock.sendto(data, self.service)
+            else:
+                self.held.append(data)
 
     def close(self) -> None:
         self._stop.set()

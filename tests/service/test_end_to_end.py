@@ -38,12 +38,18 @@ class Flight:
     more on a busy machine) would spend the flight loitering (4 s more let it confirm the target
     before the first plan).
 
-    `frames_from_first_plan`: the camera's frames reach the service only from the first plan on
-    (FeedGate). From the start the aircraft heads for the target, 190 m ahead, and two frames
-    confirm it; whether they come before the first plan, which then counts that likely target
-    already, depends on how the SITL's first simulated second falls against the service's 1 Hz
-    heartbeat, which it waits for to answer (reproduced: a relay replaying the service's first
-    datagram until the SITL answered failed 1 of 2 flights without the gate, 0 of 8 with it)."""
+    The relay repeats the service's first HEARTBEAT until the SITL answers, so the SITL, which
+    answers only a peer it heard, sends its telemetry from its first simulated step on: without,
+    that came at the service's next 1 Hz heartbeat, anywhere in the first 10 simulated seconds.
+
+    `frames_from_first_plan`: the camera's frames reach the service only once the first plan was
+    asked for (FeedGate holds them until then). From the start the aircraft heads for the target,
+    190 m ahead, and two of those frames confirm it: before the first plan, which then counts
+    that likely target already and no detection triggers a replan; after it, the detection
+    replan follows. Without the gate which one came first depended on the service's pace; with
+    those frames dropped instead of held, on how the search's path later passed the target
+    (3 of 14 flights in parallel runs went without a detection replan, one way or the other; 10
+    of 10 had it, right after the first plan, with the frames held)."""
 
     def __init__(self, tmp_path, budget_m: float = 3000.0, frames_from_first_plan: bool = False, **settings_over):
         self.tmp = tmp_path
@@ -51,7 +57,7 @@ class Flight:
         self.mission = load_mission(self.mission_path)
         self.obs_port = free_udp_port()
         self.gate = FeedGate(self.obs_port) if frames_from_first_plan else None
-        self.relay = Relay()  # to the SITL once it runs
+        self.relay = Relay(repeat_until_answered=True)  # to the SITL once it runs
         self.data_dir = tmp_path / "runs"
         text = settings_yaml(self.mission_path, self.data_dir, self.relay.port, self.obs_port, **settings_over)
         self.settings = parse_settings(text, "test settings")
