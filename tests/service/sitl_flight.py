@@ -74,10 +74,20 @@ class Sitl:
 
 
 class Relay:
-    """A UDP relay between the service (udpout to `port`) and the SITL, with a blackout and injection."""
+    """A UDP relay between the service (udpout to `port`) and the SITL, with a blackout and injection.
 
-    def __init__(self, vehicle_port: int):
-        self.vehicle = ("127.0.0.1", vehicle_port)
+    Without `vehicle_port` it drops what the service sends until `vehicle_port` is set (the SITL
+    started). `repeat_until_answered`: until the vehicle first answers, the service's last datagram
+    (its HEARTBEAT) goes to the vehicle again every 20 ms, so that a SITL, which answers only a
+    peer it heard, hears the service at its first simulated step instead of up to a second later
+    (10 simulated seconds) at the service's next heartbeat."""
+
+    REPEAT_S = 0.02
+
+    def __init__(self, vehicle_port: int | None = None, repeat_until_answered: bool = False):
+        self.vehicle_port = vehicle_port
+        self._repeat: bytes | None = None  # the service's last datagram, while the vehicle never answered
+        self._repeating = repeat_until_answered
         self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.front.bind(("127.0.0.1", 0))
         self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -91,12 +101,16 @@ class Relay:
         self._thread.start()
         self._mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)  # a ground station
 
+    @property
+    def vehicle(self) -> tuple[str, int] | None:
+        return None if self.vehicle_port is None else ("127.0.0.1", self.vehicle_port)
+
     def blackout(self, seconds: float) -> None:
         self._blackout_until = time.monotonic() + seconds
 
     def _run(self) -> None:
         while not self._stop.is_set():
-            ready, _, _ = select.select([self.front, self.back], [], [], 0.05)
+            ready, _, _ = select.select([self.front, self.back], [], [], self.REPEAT_S if self._repeating else 0.05)
             for sock in ready:
                 try:
                     data, addr = sock.recvfrom(65535)
@@ -107,9 +121,14 @@ class Relay:
                     continue
                 if sock is self.front:
                     self._service = addr
-                    self.back.sendto(data, self.vehicle)
+                    self._repeat = data
+                    if self.vehicle is not None:
+                        self.back.sendto(data, self.vehicle)
                 elif self._service is not None:
+                    self._repeating = False  # the vehicle answered
                     self.front.sendto(data, self._service)
+            if not ready and self._repeating and self._repeat is not None and self.vehicle is not None:
+                self.back.sendto(self._repeat, self.vehicle)
 
     def gcs_set_mode(self, custom_mode: int) -> None:
         """An operator's ground station commands a mode (DO_SET_MODE) straight to the vehicle."""
@@ -121,6 +140,53 @@ class Relay:
         self._thread.join(2)
         self.front.close()
         self.back.close()
+
+
+class FirstPlanGate:
+    """The camera feed from the SITL (to `port`) to the service's `service_port`, held until `open()`
+    (then sent on in order, and every later frame as it comes)."""
+
+    def __init__(self, service_port: int):
+        self.service = ("127.0.0.1", service_port)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.held: list[bytes] = []
+        self.released = 0  # frames held, then sent on at `open()`
+        self._open = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    @property
+    def is_open(self) -> bool:
+        return self._open.is_set()
+
+    def open(self) -> None:
+        self._open.set()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            if self._open.is_set() and self.held:
+                self.released = len(self.held)
+                for data in self.held:
+                    self.sock.sendto(data, self.service)
+                self.held = []
+            if not select.select([self.sock], [], [], 0.02)[0]:
+                continue
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except OSError:
+                continue
+            if self._open.is_set() and not self.held:
+                self.sock.sendto(data, self.service)
+            else:
+                self.held.append(data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2)
+        self.sock.close()
 
 
 def events(run_root: Path) -> list[dict]:

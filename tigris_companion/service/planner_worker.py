@@ -42,8 +42,14 @@ class PlanRequest:
     budget_m: float
     planner: str
     seed: int
-    limit: PlanningLimit  # the planner's compute, on the wall clock
+    limit: PlanningLimit  # the planner's compute
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
+    clock: str = "wall"  # the limit's clock (CLOCKS): "wall", a flight's; "cpu", the worker's own CPU time
+
+
+# "cpu" gives a plan the same work on a busy machine as on an idle one (a test comparing two plans'
+# iterations); it counts the worker process's CPU time, a compile inside the plan included.
+CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 
 
 def problem_for(request: PlanRequest) -> Problem:
@@ -57,7 +63,8 @@ _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mis
 
 def _search(request: PlanRequest, previous: dict[str, Plan]) -> Plan:
     reuse = previous.get(request.mission.name) if request.reuse_tree else None
-    plan = run_planner(problem_for(request), request.planner, seed=request.seed, limit=request.limit, reuse=reuse)
+    plan = run_planner(problem_for(request), request.planner, seed=request.seed, limit=request.limit,
+                       clock=CLOCKS[request.clock], reuse=reuse)
     previous[request.mission.name] = plan
     return plan
 
