@@ -32,7 +32,8 @@ from tigris_companion.service.states import State
 from tigris_companion.testing.loopback import LossyUdpProxy
 
 pytestmark = pytest.mark.slow
-FLY_S = 40.0  # wall seconds of flight per case
+FLY_S = 40.0  # wall seconds of flight per case, at least
+ENOUGH_STRETCHES = 3  # verified uploads and extensions, with a cut transfer among them, before the case may end
 
 
 def _inside(mission) -> tuple[float, float]:
@@ -97,7 +98,7 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
         return proxy
 
     flight = FakeFlight(tmp_path, east_m=east, north_m=north, profile=profile, fly_item_s=0.3, proxy=radio,
-                        wall_limit_s=FLY_S, replanning__period_s=3.0, replanning__min_interval_s=2.0,
+                        wall_limit_s=4 * FLY_S, replanning__period_s=3.0, replanning__min_interval_s=2.0,
                         uplink__horizon_m=600.0, uplink__extend_at_m=300.0, uplink__region_items=20,
                         uplink__loiter_during_transfer=profile == "mavsdk",
                         link__mission_timeouts={"retries": 10}, link__command_timeouts={"ack_s": 0.5},
@@ -110,7 +111,11 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
         if sup.counters.uploads:
             cuts[0].watch(sup)
 
-    flight.fly(until=lambda sup: False, hook=cut)
+    def enough(sup) -> bool:  # the work to check, not a time: a busy machine transfers less per second
+        return (time.monotonic() - flight.t0 >= FLY_S and sup.counters.upload_failures >= 1
+                and sup.counters.uploads + sup.counters.extensions >= ENOUGH_STRETCHES)
+
+    flight.fly(until=enough, hook=cut)
     stretches = _stretches(flight, profile, verified=True)
     if not VEHICLE_FLAVOURS[profile].store_incrementally:
         # PX4 makes a transfer's whole mission current as it completes, before it can be read back
@@ -127,5 +132,5 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
     pings = flight.watchdog_s
     gaps = [b - a for a, b in zip(pings, pings[1:])]
     assert len(pings) > 2 * FLY_S and max(gaps) < WATCHDOG_USEC / 2e6, max(gaps)
-    assert len(stretches) >= 3 and cuts[0].count >= 1, (len(stretches), cuts[0].count)
+    assert len(stretches) >= ENOUGH_STRETCHES and cuts[0].count >= 1, (len(stretches), cuts[0].count)
     assert failures, "no transfer was cut: the test would prove nothing"
