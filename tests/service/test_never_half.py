@@ -29,6 +29,7 @@ from tests.service.fake_flight import WATCHDOG_USEC, FakeFlight
 from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.service.states import State
+from tigris_companion.testing.fake_vehicle import Faults
 from tigris_companion.testing.loopback import LossyUdpProxy
 
 pytestmark = pytest.mark.slow
@@ -134,3 +135,29 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
     assert len(pings) > 2 * FLY_S and max(gaps) < WATCHDOG_USEC / 2e6, max(gaps)
     assert len(stretches) >= ENOUGH_STRETCHES and cuts[0].count >= 1, (len(stretches), cuts[0].count)
     assert failures, "no transfer was cut: the test would prove nothing"
+
+
+def test_px4_stretch_sent_whole_without_an_ack_is_on_record(tmp_path, default_mission):
+    """The radio goes out as PX4 takes the last item (its ACK lost too): PX4 has switched to the
+    whole new stretch (mavlink_mission.cpp handle_mission_item_both -> update_active_mission), the
+    service heard no ACK. It must not claim the stretch verified, and must keep on record that the
+    vehicle may fly it: the run store holds it, unverified, as "sent whole, no ACK heard", and it is
+    what the vehicle holds."""
+    east, north = _inside(default_mission)
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, profile="px4", faults=Faults(drop_final_ack=True),
+                        proxy=lambda upstream: LossyUdpProxy(upstream, loss=0.0, seed=0), wall_limit_s=60.0,
+                        start_mode=0)
+    vehicle, finish = flight.vehicle, flight.vehicle._finish
+
+    def finish_then_out_of_range(peer) -> None:
+        finish(peer)
+        if vehicle.uploads_accepted == 1:
+            flight.proxy.blackout(4.0)  # past link_timeout_s: the service gives the transfer up
+
+    vehicle._finish = finish_then_out_of_range
+    flight.fly(until=lambda sup: sup.counters.upload_failures >= 1)
+    assert flight.sup.counters.upload_failures == 1 and flight.sup.counters.uploads == 0
+    [held] = _stretches(flight, "px4", verified=False)
+    notes = [json.loads(p.read_text()).get("note", "") for p in (flight.sup.store.run_dir / "missions").glob("*.items.json")]
+    assert any(n.startswith("sent whole, no ACK heard") for n in notes), notes
+    assert tuple(vehicle.mission) == held

@@ -162,7 +162,9 @@ class MissionUploader:
         self.next_deadline_s = float("inf")
         return []
 
-    def _stage(self) -> str:
+    @property
+    def stage(self) -> str:
+        """Where the transfer is: `count` (no request yet), `items`, or `ack` (the last item asked for)."""
         if self.requests_seen == 0:
             return "count"
         return "ack" if self.highest_requested >= self.last_seq else "items"
@@ -202,7 +204,7 @@ class MissionUploader:
                 # the end of an earlier transfer ArduPilot gave up on (MissionItemProtocol.cpp update():
                 # OPERATION_CANCELLED upload_timeout_ms after its last item): not ours; COUNT is resent
                 return []
-            stage = self._stage()
+            stage = self.stage
             if self.partial and stage == "count" and result == MavMissionResult.DENIED:
                 # ArduPilot still receives an earlier, cut transfer (newer handle_mission_write_partial_list:
                 # `if (receiving) ... DENIED`) until its upload_timeout_ms: the request is resent on the timer
@@ -222,7 +224,7 @@ class MissionUploader:
     def tick(self, now_s: float) -> list[Message]:
         if self.done or now_s < self.next_deadline_s:
             return []
-        stage = self._stage()
+        stage = self.stage
         if now_s < self._retry_at_s:  # the ahead timer
             if stage == "items" and self.first_seq <= self._last_sent < self.last_seq - 1:
                 return self._ahead(now_s)

@@ -126,7 +126,7 @@ def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect,
             yield uploader
         except LinkError as err:
             holds = VehicleMission.OLD if uploader.requests_seen == 0 and attempt == 1 else VehicleMission.UNKNOWN
-            raise MissionTransferError("items" if uploader.requests_seen else "count", f"link: {err.reason}",
+            raise MissionTransferError(uploader.stage, f"link: {err.reason}",
                                        seq=uploader.last_requested if uploader.requests_seen else None,
                                        vehicle_mission=holds) from err
         report.upload_resends += uploader.resends

@@ -279,14 +279,16 @@ class MissionKeeper:
         self.counters.upload_failures += 1
         holds = getattr(err, "vehicle_mission", None)
         stage = getattr(err, "stage", None)
-        if stage in ("verify", "set_current") and not self.watch.dialect.store_incrementally:
-            # PX4 switched to the whole new stretch as its transfer completed (update_active_mission);
-            # only its read-back is missing: kept on record, not as verified
+        if stage in ("ack", "verify", "set_current") and not self.watch.dialect.store_incrementally:
+            # every item was sent: PX4 switches to the whole new stretch as its transfer completes
+            # (mavlink_mission.cpp handle_mission_item_both -> update_active_mission), ACK heard or
+            # not; only its read-back is missing: kept on record, not as verified
             st = session.state
+            how = "accepted, not read back" if stage != "ack" else "sent whole, no ACK heard"
             self.journal.store.save_mission(write.stretch.numbered_from(0), kind=self.watch.dialect.name,
                                             home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
                                             cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=False,
-                                            note=f"accepted, not read back: {err}")
+                                            note=f"{how}: {err}")
         log.error("%s failed: %s", kind, err)
         self.journal.event("upload_failed", job=kind, stage=stage, error=str(err), vehicle_mission=getattr(holds, "value", None))
         if holds is VehicleMission.OLD and self.active is not None:
