@@ -128,7 +128,9 @@ def test_the_aircraft_in_auto_flies_only_verified_stretches(tmp_path, default_mi
     events = [json.loads(line) for line in (flight.sup.store.run_dir / "events.jsonl").read_text().splitlines()]
     failures = [e for e in events if e["event"] == "upload_failed"]
     bad = [(round(t, 2), [i.seq for i in held]) for t, held in flown if not _tail_of_a_verified_stretch(held, stretches)]
-    assert flown and not bad, f"{profile} flew what was never verified: {bad[:5]} ({len(flown)} samples)"
+    assert flown and not bad, (f"{profile} flew what was never verified: {bad[:5]} ({len(flown)} samples); "
+                               f"transfers: {[(e['job'], e['stage'], e['error'][:80]) for e in failures]}; "
+                               f"on record: {[[i.seq for i in s] for s in stretches]}")
     # the loop never waited for the vehicle: WATCHDOG=1 every quarter WATCHDOG_USEC, no gap up to half of it
     pings = flight.watchdog_s
     gaps = [b - a for a, b in zip(pings, pings[1:])]
