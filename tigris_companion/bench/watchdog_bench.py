@@ -7,7 +7,8 @@ way) in front of its MAVLink port, and `tigris-companion serve` as systemd runs 
 on a datagram socket this process reads, WATCHDOG_USEC for ``--watchdog-s``. The mission is the
 embedded one with a budget for ``--sim-min`` minutes of flight. Prints, as JSON: the largest gap
 between WATCHDOG=1 messages after READY=1 and the watchdog's half (the bound), whether the
-service was still running at the end (systemd would have restarted it otherwise), and from the
+service was still running at the end, else its exit code and last state (DONE and 0: the
+mission flown; systemd restarts only a watchdog kill or a failure), and from the
 run's event log the plans, the uploads, the stretches written and the failed transfers.
 """
 
@@ -75,6 +76,7 @@ def measure(loss: float, watchdog_s: float, sim_min: float, speedup: float, seed
                 if b"WATCHDOG=1" in data:
                     pings.append(now)
             running = serve.poll() is None
+            exit_code = serve.returncode
         finally:
             for proc in (serve, sitl):
                 if proc.poll() is None:
@@ -88,9 +90,11 @@ def measure(loss: float, watchdog_s: float, sim_min: float, speedup: float, seed
     after = [t for t in pings if ready_s is not None and t >= ready_s]
     gaps = [b - a for a, b in zip(after, after[1:])]
     count = lambda name: sum(e["event"] == name for e in events)  # noqa: E731
+    states = [e["state"] for e in events if e["event"] == "state"]
     return {"loss_each_way": loss, "watchdog_s": watchdog_s, "sim_min": sim_min, "speedup": speedup,
             "watchdog_pings": len(after), "largest_gap_s": round(max(gaps), 3) if gaps else None,
             "bound_s": watchdog_s / 2, "service_running_at_end": running,
+            "exit_code": exit_code, "last_state": states[-1] if states else None,
             "plans": count("planned"), "uploads": count("uploaded"), "stretches": count("extended"),
             "failed_transfers": count("upload_failed"), "link_losses": count("link_lost")}
 
