@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
+import pytest
 
+from tigris_companion.closed_loop.clock import EPOCH_UNIX_S
+from tigris_companion.closed_loop.lockstep import FlightOptions, fly
 from tigris_companion.service.look_again import RUN_IN_M, RUN_OUT_M, LookAgain, Sighting, pass_path, with_pass
 
 
@@ -44,9 +48,27 @@ def test_the_pass_runs_straight_at_the_place_and_comes_back_to_where_it_left():
 
 def test_a_pass_goes_in_where_the_aircraft_will_be_and_the_plan_goes_on_after_it():
     plan = np.column_stack([np.arange(0.0, 3000.0, 10.0), np.zeros(300), np.full(300, 120.0), np.zeros(300)])
-    path = with_pass(plan, progress_index=20, ahead_m=100.0, sighting=Sighting(1500.0, 900.0, 3, 0.0),
-                     turn_radius_m=100.0, spacing_m=10.0)
+    path, rejoin = with_pass(plan, progress_index=20, ahead_m=100.0, sighting=Sighting(1500.0, 900.0, 3, 0.0),
+                             turn_radius_m=100.0, spacing_m=10.0)
+    np.testing.assert_allclose(path[rejoin], plan[30], atol=1e-6)  # back on the plan where it left it
     np.testing.assert_allclose(path[0], plan[20])
     np.testing.assert_allclose(path[:11], plan[20:31])  # the plan up to where the pass takes effect
     np.testing.assert_allclose(path[-269:], plan[31:])  # and all of it after
     assert np.hypot(path[:, 0] - 1500.0, path[:, 1] - 900.0).min() <= RUN_OUT_M + 1.0
+
+
+@pytest.mark.slow
+def test_no_replan_cuts_a_pass_short(default_mission, tmp_path):
+    """Seed 10012 hides the hiker near the start; the aircraft sees it from 430 m and three detections
+    ask for a pass at 38 s. With a replan every 20 s a replan would come while the aircraft turns for
+    the run-in (so it did in the campaign, at 60 s: the hiker seen, never confirmed). The pass is
+    flown to the place first: the track passes within the run's end of it, after the pass began."""
+    mission = default_mission.model_copy(update={"vehicle": default_mission.vehicle.model_copy(update={"budget_m": 4000.0})})
+    result = fly(mission, FlightOptions(seed=10012, replan_period_s=20.0, out_dir=tmp_path))
+    events = [json.loads(line) for line in (result.run_dir / "events.jsonl").read_text().splitlines()]
+    passes = [e for e in events if e["event"] == "look_again"]
+    assert passes, "no pass: the test would prove nothing"
+    first = passes[0]
+    after = result.track_s >= first["unix_s"] - EPOCH_UNIX_S
+    miss_m = np.hypot(result.track_en_m[after, 0] - first["east_m"], result.track_en_m[after, 1] - first["north_m"])
+    assert miss_m.min() <= RUN_OUT_M + 30.0, miss_m.min()

@@ -186,6 +186,12 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
         def mark(self, sighting):
             return None
 
+        def flying(self, path, rejoin_index):
+            return None
+
+        def in_pass(self, active):  # the aircraft on a confirming pass, not yet back on the plan, or not
+            return pick(both)
+
     sup = Supervisor.__new__(Supervisor)
     sup.settings = SimpleNamespace(control=Control(), link=SimpleNamespace(url="udp:x"),
                                    replanning=SimpleNamespace(upload_time_s=2.0))

@@ -42,6 +42,7 @@ class LookAgain:
     def __init__(self, min_detections: int, after_s: float, merge_m: float):
         self.min_detections, self.after_s, self.merge_m = min_detections, after_s, merge_m
         self.looked: list[tuple[float, float]] = []  # where passes went
+        self._pass: tuple[np.ndarray, int] | None = None  # the last pass's path and its index back on the plan
 
     def sightings(self, detections: list[tuple[float, float, float]],
                   confirmed_en_m: list[tuple[float, float]]) -> list[Sighting]:
@@ -69,6 +70,16 @@ class LookAgain:
     def mark(self, sighting: Sighting) -> None:
         self.looked.append((sighting.east_m, sighting.north_m))
 
+    def flying(self, path: np.ndarray, rejoin_index: int) -> None:
+        """A pass is on its way to the vehicle: `path` (from `with_pass`) is back on the plan at `rejoin_index`."""
+        self._pass = (path, rejoin_index)
+
+    def in_pass(self, active) -> bool:
+        """The verified path `active` (a Tracked) is the pass's and the aircraft is not yet back on the plan:
+        no replan may cut it short (a periodic one at 60 s cut passes of 1 to 2 km before they reached
+        the place)."""
+        return self._pass is not None and active.poses_enu is self._pass[0] and active.progress.index < self._pass[1]
+
 
 def pass_path(start: np.ndarray, sighting: Sighting, turn_radius_m: float, spacing_m: float) -> np.ndarray:
     """Dense poses (N, 4) of the confirming pass from `start` (east, north, up, yaw) back to `start`."""
@@ -84,10 +95,12 @@ def pass_path(start: np.ndarray, sighting: Sighting, turn_radius_m: float, spaci
 
 
 def with_pass(poses_enu: np.ndarray, progress_index: int, ahead_m: float, sighting: Sighting, turn_radius_m: float,
-              spacing_m: float) -> np.ndarray:
+              spacing_m: float) -> tuple[np.ndarray, int]:
     """The dense path from the aircraft's progress on `poses_enu`: the plan to `ahead_m` further (where the
-    pass takes effect), the pass, and the rest of the plan from where it was left."""
+    pass takes effect), the pass, and the rest of the plan from where it was left; and the index on
+    it where the pass is back on the plan."""
     s_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses_enu[:, :2], axis=0).T))])
     ahead = min(int(np.searchsorted(s_m, s_m[progress_index] + ahead_m)), len(poses_enu) - 1)
     detour = pass_path(poses_enu[ahead], sighting, turn_radius_m, spacing_m)
-    return np.concatenate([poses_enu[progress_index:ahead + 1], detour[1:], poses_enu[ahead + 1:]])
+    lead = poses_enu[progress_index:ahead + 1]
+    return np.concatenate([lead, detour[1:], poses_enu[ahead + 1:]]), len(lead) + len(detour) - 2

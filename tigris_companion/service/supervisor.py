@@ -36,8 +36,8 @@ from tigris_companion.service.run_store import Restored, RunStore
 from tigris_companion.service.settings import Settings
 from tigris_companion.service.states import IN_SEARCH, Counters, ServiceFailure, State
 from tigris_companion.service.telemetry import Odometer, Telemetry
-from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.transitions import Event, Outcome, next_state
+from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 __all__ = ["LOOP_WAIT_S", "ServiceFailure", "State", "Supervisor"]
@@ -251,6 +251,10 @@ class Supervisor:
             return  # (a pattern flown once: its final loiter until the budget is spent)
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
+        if self.look is not None and self.look.in_pass(active):  # no replan cuts a pass short: it rejoins the plan first
+            if self.keeper.extension_due(self.session):
+                self.keeper.begin_extension(self.session)
+            return
         if self._look_again(active):
             return
         if self.keeper.extension_due(self.session):  # the plan's next stretch, no change of state
@@ -270,13 +274,14 @@ class Supervisor:
             return False
         self.look.mark(sighting)
         v, rs = self.mission.vehicle, self.settings.replanning
-        path = with_pass(active.poses_enu, active.progress.index,
+        path, rejoin = with_pass(active.poses_enu, active.progress.index,
                          lookahead_m(v.airspeed_m_s, 0.0, rs.upload_time_s, self.telemetry.rate.rate), sighting,
                          v.min_turn_radius_m, self.mission.planner.sample_spacing_m)
         self.counters.passes += 1
         self.journal.event("look_again", east_m=round(sighting.east_m, 1), north_m=round(sighting.north_m, 1),
                            detections=sighting.detections, last_s=round(now - sighting.last_s, 1))
         self._apply(Outcome(Event.PASS_READY, f"a second look: {sighting.detections} detections"))
+        self.look.flying(path, rejoin)
         refused = self.keeper.begin_path(self.session, active.plan, path)
         if refused is not None:
             self._after_upload(refused)
