@@ -5,7 +5,7 @@ load), but one TIGRIS iteration costs about twice a RIG-tree one: equal iteratio
 compute. `calibrate` measures, on this machine, the CPU seconds of the mission's first plan with the
 reference planner at its budget (the median of `REPEATS` plans, seeds 0, 1, ...), then finds for
 every other tree search the iteration count whose plan costs the same (a secant on log CPU against
-log iterations, `ROUNDS` rounds). The counts are fixed before the first flight and recorded in
+log iterations, up to `ROUNDS` rounds, until a plan costs within `TOLERANCE` of the target). The counts are fixed before the first flight and recorded in
 the campaign's campaign.json; a resumed campaign reuses them. Coverage patterns (the survey, the
 lawnmower) have no iterations: their paths cost no search.
 """
@@ -25,8 +25,10 @@ from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.planners import TREE_SEARCHES, parse_arm
 from tigris_companion.planning.problem import Problem
 
-REPEATS = 3  # plans per measurement (their median)
-ROUNDS = 3  # secant rounds for each other planner
+REPEATS = 5  # plans per measurement (their median)
+ROUNDS = 6  # secant rounds for each other planner, at most
+TOLERANCE = 0.05  # a count whose plan costs within 5 % of the reference's CPU ends the rounds
+# (three rounds of three plans left RIG-tree 37 % over TIGRIS's CPU beside a busy machine's other work)
 REFERENCE = "tigris"
 
 
@@ -69,6 +71,8 @@ def calibrate(mission: Mission, arms: tuple[str, ...], reference_iterations: int
         n, c = reference_iterations, cost(problem, planner, reference_iterations)
         points = [(n, c)]
         for _ in range(ROUNDS):
+            if abs(math.log(points[-1][1] / target)) <= math.log1p(TOLERANCE):
+                break
             if len(points) == 1 or points[-1][0] == points[-2][0]:
                 n = max(1, round(n * target / c))  # CPU about proportional to iterations at first
             else:
