@@ -140,6 +140,23 @@ def test_lost_final_ack_is_settled_by_the_read_back():
     assert "read-back proves" in report.notes[0]
 
 
+@pytest.mark.parametrize("given_up, verified", [(1, True), (5, False)])
+def test_a_read_back_the_vehicle_gave_up_is_asked_for_again(given_up, verified):
+    """A MAVSDK server gives a download up after 5 requests for one item, our re-requests counted,
+    and answers no more of that transfer (mavlink_mission_transfer_server.cpp); in the replan bench
+    through 20 % loss that failed about one verify in six. The verify sends a new
+    MISSION_REQUEST_LIST, a transfer of its own, up to `transfer_attempts` (5)."""
+    with FakeVehicle(profile="mavsdk", faults=Faults(give_up_downloads=given_up)) as vehicle:
+        if verified:
+            _, report, _ = _upload(vehicle.url, "px4")
+            assert report.verified
+        else:
+            with pytest.raises(MissionTransferError) as info:
+                _upload(vehicle.url, "px4")
+            assert info.value.stage == "download" and "item not received" in info.value.reason
+        assert vehicle.downloads_started == given_up + verified
+
+
 def test_garbage_bytes_on_the_link_are_counted_not_fatal():
     with FakeVehicle(profile="ardupilot", faults=Faults(garbage_every_s=0.01)) as vehicle:
         items, report, counters = _upload(vehicle.url, "ardupilot", set_current=1)

@@ -42,7 +42,7 @@ class UploadConfig:
     set_current: int | None = None  # seq to make current after the verified upload (None: skip)
     set_auto: bool = False  # switch to AUTO after the verified upload, unless the mode changed meanwhile
     timeout_s: float = 120.0  # the whole operation's deadline [s]
-    transfer_attempts: int = 5  # transfers started (MISSION_COUNT) when the vehicle abandons one
+    transfer_attempts: int = 5  # transfers started (MISSION_COUNT, or MISSION_REQUEST_LIST to verify) when the vehicle abandons one
 
     def __post_init__(self) -> None:
         if self.transfer_attempts < 1:
@@ -102,6 +102,26 @@ def _settle(session: VehicleSession, items: list[MissionItem], error: MissionTra
     if not differences(items, down.items, kind=model):
         return None
     return error.with_vehicle_mission(VehicleMission.UNKNOWN, "the read-back differs from the new mission")
+
+
+def _read_back(session: VehicleSession, items: list[MissionItem], model: Dialect, config: UploadConfig,
+               progress: Callable[[str], None]) -> Procedure[MissionDownloader | MissionReader]:
+    """The verify stage's read: item by item where the vehicle answers any item, else a download,
+    started again after a timeout while the link holds, up to ``transfer_attempts``. A MAVSDK
+    server gives a download up after 5 requests for one item, counting our re-requests, and then
+    answers none of that transfer's (mavlink_mission_transfer_server.cpp); a new
+    MISSION_REQUEST_LIST starts a transfer of its own."""
+    for attempt in range(1, config.transfer_attempts + 1):
+        try:
+            down = yield (_reader(session, items, config.timeouts) if model.reads_any_item
+                          else _downloader(session, config.timeouts))
+        except LinkError as err:
+            raise MissionTransferError("verify", f"link: {err.reason}", vehicle_mission=VehicleMission.UNKNOWN) from err
+        err = down.error
+        if err is None or err.result is not None or attempt == config.transfer_attempts or session.link_lost():
+            return down
+        progress(f"verify: {err.reason}; reading again ({attempt + 1} of {config.transfer_attempts})")
+    return down
 
 
 def _abandoned(err: MissionTransferError) -> bool:
@@ -169,11 +189,7 @@ def upload(session: VehicleSession, items: list[MissionItem], *, kind: str | Dia
     # 2. verify (a vehicle that answers any item is read item by item, several requests out at once)
     if config.verify and not report.verified:
         t0 = clock()
-        try:
-            down = yield (_reader(session, items, config.timeouts) if model.reads_any_item
-                          else _downloader(session, config.timeouts))
-        except LinkError as err:
-            raise MissionTransferError("verify", f"link: {err.reason}", vehicle_mission=VehicleMission.UNKNOWN) from err
+        down = yield from _read_back(session, items, model, config, progress)
         if down.error is not None:
             raise down.error.with_vehicle_mission(VehicleMission.UNKNOWN, "the upload was acknowledged but cannot be read back")
         diffs = differences([i for i in items if i.seq > 0 or not model.reads_any_item], down.items, kind=model)

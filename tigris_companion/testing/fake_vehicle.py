@@ -72,6 +72,8 @@ class Faults:
     no_message_interval: bool = False  # an old autopilot: only REQUEST_DATA_STREAM
     deny_mode: bool = False  # DO_SET_MODE answered MAV_RESULT_DENIED
     store_as_sent: bool = False  # a deliberately wrong storage rule: every field kept as uploaded
+    give_up_downloads: int = 0  # this many downloads get their MISSION_COUNT and no item after it (a
+    # MAVSDK server that gave the transfer up: mavlink_mission_transfer_server.cpp answers no more of it)
 
 
 def _unshared_udp_port(host: str) -> int:
@@ -111,6 +113,7 @@ class FakeVehicle:
         self.peer_heartbeats: list[tuple[int, int, int, int]] = []
         self.commands: list[int] = []
         self.uploads_accepted = 0
+        self.downloads_started = 0  # MISSION_REQUEST_LISTs answered
         self.fly_item_s = fly_item_s
         self.held_log: list[tuple[float, int, tuple[MissionItem, ...]]] = []
         self._next_item_s = 0.0
@@ -264,8 +267,11 @@ class FakeVehicle:
         elif name == "MISSION_REQUEST_LIST":
             if self.receiving:
                 return self._ack(mavlink.MAV_MISSION_DENIED, peer)
+            self.downloads_started += 1
             self.mav.mission_count_send(peer[0], peer[1], len(self.mission), 0)
         elif name in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if 0 < self.downloads_started <= self.faults.give_up_downloads:
+                return
             self._serve(m, peer)
         elif name == "MISSION_CLEAR_ALL":
             if self.flavour.clear_all_type_all_unsupported and m.mission_type == 255:
