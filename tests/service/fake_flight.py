@@ -24,7 +24,7 @@ from tigris_companion.testing.fake_vehicle import FakeVehicle
 from tigris_companion.testing.loopback import LossyUdpProxy
 
 ARDUPLANE_AUTO, ARDUPLANE_LOITER = 10, 12
-WATCHDOG_USEC = 1_000_000  # WATCHDOG=1 every 0.5 s
+WATCHDOG_USEC = 1_000_000  # WATCHDOG=1 every 0.25 s (a quarter)
 UNIT_WATCHDOG_S = 20.0  # deploy/tigris-companion.service WatchdogSec
 EXTEND_S = 30.0  # what each EXTEND_TIMEOUT_USEC asks for (Notifier.alive's extend_s)
 

@@ -40,13 +40,14 @@ def test_sigterm_sets_the_flag_and_previous_handlers_return(marker_handlers):
 
 def test_sigint_does_not_raise_keyboard_interrupt_inside():
     calls = []
+    before = signal.getsignal(signal.SIGINT)  # the interpreter's default_int_handler, or SIG_IGN in an xdist worker
     with StopSignals(on_signal=calls.append) as stop:
         os.kill(os.getpid(), signal.SIGINT)
         assert stop.wait(5.0)
         os.kill(os.getpid(), signal.SIGTERM)
     assert stop.signal_number == signal.SIGINT  # the first one is kept
     assert calls == [signal.SIGINT, signal.SIGTERM]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_handlers_restored_when_the_body_raises(marker_handlers):
