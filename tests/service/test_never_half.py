@@ -166,3 +166,17 @@ def test_px4_stretch_sent_whole_without_an_ack_is_on_record(tmp_path, default_mi
     notes = [json.loads(p.read_text()).get("note", "") for p in (flight.sup.store.run_dir / "missions").glob("*.items.json")]
     assert any(n.startswith("sent whole, no ACK heard") for n in notes), notes
     assert tuple(vehicle.mission) == held
+
+
+def test_a_stretch_verified_before_auto_failed_is_on_record_as_verified(tmp_path, default_mission):
+    """The stretch is read back and made current, then the switch to AUTO fails (here refused; through
+    a radio its ACK can be lost after the vehicle switched, and it flies the stretch). The stretch is
+    on record as verified, with why the transfer still counts as failed."""
+    east, north = _inside(default_mission)
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, profile="px4", faults=Faults(deny_mode=True),
+                        wall_limit_s=60.0, start_mode=0)
+    flight.fly(until=lambda sup: sup.counters.upload_failures >= 1)
+    docs = [json.loads(p.read_text()) for p in (flight.sup.store.run_dir / "missions").glob("*.items.json")]
+    assert [d["verified"] for d in docs] == [True] and docs[0]["note"].startswith("verified; AUTO not confirmed")
+    [held] = _stretches(flight, "px4", verified=True)
+    assert tuple(flight.vehicle.mission) == held

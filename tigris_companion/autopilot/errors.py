@@ -94,5 +94,6 @@ class CommandError(TigrisError):
         self.stage = stage
         self.reason = reason
         self.result = result
+        self.verified = None  # a mode change after a verified stretch: its StretchReport (stretch_upload.py)
         extra = f", result={result}" if result else ""
         super().__init__(f"{command} failed at {stage}: {reason}{extra}")

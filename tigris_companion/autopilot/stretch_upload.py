@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.dialect import Dialect
-from tigris_companion.autopilot.errors import LinkError, MissionTransferError, VehicleMission
+from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTransferError, VehicleMission
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.mission_compare import differences
 from tigris_companion.autopilot.mission_protocol import MissionReader, MissionUploader, Timeouts
@@ -166,7 +166,11 @@ def _make_current(session: VehicleSession, report: StretchReport, index: dict[in
     progress(f"set current: MISSION_CURRENT = {seq}")
     if config.set_auto and session.state.custom_mode != model.auto_mode.custom_mode:
         t1 = session.clock()
-        report.mode = yield from set_mode(session, model.auto_mode, config.command_timeouts)
+        try:
+            report.mode = yield from set_mode(session, model.auto_mode, config.command_timeouts)
+        except CommandError as err:  # the stretch is held and verified, the command may have taken
+            err.verified = report  # the run store keeps it as verified: the vehicle may fly it in AUTO
+            raise
         report.stage_s["mode"] = session.clock() - t1
 
 

@@ -279,16 +279,16 @@ class MissionKeeper:
         self.counters.upload_failures += 1
         holds = getattr(err, "vehicle_mission", None)
         stage = getattr(err, "stage", None)
-        if stage in ("ack", "verify", "set_current") and not self.watch.dialect.store_incrementally:
+        transfer_stage = stage if isinstance(err, MissionTransferError) else None
+        if transfer_stage in ("ack", "verify", "set_current") and not self.watch.dialect.store_incrementally:
             # every item was sent: PX4 switches to the whole new stretch as its transfer completes
             # (mavlink_mission.cpp handle_mission_item_both -> update_active_mission), ACK heard or
             # not; only its read-back is missing: kept on record, not as verified
-            st = session.state
             how = "accepted, not read back" if stage != "ack" else "sent whole, no ACK heard"
-            self.journal.store.save_mission(write.stretch.numbered_from(0), kind=self.watch.dialect.name,
-                                            home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
-                                            cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=False,
-                                            note=f"{how}: {err}")
+            self._on_record(session, write.stretch.numbered_from(0), verified=False, note=f"{how}: {err}")
+        verified = getattr(err, "verified", None)
+        if verified is not None:  # read back and made current, AUTO not confirmed: on record as verified
+            self._on_record(session, verified.flown, verified=True, note=f"verified; AUTO not confirmed: {err}")
         log.error("%s failed: %s", kind, err)
         self.journal.event("upload_failed", job=kind, stage=stage, error=str(err), vehicle_mission=getattr(holds, "value", None))
         if holds is VehicleMission.OLD and self.active is not None:
@@ -303,6 +303,14 @@ class MissionKeeper:
         else:
             self.journal.say("upload failed: old mission kept", "warning")
         return self._failed()
+
+    def _on_record(self, session: VehicleSession, items: list, *, verified: bool, note: str) -> None:
+        """A stretch the vehicle may fly, in the run store with why."""
+        st = session.state
+        self.journal.store.save_mission(items, kind=self.watch.dialect.name,
+                                        home=(st.home_lat_deg, st.home_lon_deg, st.home_alt_amsl_m),
+                                        cruise_speed_m_s=self.mission.vehicle.airspeed_m_s, verified=verified,
+                                        note=note)
 
     def upload_outcome(self) -> Outcome | None:
         """UPLOADING: the upload's outcome once it is done."""
