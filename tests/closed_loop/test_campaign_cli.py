@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.cli import main
+from tigris_companion.closed_loop import calibration as calibration_module
 from tigris_companion.closed_loop.campaign import CampaignConfig, run_campaign
 from tigris_companion.closed_loop.campaign_trial import lockstep_fly
 from tigris_companion.config import DEFAULT_MISSION
@@ -53,11 +54,14 @@ def test_a_folder_of_another_campaign_is_refused_on_the_command_line(tmp_path, c
 
 
 @pytest.mark.slow
-def test_real_lockstep_flights_are_paired_and_recorded(tmp_path, capsys):
+def test_real_lockstep_flights_are_paired_and_recorded(tmp_path, capsys, monkeypatch):
     """Two planners, one trial, 40 simulated seconds each, through the real lock-step flight: both
     flights hide the same target, and the command writes every output with sane figures. At equal CPU
     (the default) RIG-tree's iterations are calibrated first, recorded, and reused when the campaign resumes."""
     targets = {}
+    # three plans a measurement, three secant rounds: the campaign's (5 and 6) take minutes on the default mission
+    monkeypatch.setattr(calibration_module, "REPEATS", 3)
+    monkeypatch.setattr(calibration_module, "ROUNDS", 3)
 
     out = tmp_path / "c"
     argv = ["campaign", "--trials", "1", "--seed", "3", "--planners", "tigris,rig-tree", "--sim-limit", "40",
