@@ -121,7 +121,6 @@ def _read_back(session: VehicleSession, items: list[MissionItem], model: Dialect
         if err is None or err.result is not None or attempt == config.transfer_attempts or session.link_lost():
             return down
         progress(f"verify: {err.reason}; reading again ({attempt + 1} of {config.transfer_attempts})")
-    return down
 
 
 def _abandoned(err: MissionTransferError) -> bool:

@@ -251,14 +251,13 @@ class Supervisor:
             return  # (a pattern flown once: its final loiter until the budget is spent)
         if self.watch.operator_has_control and not self.settings.control.may_retake_control:
             return
-        if self.look is not None and self.look.in_pass(active):  # no replan cuts a pass short: it rejoins the plan first
-            if self.keeper.extension_due(self.session):
-                self.keeper.begin_extension(self.session)
-            return
-        if self._look_again(active):
+        in_pass = self.look is not None and self.look.in_pass(active)
+        if not in_pass and self._look_again(active):
             return
         if self.keeper.extension_due(self.session):  # the plan's next stretch, no change of state
             self.keeper.begin_extension(self.session)
+        if in_pass:  # no replan cuts a pass short: it rejoins the plan first
+            return
         why = self.planner.due()
         if why is not None:
             self._start_plan(why)
@@ -275,8 +274,8 @@ class Supervisor:
         self.look.mark(sighting)
         v, rs = self.mission.vehicle, self.settings.replanning
         path, rejoin = with_pass(active.poses_enu, active.progress.index,
-                         lookahead_m(v.airspeed_m_s, 0.0, rs.upload_time_s, self.telemetry.rate.rate), sighting,
-                         v.min_turn_radius_m, self.mission.planner.sample_spacing_m)
+                                 lookahead_m(v.airspeed_m_s, 0.0, rs.upload_time_s, self.telemetry.rate.rate),
+                                 sighting, v.min_turn_radius_m, self.mission.planner.sample_spacing_m)
         self.counters.passes += 1
         self.journal.event("look_again", east_m=round(sighting.east_m, 1), north_m=round(sighting.north_m, 1),
                            detections=sighting.detections, last_s=round(now - sighting.last_s, 1))
