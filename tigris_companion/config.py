@@ -232,10 +232,12 @@ SensorConfig = Annotated[Union[LogisticSensor, TableSensor], Field(discriminator
 
 
 class RewardConfig(StrictModel):
-    """The paper's R_p (positive, belief >= 0.5) and R_n (negative, belief < 0.5) weights."""
+    """What a look is worth to the tree (belief/reward.py): the paper's entropy drop with its R_p (positive,
+    belief >= 0.5) and R_n (negative, belief < 0.5) weights, or the probability of confirming a target."""
 
     positive_weight: float = Field(ge=0, le=1e6)
     negative_weight: float = Field(ge=0, le=1e6)
+    objective: Literal["entropy", "find_probability"] = "entropy"  # find_probability ignores the weights
 
 
 class PlannerConfig(StrictModel):

@@ -1,8 +1,9 @@
 """The planner's compiled twins agree with the reference numpy code they replace.
 
 reward.look_kernel (one fused loop) against Problem.look (sensor.tpr, Bayes posterior, entropy,
-reward.optimistic_look) for the logistic and the table sensor, and the compiled area-margin check
-against Problem.within_area.
+reward.optimistic_look) for the logistic and the table sensor; the find objective's compiled look
+against Problem.look's numpy form (reward.find_look), and its chance against the confirmation rule;
+the compiled area-margin check against Problem.within_area.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from tigris_companion.belief.coverage import Seen
-from tigris_companion.belief.reward import look_kernel
+from tigris_companion.belief.reward import confirm_chance, look_kernel, path_look
 from tigris_companion.config import TableSensor
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tigris import _within_margin
@@ -70,3 +71,47 @@ def test_compiled_margin_check_equals_within_area(tree, pts):
         expected = problem.within_area(poses[:k])
         got = _within_margin(np.ascontiguousarray(problem.area_en_m), poses[:k], float(problem.mission.area.margin_m))
         assert got == expected
+
+
+@pytest.fixture(scope="module")
+def find_problem(problem):
+    """`problem` with the find objective (belief/reward.py), over a belief with a spread of values."""
+    mission = problem.mission.model_copy(update={"reward": problem.mission.reward.model_copy(
+        update={"objective": "find_probability"})})
+    found = Problem.from_mission(mission)
+    found.belief.prob[:40] = np.linspace(1e-6, 0.99, 40)
+    return Problem(mission, found.belief, found.start, found.budget_m)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(share=arrays(np.float64, st.integers(0, 40), elements=st.floats(0, 1)),
+       r=st.lists(st.floats(0, 900), min_size=40, max_size=40))
+def test_compiled_find_look_equals_problem_look(find_problem, share, r):
+    """The compiled find look (reward.path_look) and the numpy reference agree on the unfound mass and the gain."""
+    cells = np.arange(len(share), dtype=np.int64)
+    values = share * find_problem.belief.prob[cells]  # unfound mass: at most the belief
+    seen = Seen(cells, np.array(r[: len(share)]))
+    after_ref, gain_ref = find_problem.look(values, seen)
+    after, gain = path_look(np.ascontiguousarray(values), cells, find_problem.belief.prob, seen.range_m,
+                            find_problem.look_args)
+    np.testing.assert_allclose(after, after_ref, rtol=1e-12, atol=1e-15)
+    assert gain == pytest.approx(gain_ref, rel=1e-9, abs=1e-15)
+    assert np.all(after <= values)  # a look never adds unfound mass
+    assert gain == pytest.approx(float(np.sum(values - after)), rel=1e-9, abs=1e-15)  # it moves it to found
+
+
+def test_the_find_chance_follows_the_confirmation_rule(find_problem):
+    """k detections at range r take the belief over the threshold: P = TPR(r)^k; none at or above it, none
+    beyond the cutoff; one detection away is worth TPR, and closer is worth more."""
+    sensor, threshold = find_problem.sensor, find_problem.confirm_threshold
+    r = np.array([150.0, 300.0, 500.0, sensor.cutoff_m + 1.0])
+    tpr, fpr = sensor.tpr(r), sensor.fpr(r, 50)
+    for p in (1e-4, 0.02, 0.5, 0.89):
+        chance = confirm_chance(np.full(4, p), tpr, fpr, threshold)
+        lr = tpr[:3] / fpr[:3]
+        k = [next(k for k in range(1, 50) if p * l**k / (p * l**k + 1 - p) >= threshold) for l in lr]
+        np.testing.assert_allclose(chance[:3], tpr[:3] ** np.array(k), rtol=1e-12)
+        assert chance[3] == 0.0 and chance[0] > chance[1] > chance[2] > 0
+    assert np.all(confirm_chance(np.full(4, threshold + 1e-6), tpr, fpr, threshold) == 0.0)
+    # one detection from the threshold (as after a first sighting): a look is worth its TPR
+    np.testing.assert_allclose(confirm_chance(np.full(3, 0.85), tpr[:3], fpr[:3], threshold), tpr[:3])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -9,7 +10,7 @@ from pydantic import ValidationError
 
 from tigris_companion.errors import ConfigError
 from tigris_companion.planning.limit import PlanningLimit
-from tigris_companion.planning.planners import ARMS, parse_arm
+from tigris_companion.planning.planners import ARMS, arm_mission, parse_arm
 from tigris_companion.service.settings import ReplanSettings, Settings, parse_settings
 from tigris_companion.service.sitl_settings import sitl_settings
 
@@ -37,10 +38,23 @@ def test_planned_once_arms_turn_every_trigger_off(monkeypatch, arm, planner):
 
 
 def test_arms_come_from_the_planner_registry():
-    assert ARMS == ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once", "rig-tree-once")
-    assert parse_arm("tigris") == ("tigris", True) and parse_arm("survey") == ("survey", False)
-    with pytest.raises(ValueError, match="unknown planner 'survey-once'"):
-        parse_arm("survey-once")
+    assert ARMS == ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once", "rig-tree-once", "tigris+find",
+                    "rig-tree+find")
+    assert parse_arm("tigris") == ("tigris", True, None) and parse_arm("survey") == ("survey", False, None)
+    assert parse_arm("tigris+find") == ("tigris", True, "find_probability")
+    for wrong in ("survey-once", "survey+find", "tigris-once+find"):
+        with pytest.raises(ValueError, match=f"unknown planner '{re.escape(wrong)}'"):
+            parse_arm(wrong)
+
+
+def test_a_find_arm_flies_the_mission_with_the_find_objective(default_mission, monkeypatch):
+    """The arm changes the reward objective and nothing else; a plain arm flies the mission file's."""
+    found = arm_mission(default_mission, "tigris+find")
+    assert found.reward.objective == "find_probability" and default_mission.reward.objective == "entropy"
+    assert found.model_copy(update={"reward": default_mission.reward}) == default_mission
+    assert arm_mission(default_mission, "tigris") is default_mission
+    r = _settings("tigris+find", monkeypatch).replanning
+    assert (r.planner, r.replan) == ("tigris", True)
 
 
 def test_plan_once_refuses_a_trigger_beside_it():

@@ -7,7 +7,8 @@ reference planner at its budget (the median of `REPEATS` plans, seeds 0, 1, ...)
 every other tree search the iteration count whose plan costs the same (a secant on log CPU against
 log iterations, up to `ROUNDS` rounds, until a plan costs within `TOLERANCE` of the target). The counts are fixed before the first flight and recorded in
 the campaign's campaign.json; a resumed campaign reuses them. Coverage patterns (the survey, the
-lawnmower) have no iterations: their paths cost no search.
+lawnmower) have no iterations: their paths cost no search. A NAME-once arm plans as NAME does; a
+NAME+find arm (another reward objective) is calibrated on its own (`calibration_key`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.config import Mission
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
-from tigris_companion.planning.planners import TREE_SEARCHES, parse_arm
+from tigris_companion.planning.planners import ONCE, TREE_SEARCHES, arm_mission, parse_arm
 from tigris_companion.planning.problem import Problem
 
 REPEATS = 5  # plans per measurement (their median)
@@ -58,17 +59,23 @@ def plan_cpu_s(problem: Problem, planner: str, iterations: int) -> float:
     return statistics.median(spent)
 
 
+def calibration_key(arm: str) -> str:
+    """Which calibrated count an arm flies: NAME-once plans as NAME; NAME and NAME+find have their own."""
+    return arm.removesuffix(ONCE)
+
+
 def calibrate(mission: Mission, arms: tuple[str, ...], reference_iterations: int,
               cost: Callable[[Problem, str, int], float] = plan_cpu_s) -> Calibration:
     """The iterations of each tree search among `arms` for the CPU of `reference_iterations` of TIGRIS;
     `cost(problem, planner, iterations)` measures a plan (the CPU clock, `plan_cpu_s`)."""
     problem = Problem.from_mission(mission)
     warm_kernels(problem, 0)
-    planners = sorted({parse_arm(a)[0] for a in arms if parse_arm(a)[0] in TREE_SEARCHES} | {REFERENCE})
+    keys = sorted({calibration_key(a) for a in arms if parse_arm(a).planner in TREE_SEARCHES} | {REFERENCE})
     target = cost(problem, REFERENCE, reference_iterations)
     iterations, cpu = {REFERENCE: reference_iterations}, {REFERENCE: target}
-    for planner in (p for p in planners if p != REFERENCE):
-        n, c = reference_iterations, cost(problem, planner, reference_iterations)
+    for key in (k for k in keys if k != REFERENCE):
+        planner, arm_problem = parse_arm(key).planner, Problem.from_mission(arm_mission(mission, key))
+        n, c = reference_iterations, cost(arm_problem, planner, reference_iterations)
         points = [(n, c)]
         for _ in range(ROUNDS):
             if abs(math.log(points[-1][1] / target)) <= math.log1p(TOLERANCE):
@@ -79,8 +86,8 @@ def calibrate(mission: Mission, arms: tuple[str, ...], reference_iterations: int
                 (n0, c0), (n1, c1) = points[-2], points[-1]
                 slope = (math.log(c1) - math.log(c0)) / (math.log(n1) - math.log(n0)) if c1 > 0 and c0 > 0 else 1.0
                 n = max(1, round(n1 * (target / c1) ** (1.0 / max(slope, 0.2))))
-            c = cost(problem, planner, n)
+            c = cost(arm_problem, planner, n)
             points.append((n, c))
         n, c = min(points, key=lambda p: abs(math.log(p[1] / target)))
-        iterations[planner], cpu[planner] = n, c
+        iterations[key], cpu[key] = n, c
     return Calibration(iterations, cpu)

@@ -16,12 +16,11 @@ from typing import Callable
 from tigris_companion.bench import execute, iros2022
 from tigris_companion.bench.runner import BenchSummary
 from tigris_companion.closed_loop import campaign_report
-from tigris_companion.closed_loop.calibration import Calibration
+from tigris_companion.closed_loop.calibration import Calibration, calibration_key
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.planning.limit import PlanningLimit
-from tigris_companion.planning.planners import parse_arm
 from tigris_companion.progress import trial_bar
 
 PROTOCOLS = (iros2022.NAME,)  # --protocol: a mission per seed instead of one mission file
@@ -61,10 +60,10 @@ class CampaignConfig:
     def rate(self, arm: str) -> float:
         """The arm's planner iterations per simulated second: the calibrated count over the planning time
         (equal CPU), else `iterations_per_s` for all (equal iterations)."""
-        planner = parse_arm(arm)[0]
-        if self.calibration is None or planner not in self.calibration.iterations:
+        key = calibration_key(arm)
+        if self.calibration is None or key not in self.calibration.iterations:
             return self.iterations_per_s
-        return self.calibration.iterations[planner] / self.planning_limit.time_s
+        return self.calibration.iterations[key] / self.planning_limit.time_s
 
     def tasks(self) -> list[FlightTask]:
         """Seed by seed, so that an interrupted campaign leaves complete pairs."""

@@ -37,7 +37,7 @@ from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAU
 from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.planning.limit import PlanningLimit
-from tigris_companion.planning.planners import parse_arm
+from tigris_companion.planning.planners import arm_mission, parse_arm
 from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.flight_summary import TRUE_DETECTION_RADIUS_M, nearest_targets, read_truth, summarize
 from tigris_companion.service.run_store import RunStore
@@ -60,7 +60,7 @@ class FlightError(TigrisError):
 
 @dataclass(frozen=True)
 class FlightOptions:
-    planner: str = "tigris"  # an arm (planning/planners.py): a planner, or NAME-once
+    planner: str = "tigris"  # an arm (planning/planners.py): a planner, NAME-once or NAME+find
     seed: int = 0  # the trial seed: SITL seed (targets, camera noise, wind) and planner seed
     targets: int | None = 1  # hidden targets drawn from the prior by the SITL's seeded rng (same
     # seed => same targets for every planner: paired trials); None: a Bernoulli draw per cell
@@ -264,6 +264,7 @@ class _Lockstep:
 
 
 def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep: bool) -> FlightResult:
+    mission = arm_mission(mission, options.planner)
     clock = SimClock()
     truth_log = out / "truth.jsonl"
     sitl = SitlSession(mission, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None, seed=options.seed,

@@ -10,8 +10,8 @@ by two pieces counts twice, at r_min).
 `evaluate_frames` (frames): the path scored the way the camera sees it. Frames are taken at the
 camera's frame rate along the dense path (default 2 per second of flight at the mission's
 airspeed, from the start pose on); each frame is one optimistic Bayes update (equation (3)) of
-every cell it sees, at that cell's own slant range, from the belief the earlier frames left. A
-property of the path alone: it does not depend on how the path is cut into edges.
+every cell it sees, at that cell's own slant range, from the belief the earlier frames left (with
+the find objective, each frame a look of belief/reward.py). A property of the path alone: it does not depend on how the path is cut into edges.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from tigris_companion.belief.coverage import level_frame_kernel
-from tigris_companion.belief.reward import look_kernel
+from tigris_companion.belief.reward import path_look
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
 
@@ -66,13 +66,14 @@ def frame_poses(poses: np.ndarray, spacing_m: float) -> np.ndarray:
 def evaluate_frames(problem: Problem, poses: np.ndarray, frame_rate_hz: float = FRAME_RATE_HZ) -> float:
     """The frame evaluator's reward (module docstring) of dense poses (N, 4) starting at the problem's start."""
     spacing_m = problem.mission.vehicle.airspeed_m_s / frame_rate_hz
-    belief = np.ascontiguousarray(problem.belief.prob, dtype=float).ravel().copy()
+    prior = np.ascontiguousarray(problem.belief.prob, dtype=float).ravel()
+    values = prior.copy()  # beliefs, or unfound masses (belief/reward.py)
     cov, look = problem.coverage.kernel_args, problem.look_args
     total = 0.0
     for pose in frame_poses(np.asarray(poses, dtype=float), spacing_m):
         cells, ranges = level_frame_kernel(pose, cov)
-        after, reward = look_kernel(belief[cells], ranges, look)
-        belief[cells] = after
+        after, reward = path_look(values[cells], cells, prior, ranges, look)
+        values[cells] = after
         total += reward
     return float(total)
 

@@ -5,8 +5,10 @@ edge rewards (else node rewards only). TIGRIS is both on, RIG-tree both off; the
 between are the ablation benchmark's. A coverage pattern flies a fixed path, with no search, so
 it is planned once at take-off and never replanned (`replans`).
 
-A flight (demo, campaign) flies an *arm*: a planner's name, or `NAME-once` for a tree search
-planned once at take-off and never replanned (what replanning on observations is worth).
+A flight (demo, campaign) flies an *arm*: a planner's name, `NAME-once` for a tree search
+planned once at take-off and never replanned (what replanning on observations is worth), or
+`NAME+find` for a tree search whose reward is the probability of confirming a target
+(`reward.objective: find_probability`, belief/reward.py) whatever the mission file says.
 """
 
 from __future__ import annotations
@@ -25,7 +27,14 @@ SEARCH_FLAGS = {"rig-tree": TREE_SEARCHES["rig-tree"], **HALF_SEARCHES, "tigris"
 COVERAGE_PATTERNS = ("lawnmower", "survey")  # planning/plan.py: COVERAGE_PATHS
 PLANNERS = (*TREE_SEARCHES, *COVERAGE_PATTERNS)  # what the settings, the CLI and run_planner accept
 ONCE = "-once"
-ARMS = (*PLANNERS, *(name + ONCE for name in TREE_SEARCHES))  # what demo and campaign fly
+FIND = "+find"
+ARMS = (*PLANNERS, *(name + ONCE for name in TREE_SEARCHES), *(name + FIND for name in TREE_SEARCHES))  # demo, campaign
+
+
+class Arm(NamedTuple):
+    planner: str
+    replans: bool
+    objective: str | None  # the reward objective it flies; None: the mission file's
 
 
 def replans(planner: str) -> bool:
@@ -33,10 +42,21 @@ def replans(planner: str) -> bool:
     return planner in TREE_SEARCHES
 
 
-def parse_arm(arm: str) -> tuple[str, bool]:
-    """(planner, replan) of an arm: `NAME` replans if the planner does; `NAME-once` never does."""
+def parse_arm(arm: str) -> Arm:
+    """The `Arm` of a name: `NAME` replans if the planner does; `NAME-once` never does; `NAME+find` replans
+    on the find objective."""
     if arm not in ARMS:
         raise ValueError(f"unknown planner {arm!r}; choose one of {', '.join(ARMS)}")
     if arm in PLANNERS:
-        return arm, replans(arm)
-    return arm.removesuffix(ONCE), False
+        return Arm(arm, replans(arm), None)
+    if arm.endswith(FIND):
+        return Arm(arm.removesuffix(FIND), True, "find_probability")
+    return Arm(arm.removesuffix(ONCE), False, None)
+
+
+def arm_mission(mission, arm: str):
+    """The mission an arm flies: the mission file's, with the arm's reward objective when it has one."""
+    objective = parse_arm(arm).objective
+    if objective is None or objective == mission.reward.objective:
+        return mission
+    return mission.model_copy(update={"reward": mission.reward.model_copy(update={"objective": objective})})

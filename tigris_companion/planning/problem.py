@@ -14,7 +14,8 @@ from tigris_companion import geometry
 from tigris_companion.belief.camera import Camera
 from tigris_companion.belief.coverage import Coverage, Seen
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.reward import LookArgs, RewardWeights, look_args, optimistic_look
+from tigris_companion.belief.reward import (DEFAULT_CONFIRM_THRESHOLD, LookArgs, RewardWeights, find_look, look_args,
+                                            optimistic_look)
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.belief.sensor import SensorModel
 from tigris_companion.config import Mission
@@ -27,6 +28,7 @@ class Problem:
     belief: BeliefGrid
     start: np.ndarray  # (east_m, north_m, up_m, yaw_rad)
     budget_m: float
+    confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD  # the service's: what the find objective aims at
     camera: Camera = field(init=False)
     sensor: SensorModel = field(init=False)
     weights: RewardWeights = field(init=False)
@@ -39,12 +41,14 @@ class Problem:
         self.start = np.asarray(self.start, dtype=float)
         self.camera, self.sensor, self.coverage = Sensing.of(m, self.belief)
         self.weights = RewardWeights.from_config(m.reward)
-        self.look_args = look_args(self.sensor, self.weights)  # the compiled look's sensor and weights
+        self.objective = m.reward.objective
+        self.look_args = look_args(self.sensor, self.weights, self.objective, self.confirm_threshold)
         self.dubins = DubinsCurves(m.vehicle.min_turn_radius_m, np.radians(m.vehicle.max_climb_angle_deg))
         self.area_en_m = m.area_en_m
 
     @classmethod
-    def from_mission(cls, mission: Mission, start=None, belief: BeliefGrid | None = None, budget_m: float | None = None) -> "Problem":
+    def from_mission(cls, mission: Mission, start=None, belief: BeliefGrid | None = None, budget_m: float | None = None,
+                     confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD) -> "Problem":
         """The problem at take-off: prior belief, the mission's start pose, the full budget."""
         if start is None:
             s = mission.vehicle.start
@@ -54,6 +58,7 @@ class Problem:
             belief=belief if belief is not None else BeliefGrid.from_mission(mission),
             start=start,
             budget_m=mission.vehicle.budget_m if budget_m is None else budget_m,
+            confirm_threshold=confirm_threshold,
         )
 
     @property
@@ -65,11 +70,28 @@ class Problem:
     def spacing_m(self) -> float:
         return self.mission.planner.sample_spacing_m
 
-    def look(self, prior_p: np.ndarray, seen: Seen) -> tuple[np.ndarray, float]:
-        """Posterior and summed reward of one optimistic look at `seen` cells with beliefs `prior_p`."""
-        after, reward = optimistic_look(prior_p, self.sensor.tpr(seen.range_m), self.weights,
-                                        self.sensor.fpr(seen.range_m, len(prior_p)))
+    def look(self, values: np.ndarray, seen: Seen) -> tuple[np.ndarray, float]:
+        """Values after and summed reward of one look at `seen` cells holding `values` along a path (numpy).
+
+        Entropy: `values` are beliefs, the look optimistic. Find probability: unfound masses, with the
+        problem's belief as the plan's starting one (belief/reward.py).
+        """
+        tpr, fpr = self.sensor.tpr(seen.range_m), self.sensor.fpr(seen.range_m, len(values))
+        if self.objective == "find_probability":
+            after, reward = find_look(values, self.belief.prob[seen.cells], tpr, fpr, self.confirm_threshold)
+        else:
+            after, reward = optimistic_look(values, tpr, self.weights, fpr)
         return after, float(reward.sum())
+
+    def view_rewards(self, cells: np.ndarray, range_m: float) -> np.ndarray:
+        """What viewing each of `cells` once at `range_m` from the problem's belief is worth (the informed
+        sampler's weights). Entropy: the paper's optimistic look with FPR = 1 - TPR (Algorithm 2). Find
+        probability: P(target) x TPR, the chance of a detection there."""
+        prob = self.belief.prob[cells]
+        tpr = self.sensor.tpr(np.full(len(cells), range_m))
+        if self.objective == "find_probability":
+            return prob * tpr
+        return optimistic_look(prob, tpr, self.weights)[1]
 
     def within_area(self, poses: np.ndarray) -> bool:
         """True when every pose lies inside the search area widened by `area.margin_m`."""

@@ -10,7 +10,6 @@ import math
 import numpy as np
 
 from tigris_companion import geometry
-from tigris_companion.belief.reward import optimistic_look
 from tigris_companion.planning.problem import Problem
 
 
@@ -33,7 +32,7 @@ class InformedSampler:
         optimal_range_m = mid_up / math.cos(self.view_angle_rad)
         grid = problem.belief
         cells = np.flatnonzero(grid.inside)
-        _, reward = optimistic_look(grid.prob[cells], problem.sensor.tpr(np.full(len(cells), optimal_range_m)), problem.weights)
+        reward = problem.view_rewards(cells, optimal_range_m)
         total = reward.sum()
         self.cells = cells
         self.cdf = np.cumsum(reward) / total if total > 0 else np.linspace(1 / len(cells), 1, len(cells))

@@ -1,5 +1,8 @@
 """The search tree: nodes with poses, costs, cumulative rewards, and path-dependent beliefs.
 
+What a node keeps per cell is the objective's value (belief/reward.py): the belief for the
+entropy reward, the unfound mass for the find probability; both start from the prior.
+
 A node stores only the cells its own edge and frame updated (sorted indices and posteriors),
 as a slice of two flat buffers. The belief a node's path has produced is read by applying its
 ancestors' updates from the root down (the deepest update of a cell wins), and the prior holds
@@ -13,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tigris_companion.belief.coverage import edge_minus_frame_kernel, level_frame_kernel
-from tigris_companion.belief.reward import look_kernel
+from tigris_companion.belief.reward import path_look
 from tigris_companion.jit import njit
 from tigris_companion.planning.problem import Problem
 
@@ -25,8 +28,8 @@ class TreeState(NamedTuple):
     start: np.ndarray  # node k updated cell_buf[start[k]:stop[k]] to prob_buf[start[k]:stop[k]]
     stop: np.ndarray
     cell_buf: np.ndarray  # int32 cell indices
-    prob_buf: np.ndarray  # their posteriors
-    prior: np.ndarray  # (cells,) P(target) before any node
+    prob_buf: np.ndarray  # their values after the node (posteriors, or unfound masses)
+    prior: np.ndarray  # (cells,) P(target) before any node (the plan's starting belief)
     value: np.ndarray  # (cells,) scratch: the path's posteriors, valid where mark == stamp[0]
     mark: np.ndarray  # (cells,) int64 scratch
     stamp: np.ndarray  # (1,) int64, bumped per call so `mark` never needs clearing
@@ -106,8 +109,8 @@ def score_edge_kernel(parent, parent_reward, edge, edge_reward, cov, look, state
     else:
         cells_e, range_e = np.empty(0, dtype=np.int64), np.empty(0)
     p_e, p_n = _path_beliefs(parent, cells_e, cells_n, state)
-    after_e, r_e = look_kernel(p_e, range_e, look)
-    after_n, r_n = look_kernel(p_n, range_n, look)
+    after_e, r_e = path_look(p_e, cells_e, state.prior, range_e, look)
+    after_n, r_n = path_look(p_n, cells_n, state.prior, range_n, look)
     cells, probs = _union(cells_e, after_e, cells_n, after_n)
     return EdgeScore(parent_reward + r_e + r_n, cells, probs)
 

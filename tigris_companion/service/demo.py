@@ -29,6 +29,7 @@ from tigris_companion.config import Mission
 from tigris_companion.errors import ExitCode, TigrisError
 from tigris_companion.free_ports import free_udp_ports
 from tigris_companion.planning.limit import PlanningLimit
+from tigris_companion.planning.planners import arm_mission
 from tigris_companion.progress import Progress
 from tigris_companion.service.confirmed import ConfirmedTarget
 from tigris_companion.service.flight_summary import near_a_target, read_truth, summarize
@@ -49,7 +50,7 @@ class DemoError(TigrisError):
 class DemoOptions:
     mission_path: Path
     out_dir: Path
-    planner: str = "tigris"  # an arm (planning/planners.py): a planner, or NAME-once
+    planner: str = "tigris"  # an arm (planning/planners.py): a planner, NAME-once or NAME+find
     realtime: bool = False  # False: lock-step on the simulated clock; True: the SITL as a process at `speedup`
     speedup: str = "10"  # realtime only; planning runs on the wall clock: at "max" a plan would take minutes of flight
     seed: int = 0
@@ -109,7 +110,7 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
     with open(out / "sitl.log", "wb") as sitl_log:
         sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
         wall0 = time.monotonic()
-        sup = Supervisor(settings, mission, store=store, seed=opts.seed,
+        sup = Supervisor(settings, arm_mission(mission, opts.planner), store=store, seed=opts.seed,
                          stop_requested=lambda: time.monotonic() - wall0 > opts.wall_limit_s or sitl.poll() is not None)
         start_unix: list[float] = []
         try:

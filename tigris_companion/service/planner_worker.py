@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.belief.reward import DEFAULT_CONFIRM_THRESHOLD
 from tigris_companion.config import Mission
 from tigris_companion.planning.evaluate import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
@@ -45,6 +46,7 @@ class PlanRequest:
     limit: PlanningLimit  # the planner's compute
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
     clock: str = "wall"  # the limit's clock (CLOCKS): "wall", a flight's; "cpu", the worker's own CPU time
+    confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD  # the service's, for the find objective
 
 
 # "cpu" gives a plan the same work on a busy machine as on an idle one (a test comparing two plans'
@@ -55,7 +57,8 @@ CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 def problem_for(request: PlanRequest) -> Problem:
     belief = BeliefGrid.from_mission(request.mission)
     belief.prob[:] = request.belief_prob
-    return Problem.from_mission(request.mission, start=request.start, belief=belief, budget_m=request.budget_m)
+    return Problem.from_mission(request.mission, start=request.start, belief=belief, budget_m=request.budget_m,
+                                confirm_threshold=request.confirm_threshold)
 
 
 _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mission, with its tree

@@ -167,7 +167,8 @@ class Replanner:
             return Outcome(Event.FINAL_LEG, "final leg: no more replans")
         request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
                               rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
-                              limit, rs.reuse_tree)
+                              limit, rs.reuse_tree,
+                              confirm_threshold=self.settings.observations.confirm_threshold)
         try:
             future = self.worker.submit(request)
         except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one

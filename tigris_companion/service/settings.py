@@ -18,6 +18,7 @@ from pydantic import Field, model_validator
 from tigris_companion.access import AccessError, AddressRule, parse_address_rule, read_key_file
 from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.mission_protocol import Timeouts
+from tigris_companion.belief.reward import DEFAULT_CONFIRM_THRESHOLD
 from tigris_companion.config import AltitudeBand, Mission
 from tigris_companion.errors import ConfigError, ExitCode, InputProblem
 from tigris_companion.planning.limit import PlanningLimit, mission_planning_limit
@@ -87,7 +88,8 @@ class ObservationSettings(StrictModel):
     camera_ids: list[str] | None = Field(default=None, min_length=1, max_length=16)  # only these cameras are heard
     allow_from: list[str] | None = Field(default=None, min_length=1, max_length=16)  # only these HOST or HOST:PORT
     replay_window_s: float = Field(default=10.0, gt=0, le=600)  # older than the camera's newest frame by more: replay
-    confirm_threshold: float = Field(default=0.9, gt=0.5, lt=1)  # P(target in cell) that confirms a target
+    confirm_threshold: float = Field(default=DEFAULT_CONFIRM_THRESHOLD, gt=0.5, lt=1)  # P(target in cell) that
+    # confirms a target; the planner's find objective aims at it too (belief/reward.py)
     confirm_merge_m: float = Field(default=100.0, ge=0, le=2000)  # confirmed cells this close are one target [m]
     look_again_detections: int | None = Field(default=3, ge=1, le=100)  # this many in one place, unconfirmed:
     # a confirming pass (service/look_again.py); null: none
