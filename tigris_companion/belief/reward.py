@@ -113,6 +113,13 @@ def look_args(sensor: SensorModel, weights: RewardWeights, objective: str = "ent
 
 
 @njit
+def _look_sensor(args, n):
+    """(a table sensor, the paper's FPR, the per-cell FPR of a look at n cells under a per-frame rate)."""
+    paper = np.isnan(args.false_alarms_per_frame)
+    return args.table_range_m.shape[0] > 0, paper, 0.0 if paper else min(args.false_alarms_per_frame / max(n, 1), 0.5)
+
+
+@njit
 def _tpr_fpr(r, table, args, fp_frame, paper):
     """(TPR, FPR) at range r: `SensorModel.tpr` and `.fpr` with the frame's per-cell false-alarm rate."""
     if r > args.cutoff_m:
@@ -135,10 +142,8 @@ def look_kernel(prior_p, range_m, args):
     FPR = rate / n (sensor.SensorModel.fpr).
     """
     positive_weight, negative_weight = args.positive_weight, args.negative_weight
-    table = args.table_range_m.shape[0] > 0
     n = prior_p.shape[0]
-    paper = np.isnan(args.false_alarms_per_frame)
-    fp_frame = 0.0 if paper else min(args.false_alarms_per_frame / max(n, 1), 0.5)
+    table, paper, fp_frame = _look_sensor(args, n)
     after = np.empty(n)
     total = 0.0
     lo, hi = PROB_FLOOR, 1.0 - PROB_FLOOR
@@ -162,16 +167,13 @@ def find_kernel(values, prior_p, range_m, args):
 
     tests/planning/test_compiled_look.py holds it equal to the reference (Problem.look).
     """
-    table = args.table_range_m.shape[0] > 0
     n = values.shape[0]
-    paper = np.isnan(args.false_alarms_per_frame)
-    fp_frame = 0.0 if paper else min(args.false_alarms_per_frame / max(n, 1), 0.5)
+    table, paper, fp_frame = _look_sensor(args, n)
     after = np.empty(n)
     total = 0.0
-    lo, hi = PROB_FLOOR, 1.0 - PROB_FLOOR
     for k in range(n):
         f, fp = _tpr_fpr(range_m[k], table, args, fp_frame, paper)
-        p = min(max(prior_p[k], lo), hi)
+        p = min(max(prior_p[k], PROB_FLOOR), 1.0 - PROB_FLOOR)
         need = args.confirm_logit - np.log(p / (1.0 - p))
         chance = 0.0
         if need > 0 and f > fp:
