@@ -1,6 +1,9 @@
-"""Which planning limit the service plans with: the settings' replanning.* when given, else the mission file's planner.*."""
+"""Which planning limit the service plans with: the settings' replanning.* when given, else the mission file's planner.*;
+and the confirmation threshold it hands the planner (the find objective's aim) is its own."""
 
 from __future__ import annotations
+
+import math
 
 import pytest
 import yaml
@@ -9,7 +12,8 @@ from tests.service.fake_flight import FakeFlight
 from tigris_companion.config import DEFAULT_MISSION, parse_mission
 from tigris_companion.errors import ConfigError
 from tigris_companion.planning.limit import PlanningLimit
-from tigris_companion.service.planner_worker import PlannerWorker
+from tigris_companion.planning.problem import Problem
+from tigris_companion.service.planner_worker import PlannerWorker, problem_for
 from tigris_companion.service.settings import check_against_mission, parse_settings, planning_limit
 
 MINIMAL = "link:\n  url: udpin:127.0.0.1:14551\nmission_file: m.yaml\ndata_dir: runs\n"
@@ -42,15 +46,17 @@ def test_the_service_refuses_an_iteration_count_alone():
 
 
 class RecordingPlans:
-    """The real planner worker, recording each request's planning limit."""
+    """The real planner worker, recording each request's planning limit and the problem it plans."""
 
     def __init__(self, mission):
         self.real = PlannerWorker(mission, "tigris")
         self.warm = self.real.warm
         self.limits: list[PlanningLimit] = []
+        self.problems: list[Problem] = []
 
     def submit(self, request):
         self.limits.append(request.limit)
+        self.problems.append(problem_for(request))
         return self.real.submit(request)
 
     def close(self, timeout_s: float = 10.0) -> None:
@@ -62,7 +68,9 @@ def test_serve_plans_with_the_missions_limit_when_the_settings_leave_it_null(tmp
     area = default_mission.area_en_m
     worker = RecordingPlans(default_mission)
     flight = FakeFlight(tmp_path, east_m=float(area[:, 0].mean()), north_m=float(area[:, 1].mean()), worker=worker,
-                        replanning__planning_time_s=None)
+                        replanning__planning_time_s=None, observations__confirm_threshold=0.8)
     assert flight.settings.replanning.planning_time_s is None
     flight.fly(until=lambda sup: bool(worker.limits))
     assert worker.limits == [PlanningLimit(flight.mission.planner.planning_time_s)]
+    (problem,) = worker.problems
+    assert problem.confirm_threshold == 0.8 and problem.look_args.confirm_logit == pytest.approx(math.log(0.8 / 0.2))

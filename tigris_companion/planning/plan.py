@@ -99,6 +99,7 @@ def _resolved(problem: Problem) -> dict:
         "camera": m.camera.model_dump(),
         "sensor": m.sensor.model_dump(),
         "reward_weights": problem.weights.to_json(),
+        "reward_objective": {"objective": problem.objective, "confirm_threshold": problem.confirm_threshold},
         "planner_params": {
             "extend_distance_m": p.extend_distance_m,
             "near_radius_m": p.near_radius_m,
