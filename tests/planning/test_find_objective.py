@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tigris_companion.bench import iros2022
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.planners import arm_mission
@@ -41,8 +42,10 @@ def _closest_look_m(problem: Problem, poses: np.ndarray) -> float:
 
 
 def test_the_paper_reward_stays_the_default(default_mission):
+    """The mission files and the iros2022 benchmark keep the paper's entropy reward."""
     assert default_mission.reward.objective == "entropy"
     assert Problem.from_mission(default_mission).look_args.find is False
+    assert iros2022.scenario(0).mission().reward.objective == "entropy"
 
 
 def test_a_sighting_draws_the_find_plan_over_it_close(default_mission):
