@@ -1,5 +1,5 @@
 """Who imports whom: the SITL stays outside the product's path (docs/sitl.md, "Modules"), and the
-lower layers (belief/, planning/, feed/, autopilot/) never import the ones above them."""
+lower layers (belief/, planning/, feed/, terrain/, autopilot/) never import the ones above them."""
 
 from __future__ import annotations
 
@@ -64,9 +64,9 @@ def test_planning_does_not_import_the_autopilot():
     assert _reaching("planning", "tigris_companion.autopilot") == set()
 
 
-@pytest.mark.parametrize("folder", ["belief", "planning", "feed"])
+@pytest.mark.parametrize("folder", ["belief", "planning", "feed", "terrain"])
 def test_the_pure_layers_import_neither_the_service_nor_the_autopilot_nor_the_sitl(folder):
-    """belief/, planning/ and feed/ sit under the service, the autopilot stage and the SITL, which all
+    """belief/, planning/, feed/ and terrain/ sit under the service, the autopilot stage and the SITL, which all
     use them: an import upwards would make a cycle and pull sockets and MAVLink into pure code."""
     assert _reaching(folder, "tigris_companion.service", "tigris_companion.autopilot", "tigris_companion.sitl") == set()
 

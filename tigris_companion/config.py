@@ -23,10 +23,11 @@ from pydantic import Field, PrivateAttr, model_validator
 
 from tigris_companion.angles import wrap_pi
 from tigris_companion import geometry
-from tigris_companion.errors import InputProblem
+from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
 from tigris_companion.package_data import MISSION_DIR
-from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
+from tigris_companion.yaml_validation import (StrictModel, compose_bounded, node_lines, parse_yaml_model,
+                                              read_config_text)
 
 DEFAULT_MISSION = MISSION_DIR / "default.yaml"
 
@@ -259,6 +260,18 @@ class PlannerConfig(StrictModel):
         return self
 
 
+class TerrainConfig(StrictModel):
+    """The ground under the search (terrain/): a DEM and how it is sampled."""
+
+    dem: str = Field(min_length=1, max_length=4096)  # an SRTM .hgt tile or a GeoTIFF; relative to the mission file
+    margin_m: float = Field(default=500.0, ge=0, le=20_000)  # the DEM must cover the area plus this [m]
+    step_m: float = Field(default=30.0, ge=1, le=1000)  # the ground is sampled this often [m]
+
+
+class SafetyConfig(StrictModel):
+    min_clearance_m: float = Field(default=50.0, ge=0, le=5000)  # every leg and the loiter this high above the DEM [m]
+
+
 class Mission(StrictModel):
     """A whole mission file, with every shape resolved to local east/north metres."""
 
@@ -272,7 +285,15 @@ class Mission(StrictModel):
     sensor: SensorConfig
     reward: RewardConfig
     planner: PlannerConfig
+    terrain: TerrainConfig | None = None  # None: flat ground at the origin's altitude
+    safety: SafetyConfig = Field(default_factory=SafetyConfig)
     _source_sha256: str | None = PrivateAttr(default=None)
+    _ground: Any = PrivateAttr(default=None)
+
+    @property
+    def ground(self):
+        """The `terrain.ground.Terrain` under the area (read when the mission was parsed), or None on flat ground."""
+        return self._ground
 
     @property
     def source_sha256(self) -> str | None:
@@ -419,7 +440,26 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         top_level_hint="a mission file is a mapping of keys (name, origin, area, ...)",
     )
     mission._source_sha256 = text_sha256(text)
+    if mission.terrain is not None:
+        mission._ground = _read_ground(mission, text, source)
     return mission
+
+
+def _read_ground(mission: Mission, text: str, source: str):
+    """The mission's `Terrain`, its DEM resolved against the mission file's folder; a ConfigError naming terrain.dem."""
+    from tigris_companion.terrain.dem import TerrainError, read_dem  # pyproj loads only for a mission with terrain
+    from tigris_companion.terrain.ground import terrain_for
+
+    t = mission.terrain
+    path = Path(t.dem).expanduser()
+    if not path.is_absolute():
+        path = Path(source).parent / path
+    try:
+        return terrain_for(read_dem(path), mission.origin.geo(), mission.area_en_m, t.margin_m, t.step_m)
+    except TerrainError as err:
+        _, root = compose_bounded(text, source)
+        line = None if root is None else node_lines(root).get(("terrain", "dem"))
+        raise ConfigError(source, [InputProblem("terrain.dem", str(err), line)]) from None
 
 
 def text_sha256(text: str) -> str:

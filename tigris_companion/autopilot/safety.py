@@ -5,7 +5,10 @@
   inside) and the whole final loiter circle inside the search area plus ``margin_m``;
 - every altitude, converted to metres above the plan's ground, inside ``[alt_min, alt_max]``;
 - every DO_CHANGE_SPEED inside the airspeed band, every loiter radius at least the turn radius;
-- the item count within the autopilot's limit.
+- the item count within the autopilot's limit;
+- over a mission's terrain (its `terrain:` DEM), every waypoint, every leg (sampled every half DEM
+  step, the altitude linear between its ends) and the loiter circle at least ``min_clearance_m``
+  above the ground; a point where the ground is not known is a violation too.
 
 The limits come from the operator's files (``limits_for_mission``: the mission file, and the
 settings where serve has them), never from the plan being checked.
@@ -23,6 +26,7 @@ from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.config import Mission
 from tigris_companion.geo import Origin
 from tigris_companion.geometry import segments_beyond_margin_m
+from tigris_companion.terrain.ground import Terrain
 
 _CIRCLE_CHORDS = 48  # a chord of a 48-gon lies within 0.22 % of the radius inside the circle
 _NO_CHANGE = -1.0  # DO_CHANGE_SPEED param2: leave the speed alone
@@ -42,6 +46,8 @@ class SafetyLimits:
     airspeed_band_m_s: tuple[float, float] | None = None  # allowed DO_CHANGE_SPEED speeds [m/s] (None: unchecked)
     min_loiter_radius_m: float | None = None  # the vehicle's turn radius [m] (None: unchecked)
     speed_tolerance_m_s: float = 0.01  # float rounding slack on the airspeed band [m/s]
+    ground: Terrain | None = None  # the mission's terrain (None: flat ground, no clearance check)
+    min_clearance_m: float = 0.0  # over `ground` [m]
 
 
 def limits_for_mission(mission: Mission, *, band_agl_m: tuple[float, float] | None = None,
@@ -59,6 +65,7 @@ def limits_for_mission(mission: Mission, *, band_agl_m: tuple[float, float] | No
         margin_m=mission.area.margin_m if margin_m is None else margin_m, max_items=max_items,
         home_alt_amsl_m=home_alt_amsl_m, skip_seq0=skip_seq0,
         airspeed_band_m_s=(v.airspeed_m_s, v.airspeed_m_s), min_loiter_radius_m=v.min_turn_radius_m,
+        ground=mission.ground, min_clearance_m=mission.safety.min_clearance_m,
     )
 
 
@@ -70,6 +77,37 @@ def _agl_m(item: MissionItem, limits: SafetyLimits) -> float:
         return item.z
     home = limits.origin.alt_amsl_m if limits.home_alt_amsl_m is None else limits.home_alt_amsl_m
     return item.z + home - limits.origin.alt_amsl_m
+
+
+def _amsl_m(item: MissionItem, point_en_m: np.ndarray, limits: SafetyLimits) -> float:
+    """The item's altitude [m AMSL]: a terrain-frame altitude is above the DEM's ground there."""
+    if FRAME_MEANING.get(item.frame) == "terrain":
+        return float(limits.ground.height_amsl_m(*point_en_m)) + item.z
+    return _agl_m(item, limits) + limits.origin.alt_amsl_m
+
+
+def _clearance_problem(what: str, en_m: np.ndarray, amsl_m: np.ndarray, limits: SafetyLimits) -> str | None:
+    """The worst point of a flown shape (east/north (N, 2), altitudes (N,)) below the clearance, as a line."""
+    ground = limits.ground.height_amsl_m(en_m[:, 0], en_m[:, 1])
+    unknown = np.isnan(ground)
+    clearance = np.where(unknown, -np.inf, amsl_m - ground)
+    k = int(np.argmin(clearance))
+    if clearance[k] >= limits.min_clearance_m:
+        return None
+    lat, lon, _ = limits.origin.to_geodetic(en_m[k, 0], en_m[k, 1], 0.0)
+    where = f"{float(lat):.5f}, {float(lon):.5f} ({en_m[k, 0]:.0f} E, {en_m[k, 1]:.0f} N m)"
+    if unknown[k]:
+        return (f"{what}: the ground at {where} is not in the mission's terrain (its DEM's sampled region): widen "
+                "terrain.margin_m, and the DEM, to cover it")
+    return (f"{what} passes {clearance[k]:.1f} m above the ground at {where}: aircraft {amsl_m[k]:.0f} m, ground "
+            f"{ground[k]:.0f} m AMSL; the clearance is {limits.min_clearance_m:g} m")
+
+
+def _leg_points(a_en: np.ndarray, b_en: np.ndarray, a_amsl: float, b_amsl: float, step_m: float):
+    """Points every `step_m` or less from a to b, ends included, with linear altitudes."""
+    n = max(int(np.ceil(np.hypot(*(b_en - a_en)) / step_m)), 1)
+    t = np.linspace(0.0, 1.0, n + 1)
+    return a_en + t[:, None] * (b_en - a_en), a_amsl + t * (b_amsl - a_amsl)
 
 
 def _circle_chords(centre: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -96,7 +134,7 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
     out: list[str] = []
     if len(items) > limits.max_items:
         out.append(f"{len(items)} items exceed the autopilot's limit of {limits.max_items}")
-    flown: list[tuple[int, np.ndarray]] = []  # (seq, east/north) of every positional item, in order
+    flown: list[tuple[int, np.ndarray, float]] = []  # (seq, east/north, m AMSL) of every positional item, in order
     shapes: list[tuple[str, np.ndarray, np.ndarray]] = []  # (what, starts, ends) checked against the area
     for item in items:
         if item.command == MavCmd.DO_CHANGE_SPEED:
@@ -116,7 +154,9 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
         shapes.append((f"seq {item.seq}: waypoint", point[None, :], point[None, :]))
         if flown:
             shapes.append((f"seq {item.seq}: the leg from seq {flown[-1][0]}", flown[-1][1][None, :], point[None, :]))
-        flown.append((item.seq, point))
+        if limits.ground is not None:
+            out.extend(_terrain_problems(item, point, flown, limits))
+        flown.append((item.seq, point, _amsl_m(item, point, limits) if limits.ground is not None else np.nan))
         if item.command == MavCmd.NAV_LOITER_UNLIM:
             r = abs(item.param3)
             shapes.append((f"seq {item.seq}: loiter circle (radius {r:.0f} m)", *_circle_chords(point, r)))
@@ -139,6 +179,24 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
             if w > limits.margin_m:
                 out.append(f"{what} lies {w:.1f} m outside the search area (margin {limits.margin_m:g} m)")
     return out
+
+
+def _terrain_problems(item: MissionItem, point: np.ndarray, flown: list, limits: SafetyLimits) -> list[str]:
+    """The clearance problems of a positional item over the mission's ground: its point, the leg to it, its loiter."""
+    step_m = limits.ground.step_m / 2
+    amsl = _amsl_m(item, point, limits)
+    found = [_clearance_problem(f"seq {item.seq}: waypoint", point[None, :], np.array([amsl]), limits)]
+    if np.isnan(amsl):
+        return [p for p in found if p]  # the point's ground is unknown: said once
+    if flown and np.isfinite(flown[-1][2]):
+        seq, start, start_amsl = flown[-1]
+        found.append(_clearance_problem(f"seq {item.seq}: the leg from seq {seq}",
+                                        *_leg_points(start, point, start_amsl, amsl, step_m), limits))
+    if item.command == MavCmd.NAV_LOITER_UNLIM:
+        starts, _ = _circle_chords(point, abs(item.param3))
+        ring = np.vstack([_leg_points(a, b, amsl, amsl, step_m)[0] for a, b in zip(starts, np.roll(starts, -1, 0))])
+        found.append(_clearance_problem(f"seq {item.seq}: loiter circle", ring, np.full(len(ring), amsl), limits))
+    return [p for p in found if p]
 
 
 def enforce(items: list[MissionItem], limits: SafetyLimits) -> None:
