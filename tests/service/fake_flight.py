@@ -66,8 +66,9 @@ class FakeFlight:
     def __init__(self, tmp_path: Path, *, east_m: float, north_m: float, budget_m: float = 3000.0,
                  faults=None, params: dict[str, float] | None = None, start_mode: int = ARDUPLANE_AUTO,
                  wall_limit_s: float = 120.0, worker=None, profile: str = "ardupilot", fly_item_s: float | None = None,
-                 proxy: Callable[[tuple[str, int]], LossyUdpProxy] | None = None, **settings_over):
-        self.mission_path = short_mission(tmp_path, budget_m)
+                 proxy: Callable[[tuple[str, int]], LossyUdpProxy] | None = None, terrain: dict | None = None,
+                 **settings_over):
+        self.mission_path = short_mission(tmp_path, budget_m, terrain)
         self.mission = load_mission(self.mission_path)
         self.vehicle = PlacedVehicle(self.mission.origin.geo(), east_m, north_m, profile=profile, faults=faults,
                                      params=params, stream_hz=10.0, fly_item_s=fly_item_s)

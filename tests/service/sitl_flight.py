@@ -19,10 +19,12 @@ from tigris_companion.free_ports import free_udp_port  # the flight tests take i
 REPO = Path(__file__).resolve().parents[2]
 
 
-def short_mission(tmp_path: Path, budget_m: float = 3000.0) -> Path:
-    """The default mission with a short budget and a quick planner."""
+def short_mission(tmp_path: Path, budget_m: float = 3000.0, terrain: dict | None = None) -> Path:
+    """The default mission with a short budget and a quick planner (and a `terrain:` section when given)."""
     data = yaml.safe_load(DEFAULT_MISSION.read_text())
     data["vehicle"]["budget_m"] = budget_m
+    if terrain is not None:
+        data["terrain"] = terrain
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     load_mission(path)  # still valid
