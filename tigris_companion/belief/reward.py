@@ -141,6 +141,10 @@ def look_kernel(prior_p, range_m, args):
     holds the two equal. With a per-frame false-alarm rate, the n cells of one look share
     FPR = rate / n (sensor.SensorModel.fpr).
     """
+    # TPR and FPR inline, from locals: through _tpr_fpr this loop (the planner's hottest) ran 20 % slower
+    # (2.4 against 2.0 us a look of 60 cells, measured), inlined or not
+    a, b_per_m, c_m, cutoff_m = args.a, args.b_per_m, args.c_m, args.cutoff_m
+    table_r, table_tpr = args.table_range_m, args.table_tpr
     positive_weight, negative_weight = args.positive_weight, args.negative_weight
     n = prior_p.shape[0]
     table, paper, fp_frame = _look_sensor(args, n)
@@ -148,7 +152,14 @@ def look_kernel(prior_p, range_m, args):
     total = 0.0
     lo, hi = PROB_FLOOR, 1.0 - PROB_FLOOR
     for k in range(n):
-        f, fp = _tpr_fpr(range_m[k], table, args, fp_frame, paper)
+        r = range_m[k]
+        if r > cutoff_m:
+            f = 0.5
+        elif table:
+            f = np.interp(r, table_r, table_tpr)
+        else:
+            f = 1.0 / (a + np.exp(b_per_m * (r - c_m)))
+        fp = 1.0 - f if paper else (fp_frame if r <= cutoff_m else f)
         expect_target = prior_p[k] >= CONFIDENCE_THRESHOLD
         p = min(max(prior_p[k], lo), hi)
         like = f if expect_target else 1.0 - f
