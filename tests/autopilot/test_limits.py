@@ -26,16 +26,20 @@ def test_documented_defaults():
     ROLL_LIMIT_DEG)`, `ASCALAR(airspeed_cruise, "AIRSPEED_CRUISE", AIRSPEED_CRUISE)`,
     `ASCALAR(airspeed_min, "AIRSPEED_MIN", AIRSPEED_FBW_MIN)`, `GSCALAR(loiter_radius, "WP_LOITER_RAD",
     LOITER_RADIUS_DEFAULT)`, `GSCALAR(waypoint_radius, "WP_RADIUS", WP_RADIUS_DEFAULT)`; ArduPlane/config.h
-    AIRSPEED_CRUISE 12 m/s, AIRSPEED_FBW_MIN 9 m/s; libraries/AP_L1_Control NAVL1_PERIOD 17 s.
+    AIRSPEED_CRUISE 12 m/s, AIRSPEED_FBW_MIN 9 m/s; libraries/AP_L1_Control NAVL1_PERIOD 17 s;
+    `GSCALAR(RTL_altitude, "RTL_ALTITUDE", ALT_HOLD_HOME)` [m above home] (before 4.5
+    `GSCALAR(RTL_altitude_cm, "ALT_HOLD_RTL", ALT_HOLD_HOME_CM)` [cm], "If this is negative (usually -1)
+    then the plane will use the current altitude at the time of entering RTL").
     PX4 (PX4/PX4-Autopilot): src/modules/fw_pos_control/fw_path_navigation_params.c
     `PARAM_DEFINE_FLOAT(FW_R_LIM, 50.0f)` [deg]; the FW performance parameters FW_AIRSPD_TRIM 15 m/s,
     FW_AIRSPD_MIN 10 m/s; src/modules/navigator/navigator_params.c `NAV_ACC_RAD 10.0f`,
-    `NAV_LOITER_RAD 80.0f` [m].
+    `NAV_LOITER_RAD 80.0f` [m]; src/modules/navigator/rtl_params.c `PARAM_DEFINE_FLOAT(RTL_RETURN_ALT, 60)` [m].
     """
     assert default_params("ardupilot") == {"ROLL_LIMIT_DEG": 45.0, "AIRSPEED_CRUISE": 12.0, "AIRSPEED_MIN": 9.0,
-                                           "WP_RADIUS": 90.0, "WP_LOITER_RAD": 60.0, "NAVL1_PERIOD": 17.0}
+                                           "WP_RADIUS": 90.0, "WP_LOITER_RAD": 60.0, "NAVL1_PERIOD": 17.0,
+                                           "RTL_ALTITUDE": 100.0}
     assert default_params("px4") == {"FW_R_LIM": 50.0, "FW_AIRSPD_TRIM": 15.0, "FW_AIRSPD_MIN": 10.0,
-                                     "NAV_ACC_RAD": 10.0, "NAV_LOITER_RAD": 80.0}
+                                     "NAV_ACC_RAD": 10.0, "NAV_LOITER_RAD": 80.0, "RTL_RETURN_ALT": 60.0}
 
 
 def test_tightest_turn_is_the_level_turn_formula():

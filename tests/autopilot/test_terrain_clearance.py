@@ -1,6 +1,7 @@
 """Over a mission's terrain, no upload may fly a leg, a waypoint or the loiter below the clearance
 (autopilot/safety.py): a ridge across the path refuses the mission, naming the leg, the point and the
-clearance; ground the path clears passes."""
+clearance; ground the path clears passes. The autopilot's RTL must clear the area's highest ground
+(autopilot/limits.py)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from tigris_companion.autopilot.errors import SafetyError
+from tigris_companion.autopilot.limits import AutopilotLimits, ReturnClearance, check_flyable
 from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, enforce, violations
@@ -73,3 +75,30 @@ def test_ground_beyond_the_terrain_is_a_violation():
     small = Terrain((-100.0, -100.0), STEP_M, np.full((11, 11), ORIGIN.alt_amsl_m), 0, "small")
     found = violations(items, replace(limits, ground=small))
     assert found and all("is not in the mission's terrain" in v for v in found)
+
+
+def _rtl(highest_m: float) -> ReturnClearance:
+    return ReturnClearance(highest_ground_amsl_m=ORIGIN.alt_amsl_m + highest_m, home_alt_amsl_m=ORIGIN.alt_amsl_m,
+                           min_clearance_m=50.0)
+
+
+@pytest.mark.parametrize("kind, params, highest_m, refused", [
+    ("ardupilot", {"RTL_ALTITUDE": 100.0}, 40.0, False),  # 100 >= 40 + 50
+    ("ardupilot", {"RTL_ALTITUDE": 100.0}, 60.0, True),
+    ("ardupilot", {"ALT_HOLD_RTL": 20000.0}, 160.0, True),  # before 4.5: cm
+    ("ardupilot", {"ALT_HOLD_RTL": 20000.0}, 140.0, False),
+    ("ardupilot", {"RTL_ALTITUDE": -1.0}, 60.0, False),  # the current altitude: the plan's lowest, 120 m
+    ("ardupilot", {"RTL_ALTITUDE": -1.0}, 80.0, True),
+    ("px4", {"RTL_RETURN_ALT": 60.0}, 20.0, True),  # PX4's default 60 m against 20 m of hills + 50 m
+])
+def test_an_rtl_lower_than_the_hills_is_refused(kind, params, highest_m, refused):
+    """RTL flies straight home at its altitude above home (ArduPlane RTL_ALTITUDE / ALT_HOLD_RTL, PX4
+    RTL_RETURN_ALT; tests/autopilot/test_limits.py cites their sources): from anywhere in the area it
+    may cross the highest ground there, so it must clear that by the clearance."""
+    items = plan_to_items(plan_from_dict(plan_dict()), MissionOptions(kind=kind))
+    limits = AutopilotLimits.from_params(kind, params)
+    result = check_flyable(limits, turn_radius_m=100.0, airspeed_m_s=20.0, items=items, rtl=_rtl(highest_m))
+    assert bool(result.refusals) == refused, result.refusals
+    if refused:
+        assert "set the RTL altitude to at least" in result.refusals[0]
+    assert not check_flyable(limits, turn_radius_m=100.0, airspeed_m_s=20.0, items=items).refusals  # flat ground

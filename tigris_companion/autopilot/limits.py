@@ -12,12 +12,15 @@ PX4: `src/modules/fw_pos_control/*_params.c`, `src/modules/navigator/navigator_p
 | waypoint radius [m] | WP_RADIUS 90 | NAV_ACC_RAD 10 |
 | loiter radius [m] | WP_LOITER_RAD 60 | NAV_LOITER_RAD 80 |
 | L1 period [s] | NAVL1_PERIOD 17 | - |
+| RTL altitude above home [m] | RTL_ALTITUDE 100 (ALT_HOLD_RTL 10000 cm before 4.5; negative: the altitude RTL starts at) | RTL_RETURN_ALT 60 (`navigator/rtl_params.c`) |
 
 The check (pure): a turn radius R flown at airspeed v needs a bank of atan(v^2 / (g R)); the
 mission is refused unless R >= TURN_MARGIN * v^2 / (g tan(roll limit)), and refused when v is
 below the autopilot's minimum airspeed. The final NAV_LOITER_UNLIM circle smaller than the
-mission's turn radius is a warning. A quantity none of whose parameters answered takes the
-documented default, and the warning names the parameter.
+mission's turn radius is a warning. Over a mission's terrain, an RTL that would fly lower than the
+highest ground under the area plus the clearance is refused (`ReturnClearance`): a straight return
+home from anywhere in it may cross that ground. A quantity none of whose parameters answered takes
+the documented default, and the warning names the parameter.
 
 ``read_limits(session, kind)`` reads them over a live ``VehicleSession`` (PARAM_REQUEST_READ
 with retries, ``param_protocol.ParamReader``); the older names only for what the newer did not answer.
@@ -28,6 +31,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, Dialect, dialect
 from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import MavCmd
@@ -35,6 +40,7 @@ from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.param_protocol import ParamReader, ParamTimeouts
 from tigris_companion.autopilot.procedure import Procedure, run
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.config import Mission
 
 GRAVITY_M_S2 = 9.80665
 TURN_MARGIN = 1.5  # the mission's turn radius must be this many times the tightest turn the roll limit allows
@@ -55,6 +61,7 @@ ARDUPLANE_PARAMS: dict[str, tuple[ParamSpec, ...]] = {
     "waypoint_radius_m": (ParamSpec("WP_RADIUS", 90.0),),
     "loiter_radius_m": (ParamSpec("WP_LOITER_RAD", 60.0),),
     "l1_period_s": (ParamSpec("NAVL1_PERIOD", 17.0),),
+    "rtl_altitude_m": (ParamSpec("RTL_ALTITUDE", 100.0), ParamSpec("ALT_HOLD_RTL", 10000.0, 0.01)),
 }
 PX4_PARAMS: dict[str, tuple[ParamSpec, ...]] = {
     "roll_limit_deg": (ParamSpec("FW_R_LIM", 50.0),),
@@ -62,6 +69,7 @@ PX4_PARAMS: dict[str, tuple[ParamSpec, ...]] = {
     "min_airspeed_m_s": (ParamSpec("FW_AIRSPD_MIN", 10.0),),
     "waypoint_radius_m": (ParamSpec("NAV_ACC_RAD", 10.0),),
     "loiter_radius_m": (ParamSpec("NAV_LOITER_RAD", 80.0),),
+    "rtl_altitude_m": (ParamSpec("RTL_RETURN_ALT", 60.0),),
 }
 
 
@@ -111,6 +119,11 @@ class AutopilotLimits:
         return self.values["min_airspeed_m_s"]
 
     @property
+    def rtl_altitude_m(self) -> float:
+        """Above home [m]; negative (ArduPlane): the altitude the aircraft has when RTL starts."""
+        return self.values["rtl_altitude_m"]
+
+    @property
     def loiter_radius_m(self) -> float:
         return abs(self.values["loiter_radius_m"])  # ArduPlane: negative means counter-clockwise
 
@@ -137,15 +150,51 @@ def final_loiter_radius_m(items: list[MissionItem], limits: AutopilotLimits) -> 
 
 
 @dataclass(frozen=True)
+class ReturnClearance:
+    """What an RTL must clear over a mission's terrain: the highest ground under the area plus its margin."""
+
+    highest_ground_amsl_m: float
+    home_alt_amsl_m: float
+    min_clearance_m: float
+
+    @classmethod
+    def of(cls, mission: Mission, home_alt_amsl_m: float | None) -> ReturnClearance | None:
+        """None on flat ground (a mission without `terrain:`); home defaults to the mission origin's altitude."""
+        if mission.ground is None:
+            return None
+        home = mission.origin.alt_amsl_m if home_alt_amsl_m is None else home_alt_amsl_m
+        return cls(float(np.nanmax(mission.ground.heights_amsl_m)), float(home), mission.safety.min_clearance_m)
+
+    def refusal(self, limits: AutopilotLimits, items: list[MissionItem]) -> str | None:
+        """Why the autopilot's RTL would not clear the ground, or None."""
+        rtl_m, what = limits.rtl_altitude_m, f"RTL at {limits.rtl_altitude_m:g} m above home"
+        if rtl_m < 0:  # ArduPlane returns at the altitude it has: as low as the mission's lowest waypoint
+            heights = [i.z for i in items if i.command in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_LOITER_UNLIM) and i.seq > 0]
+            if not heights:
+                return None
+            rtl_m, what = min(heights), f"RTL at the current altitude (as low as {min(heights):g} m above home)"
+        needed_m = self.highest_ground_amsl_m + self.min_clearance_m - self.home_alt_amsl_m
+        if rtl_m >= needed_m:
+            return None
+        return (f"{what} flies at {self.home_alt_amsl_m + rtl_m:.0f} m AMSL, below the highest ground under the "
+                f"area ({self.highest_ground_amsl_m:.0f} m AMSL) plus the clearance {self.min_clearance_m:g} m: set "
+                f"the RTL altitude to at least {math.ceil(needed_m):.0f} m above home")
+
+
+@dataclass(frozen=True)
 class Flyability:
     refusals: list[str]
     warnings: list[str]
 
 
 def check_flyable(limits: AutopilotLimits, *, turn_radius_m: float, airspeed_m_s: float,
-                  items: list[MissionItem] = ()) -> Flyability:
-    """Refusals and warnings for a mission planned with `turn_radius_m` at `airspeed_m_s` (pure)."""
+                  items: list[MissionItem] = (), rtl: ReturnClearance | None = None) -> Flyability:
+    """Refusals and warnings for a mission planned with `turn_radius_m` at `airspeed_m_s` (pure); `rtl`: the
+    ground an RTL must clear (None: flat ground)."""
     refusals = []
+    rtl_problem = None if rtl is None else rtl.refusal(limits, list(items))
+    if rtl_problem:
+        refusals.append(rtl_problem)
     roll = limits.roll_limit_deg
     needed_m = TURN_MARGIN * tightest_turn_radius_m(airspeed_m_s, roll)
     if not 0 < roll < 90 or turn_radius_m < needed_m:

@@ -8,7 +8,7 @@ from pathlib import Path
 from tigris_companion.argtypes import positive
 from tigris_companion.autopilot import safety
 from tigris_companion.autopilot.dialect import ARDUPILOT, DIALECTS
-from tigris_companion.autopilot.limits import check_flyable, enforce_flyable, read_limits
+from tigris_companion.autopilot.limits import ReturnClearance, check_flyable, enforce_flyable, read_limits
 from tigris_companion.autopilot.mission_items import first_new_item, plan_to_items
 from tigris_companion.autopilot.mission_upload import UploadConfig, upload_mission
 from tigris_companion.autopilot.plan_file import load_plan
@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
               f"(limits from {operator.mission_path})")
         autopilot_limits = read_limits(session, kind)
         flyable = check_flyable(autopilot_limits, turn_radius_m=plan.min_turn_radius_m,
-                                airspeed_m_s=plan.airspeed_m_s, items=items)
+                                airspeed_m_s=plan.airspeed_m_s, items=items,
+                                rtl=ReturnClearance.of(operator.mission, None if home is None else home[2]))
         for warning in flyable.warnings:
             print(f"limits: warning: {warning}")
         enforce_flyable(flyable)

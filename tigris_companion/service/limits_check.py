@@ -7,7 +7,8 @@ from collections.abc import Callable
 
 from tigris_companion.autopilot.dialect import Dialect
 from tigris_companion.autopilot.errors import LinkError
-from tigris_companion.autopilot.limits import AutopilotLimits, Flyability, check_flyable, reading_limits
+from tigris_companion.autopilot.limits import (AutopilotLimits, Flyability, ReturnClearance, check_flyable,
+                                               reading_limits)
 from tigris_companion.autopilot.param_protocol import ParamTimeouts
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.config import Mission
@@ -60,7 +61,7 @@ class LimitsCheck:
         self.limits = limits
         self.journal.store.save_autopilot_limits(limits.to_json())
         self.journal.event("autopilot_limits", **limits.to_json())
-        result = self._check(limits)
+        result = self._check(limits, home_alt_amsl_m=session.state.home_alt_amsl_m)
         if result.refusals:
             for refusal in result.refusals:
                 log.error("mission refused by the autopilot's limits (checking again in %.0f s): %s",
@@ -71,13 +72,14 @@ class LimitsCheck:
         self._flyable = True
         return True
 
-    def check(self, items: list, dialect: Dialect) -> Flyability:
+    def check(self, items: list, dialect: Dialect, home_alt_amsl_m: float | None = None) -> Flyability:
         """The items against the limits read (the documented defaults if none were); warnings logged once."""
-        return self._check(self.limits or AutopilotLimits.from_params(dialect.name, {}), items)
+        return self._check(self.limits or AutopilotLimits.from_params(dialect.name, {}), items, home_alt_amsl_m)
 
-    def _check(self, limits: AutopilotLimits, items: list = ()) -> Flyability:
+    def _check(self, limits: AutopilotLimits, items: list = (), home_alt_amsl_m: float | None = None) -> Flyability:
         v = self.mission.vehicle
-        result = check_flyable(limits, turn_radius_m=v.min_turn_radius_m, airspeed_m_s=v.airspeed_m_s, items=items)
+        result = check_flyable(limits, turn_radius_m=v.min_turn_radius_m, airspeed_m_s=v.airspeed_m_s, items=items,
+                               rtl=ReturnClearance.of(self.mission, home_alt_amsl_m))
         for text in result.warnings:
             if text not in self._warned:
                 self._warned.add(text)

@@ -345,7 +345,7 @@ class MissionKeeper:
             found.insert(0, f"{len(items)} items exceed the autopilot's limit of {limits.max_items}")
         if found:
             raise SafetyError(found)
-        enforce_flyable(self.watch.limits.check(items, self.watch.dialect))
+        enforce_flyable(self.watch.limits.check(items, self.watch.dialect, session.state.home_alt_amsl_m))
 
     # --- re-verification and a lost mission ---------------------------------------------------
 
