@@ -89,9 +89,10 @@ def test_read_limits_over_udp_returns_the_vehicles_values(profile):
 def test_older_arduplane_names_are_read_when_the_new_ones_do_not_answer():
     """ArduPlane before 4.5: LIM_ROLL_CD [cdeg] and TRIM_ARSPD_CM [cm/s] (ArduPlane/Parameters.cpp,
     ASCALAR(roll_limit_cd, "LIM_ROLL_CD", HEAD_MAX_CENTIDEGREE)); 4.5 renamed them ROLL_LIMIT_DEG
-    [deg] and AIRSPEED_CRUISE [m/s]. WP_LOITER_RAD is left out: it defaults, and is named."""
+    [deg] and AIRSPEED_CRUISE [m/s]; ALT_HOLD_RTL [cm] became RTL_ALTITUDE [m]. WP_LOITER_RAD is left out:
+    it defaults, and is named."""
     old = {"LIM_ROLL_CD": 5000.0, "TRIM_ARSPD_CM": 1800.0, "ARSPD_FBW_MIN": 11.0, "WP_RADIUS": 50.0,
-           "NAVL1_PERIOD": 15.0}
+           "NAVL1_PERIOD": 15.0, "ALT_HOLD_RTL": 15000.0}
     with FakeVehicle(profile="ardupilot", params=old) as vehicle:
         session = vehicle_contract.connect(vehicle.url)
         try:
@@ -100,6 +101,7 @@ def test_older_arduplane_names_are_read_when_the_new_ones_do_not_answer():
             session.link.close()
     assert limits.roll_limit_deg == pytest.approx(50.0)
     assert limits.values["cruise_airspeed_m_s"] == pytest.approx(18.0) and limits.min_airspeed_m_s == 11.0
+    assert limits.rtl_altitude_m == pytest.approx(150.0)  # ALT_HOLD_RTL [cm], RTL_ALTITUDE [m] since 4.5
     assert limits.defaulted == {"loiter_radius_m": "WP_LOITER_RAD"} and limits.loiter_radius_m == 60.0
     assert any("WP_LOITER_RAD" in w for w in limits.warnings())
 
