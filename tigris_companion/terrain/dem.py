@@ -66,23 +66,29 @@ class Raster:
 
     def covers(self, x, y) -> np.ndarray:
         """Whether CRS coordinates lie within the raster's pixel centres."""
-        r, c = self._pixel(x, y)
-        rows, cols = self.heights_m.shape
-        return (c >= 0) & (c <= cols - 1) & (r >= 0) & (r <= rows - 1)
+        return within(self.heights_m, *self._pixel(x, y))
 
     def sample(self, x, y) -> np.ndarray:
         """Bilinear heights at CRS coordinates; NaN outside the raster or next to a void."""
-        r, c = self._pixel(x, y)
-        rows, cols = self.heights_m.shape
-        inside = self.covers(x, y)
-        c0 = np.clip(np.floor(c), 0, max(cols - 2, 0)).astype(int)
-        r0 = np.clip(np.floor(r), 0, max(rows - 2, 0)).astype(int)
-        fc, fr = np.clip(c - c0, 0, 1), np.clip(r - r0, 0, 1)
-        h = self.heights_m
-        c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
-        top = h[r0, c0] * (1 - fc) + h[r0, c1] * fc
-        bottom = h[r1, c0] * (1 - fc) + h[r1, c1] * fc
-        return np.where(inside, top * (1 - fr) + bottom * fr, np.nan)
+        return bilinear(self.heights_m, *self._pixel(x, y))
+
+
+def within(grid: np.ndarray, row, col) -> np.ndarray:
+    """Whether fractional (row, col) positions lie within `grid`'s samples."""
+    rows, cols = grid.shape
+    return (col >= 0) & (col <= cols - 1) & (row >= 0) & (row <= rows - 1)
+
+
+def bilinear(grid: np.ndarray, row, col) -> np.ndarray:
+    """Bilinear values of `grid` (rows, cols) at fractional (row, col); NaN outside it or next to a NaN sample."""
+    rows, cols = grid.shape
+    c0 = np.clip(np.floor(col), 0, max(cols - 2, 0)).astype(int)
+    r0 = np.clip(np.floor(row), 0, max(rows - 2, 0)).astype(int)
+    fc, fr = np.clip(col - c0, 0, 1), np.clip(row - r0, 0, 1)
+    c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
+    top = grid[r0, c0] * (1 - fc) + grid[r0, c1] * fc
+    bottom = grid[r1, c0] * (1 - fc) + grid[r1, c1] * fc
+    return np.where(within(grid, row, col), top * (1 - fr) + bottom * fr, np.nan)
 
 
 def read_dem(path: Path | str) -> Raster:

@@ -17,7 +17,7 @@ import pyproj
 
 from tigris_companion import geometry
 from tigris_companion.geo import Origin
-from tigris_companion.terrain.dem import Raster, TerrainError
+from tigris_companion.terrain.dem import Raster, TerrainError, bilinear
 
 VOID_FILL_PASSES = 3
 MAX_SAMPLES = 4_000_000  # of the sampled grid (32 MiB of float64)
@@ -37,17 +37,8 @@ class Terrain:
     def height_amsl_m(self, east_m, north_m) -> np.ndarray:
         """Bilinear ground height [m AMSL] at local points; NaN outside the sampled region."""
         e, n = np.asarray(east_m, dtype=float), np.asarray(north_m, dtype=float)
-        h = self.heights_amsl_m
-        rows, cols = h.shape
-        j = (e - self.south_west_en_m[0]) / self.step_m
-        i = (n - self.south_west_en_m[1]) / self.step_m
-        inside = (j >= 0) & (j <= cols - 1) & (i >= 0) & (i <= rows - 1)
-        j0 = np.clip(np.floor(j), 0, cols - 2).astype(int)
-        i0 = np.clip(np.floor(i), 0, rows - 2).astype(int)
-        fj, fi = np.clip(j - j0, 0, 1), np.clip(i - i0, 0, 1)
-        low = h[i0, j0] * (1 - fj) + h[i0, j0 + 1] * fj
-        high = h[i0 + 1, j0] * (1 - fj) + h[i0 + 1, j0 + 1] * fj
-        return np.where(inside, low * (1 - fi) + high * fi, np.nan)
+        return bilinear(self.heights_amsl_m, (n - self.south_west_en_m[1]) / self.step_m,
+                        (e - self.south_west_en_m[0]) / self.step_m)
 
 
 def _fill_voids(heights: np.ndarray, needed: np.ndarray) -> tuple[np.ndarray, int]:
