@@ -154,9 +154,11 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
         shapes.append((f"seq {item.seq}: waypoint", point[None, :], point[None, :]))
         if flown:
             shapes.append((f"seq {item.seq}: the leg from seq {flown[-1][0]}", flown[-1][1][None, :], point[None, :]))
+        amsl = np.nan
         if limits.ground is not None:
-            out.extend(_terrain_problems(item, point, flown, limits))
-        flown.append((item.seq, point, _amsl_m(item, point, limits) if limits.ground is not None else np.nan))
+            amsl = _amsl_m(item, point, limits)
+            out.extend(_terrain_problems(item, point, amsl, flown, limits))
+        flown.append((item.seq, point, amsl))
         if item.command == MavCmd.NAV_LOITER_UNLIM:
             r = abs(item.param3)
             shapes.append((f"seq {item.seq}: loiter circle (radius {r:.0f} m)", *_circle_chords(point, r)))
@@ -181,10 +183,10 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
     return out
 
 
-def _terrain_problems(item: MissionItem, point: np.ndarray, flown: list, limits: SafetyLimits) -> list[str]:
-    """The clearance problems of a positional item over the mission's ground: its point, the leg to it, its loiter."""
+def _terrain_problems(item: MissionItem, point: np.ndarray, amsl: float, flown: list, limits: SafetyLimits) -> list[str]:
+    """The clearance problems of a positional item at `amsl` [m AMSL] over the mission's ground: its point, the
+    leg to it, its loiter."""
     step_m = limits.ground.step_m / 2
-    amsl = _amsl_m(item, point, limits)
     found = [_clearance_problem(f"seq {item.seq}: waypoint", point[None, :], np.array([amsl]), limits)]
     if np.isnan(amsl):
         return [p for p in found if p]  # the point's ground is unknown: said once
