@@ -26,8 +26,7 @@ from tigris_companion import geometry
 from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin as GeoOrigin
 from tigris_companion.package_data import MISSION_DIR
-from tigris_companion.yaml_validation import (StrictModel, compose_bounded, node_lines, parse_yaml_model,
-                                              read_config_text)
+from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text, text_key_line
 
 DEFAULT_MISSION = MISSION_DIR / "default.yaml"
 
@@ -457,8 +456,7 @@ def _read_ground(mission: Mission, text: str, source: str):
     try:
         return terrain_for(read_dem(path), mission.origin.geo(), mission.area_en_m, t.margin_m, t.step_m)
     except TerrainError as err:
-        _, root = compose_bounded(text, source)
-        line = None if root is None else node_lines(root).get(("terrain", "dem"))
+        line = text_key_line(text, source, ("terrain", "dem"))
         raise ConfigError(source, [InputProblem("terrain.dem", str(err), line)]) from None
 
 

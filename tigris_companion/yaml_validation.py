@@ -325,7 +325,17 @@ def read_config_text(path: Path) -> str:
 def key_line(path: str | Path, key: str) -> int | None:
     """The 1-based line of the top-level ``key`` in the YAML file at ``path``; None if it cannot be told."""
     try:
-        _, root = compose_bounded(read_config_text(Path(path)), str(path))
+        text = read_config_text(Path(path))
     except ConfigError:
         return None
-    return None if root is None else node_lines(root).get((key,))
+    return text_key_line(text, str(path), (key,))
+
+
+def text_key_line(text: str, source: str, loc: tuple) -> int | None:
+    """The 1-based line of the key at ``loc`` (a key path, e.g. ("terrain", "dem")) in YAML ``text``; None if
+    it cannot be told."""
+    try:
+        _, root = compose_bounded(text, source)
+    except ConfigError:
+        return None
+    return None if root is None else node_lines(root).get(loc)
