@@ -18,6 +18,7 @@ from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, enforce, violations
 from tigris_companion.terrain.ground import Terrain
 from tigris_companion.testing.plan_builders import ORIGIN, plan_dict
+from tests.terrain.dems import ridge
 
 STEP_M = 20.0
 HALF_M = 2000.0
@@ -25,10 +26,7 @@ HALF_M = 2000.0
 
 def _ground(ridge_m: float, ridge_east_m: float = 0.0, width_m: float = 60.0) -> Terrain:
     """Flat ground at the origin's altitude, with a north-south ridge `ridge_m` high at `ridge_east_m`."""
-    n = int(2 * HALF_M / STEP_M) + 1
-    east = -HALF_M + STEP_M * np.arange(n)
-    heights = ORIGIN.alt_amsl_m + ridge_m * np.exp(-(((east - ridge_east_m) / width_m) ** 2))
-    return Terrain((-HALF_M, -HALF_M), STEP_M, np.tile(heights, (n, 1)), 0, "ridge")
+    return ridge(ORIGIN.alt_amsl_m, ridge_m, ridge_east_m, width_m, HALF_M, STEP_M)
 
 
 def _items_and_limits(ground: Terrain):

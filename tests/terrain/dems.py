@@ -8,6 +8,7 @@ import numpy as np
 import tifffile
 
 from tigris_companion.terrain.dem import SRTM_VOID
+from tigris_companion.terrain.ground import Terrain
 
 PROJECTED, GEOGRAPHIC = 1, 2  # GTModelTypeGeoKey
 AREA, POINT = 1, 2  # GTRasterTypeGeoKey
@@ -45,3 +46,13 @@ def void(heights: np.ndarray, rows: slice, cols: slice) -> np.ndarray:
     out = np.array(heights, dtype=float)
     out[rows, cols] = SRTM_VOID
     return out
+
+
+def ridge(base_m: float, ridge_m: float, ridge_east_m: float = 0.0, width_m: float = 60.0,
+          half_m: float = 2000.0, step_m: float = 20.0) -> Terrain:
+    """Flat ground at `base_m` AMSL with a north-south Gaussian ridge `ridge_m` high at `ridge_east_m`,
+    sampled every `step_m` over +-`half_m`."""
+    n = int(2 * half_m / step_m) + 1
+    east = -half_m + step_m * np.arange(n)
+    heights = base_m + ridge_m * np.exp(-(((east - ridge_east_m) / width_m) ** 2))
+    return Terrain((-half_m, -half_m), step_m, np.tile(heights, (n, 1)), 0, "ridge")

@@ -17,10 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from tigris_companion.autopilot.dialect import DIALECTS, dialect
+from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import INT_DEG_SCALE, MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.plan_file import PlanFile
 from tigris_companion.geometry import signed_depth_m
+from tigris_companion.terrain.ground import Terrain
+from tigris_companion.terrain.profile import corridor_ground_m, leg_lift_m, limit_gradient, required_amsl_m
 
 ALTITUDE_FRAMES = {
     "relative": MavFrame.GLOBAL_RELATIVE_ALT_INT,
@@ -48,6 +51,9 @@ class MissionOptions:
     home_alt_amsl_m: float | None = None
     home_lat_deg: float | None = None
     home_lon_deg: float | None = None
+    ground: Terrain | None = None  # the mission's terrain: the plan's heights are above it (terrain/profile.py)
+    climb_gradient: float = 0.0  # over ground: the steepest climb or descent, tan(max climb angle)
+    corridor_m: float = 30.0  # over ground: the width either side of the track whose ground is cleared [m]
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -58,6 +64,8 @@ class MissionOptions:
             raise ValueError(f"max_deviation_m must be > 0, got {self.max_deviation_m!r}")
         if self.acceptance_radius_m is not None and not 0 <= self.acceptance_radius_m <= 255:
             raise ValueError(f"acceptance_radius_m must be in [0, 255], got {self.acceptance_radius_m!r}")
+        if self.ground is not None and not self.climb_gradient > 0:
+            raise ValueError(f"climb_gradient must be > 0 over ground, got {self.climb_gradient!r}")
 
 
 def waypoint_acceptance_m(options: MissionOptions) -> float:
@@ -122,13 +130,21 @@ def _item(seq: int, command: int, frame: int, lat_deg: float, lon_deg: float, z:
     )
 
 
-def _z(up_m: np.ndarray, plan: PlanFile, options: MissionOptions) -> np.ndarray:
+def _z(amsl_m: np.ndarray, above_ground_m: np.ndarray, plan: PlanFile, options: MissionOptions) -> np.ndarray:
+    """Item z in the options' frame from altitudes [m AMSL] (terrain frame: heights above the ground)."""
     if options.altitude_frame == "amsl":
-        return plan.origin.alt_amsl_m + up_m
+        return amsl_m
     if options.altitude_frame == "terrain":
-        return up_m  # the plan's ground is flat at the origin: up is the height above it
+        return above_ground_m
     home_alt = plan.origin.alt_amsl_m if options.home_alt_amsl_m is None else options.home_alt_amsl_m
-    return plan.origin.alt_amsl_m + up_m - home_alt
+    return amsl_m - home_alt
+
+
+def _ring(centre_en_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """Poses (N, 4) around a circle, heading along it, for its corridor's ground."""
+    a = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+    return np.column_stack([centre_en_m[0] + radius_m * np.cos(a), centre_en_m[1] + radius_m * np.sin(a),
+                            np.zeros_like(a), a + np.pi / 2])
 
 
 def loiter_centre(plan: PlanFile, radius_m: float) -> tuple[np.ndarray, bool]:
@@ -158,24 +174,50 @@ def plan_to_items(plan: PlanFile, options: MissionOptions = MissionOptions()) ->
 
 def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tuple[list[MissionItem], list[int]]:
     """The items after home, numbered from ``first_seq``: DO_CHANGE_SPEED, the chord waypoints and
-    the final loiter; and for each waypoint, the index of its pose in ``plan.poses_enu``."""
+    the final loiter; and for each waypoint, the index of its pose in ``plan.poses_enu``.
+
+    Over ground (``options.ground``) the plan's heights are above it: the chords are cut from the
+    terrain-following profile (terrain/profile.py), so they follow the ground within the same
+    tolerance, and each end is raised until its legs clear the profile; the loiter's altitude
+    clears the ground under its circle, and the last waypoint climbs to it; then the ends are raised
+    where a chord would climb or descend steeper than ``climb_gradient``.
+    """
     poses = plan.poses_enu
     tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
-    keep = chord_indices(poses[:, :3], tol)
+    radius = float(round(options.loiter_radius_m or 1.2 * plan.min_turn_radius_m))
+    centre, clockwise = loiter_centre(plan, radius)
+    if options.ground is None:
+        keep = chord_indices(poses[:, :3], tol)
+        amsl = plan.origin.alt_amsl_m + poses[keep, 2]
+        loiter_amsl = amsl[-1]
+        above = poses[keep, 2]
+    else:
+        profile = required_amsl_m(options.ground, poses, options.corridor_m, options.climb_gradient)
+        if np.isnan(profile).any():
+            raise SafetyError(["the plan leaves the mission's terrain (its DEM's sampled region): widen "
+                               "terrain.margin_m, and the DEM, to cover it"])
+        keep = chord_indices(np.column_stack([poses[:, :2], profile]), tol)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
+        amsl = leg_lift_m(profile, s, keep)
+        ring = corridor_ground_m(options.ground, _ring(centre, radius), options.corridor_m)
+        amsl[-1] = max(float(amsl[-1]), float(np.max(ring)) + float(poses[-1, 2]))
+        chord_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[keep, :2], axis=0), axis=1))])
+        amsl = limit_gradient(amsl, chord_s, options.climb_gradient)  # raising an end keeps its legs clear
+        loiter_amsl = float(amsl[-1])
+        above = amsl - options.ground.height_amsl_m(poses[keep, 0], poses[keep, 1])
     frame = ALTITUDE_FRAMES[options.altitude_frame]
     lat, lon, _ = plan.origin.to_geodetic(poses[keep, 0], poses[keep, 1], poses[keep, 2])
-    z = _z(poses[keep, 2], plan, options)
+    z = _z(amsl, above, plan, options)
     airspeed = plan.airspeed_m_s if options.airspeed_m_s is None else options.airspeed_m_s
     acceptance = waypoint_acceptance_m(options)
     items = [MissionItem(seq=first_seq, command=int(MavCmd.DO_CHANGE_SPEED), frame=int(MavFrame.MISSION),
                          param1=0.0, param2=float(airspeed), param3=-1.0)]
     for la, lo, zz in zip(lat, lon, z):
         items.append(_item(first_seq + len(items), MavCmd.NAV_WAYPOINT, frame, la, lo, zz, param2=acceptance))
-    radius = float(round(options.loiter_radius_m or 1.2 * plan.min_turn_radius_m))
-    centre, clockwise = loiter_centre(plan, radius)
     c_lat, c_lon, _ = plan.origin.to_geodetic(centre[0], centre[1], poses[-1, 2])
+    loiter_z = _z(np.array([loiter_amsl]), np.array([z[-1]]), plan, options)[0]
     items.append(_item(first_seq + len(items), MavCmd.NAV_LOITER_UNLIM, frame, float(c_lat), float(c_lon),
-                       float(z[-1]), param3=float(radius if clockwise else -radius)))
+                       float(loiter_z), param3=float(radius if clockwise else -radius)))
     return items, list(keep)
 
 

@@ -3,7 +3,8 @@
 - every positional item, every leg between consecutive positional items (the aircraft flies
   the straight line, and a chord across a concave area can leave it between two waypoints
   inside) and the whole final loiter circle inside the search area plus ``margin_m``;
-- every altitude, converted to metres above the plan's ground, inside ``[alt_min, alt_max]``;
+- every altitude, converted to metres above the plan's ground (over a mission's terrain: above the
+  DEM's ground at the item), inside ``[alt_min, alt_max]``;
 - every DO_CHANGE_SPEED inside the airspeed band, every loiter radius at least the turn radius;
 - the item count within the autopilot's limit;
 - over a mission's terrain (its `terrain:` DEM), every waypoint, every leg (sampled every half DEM
@@ -165,9 +166,9 @@ def violations(items: list[MissionItem], limits: SafetyLimits) -> list[str]:
             if limits.min_loiter_radius_m is not None and r < limits.min_loiter_radius_m:
                 out.append(f"seq {item.seq}: loiter radius {r:g} m is below the vehicle's turn radius "
                            f"{limits.min_loiter_radius_m:g} m")
-        agl = _agl_m(item, limits)
+        agl = _agl_m(item, limits) if limits.ground is None else amsl - float(limits.ground.height_amsl_m(*point))
         lo, hi = limits.alt_min_agl_m - limits.alt_tolerance_m, limits.alt_max_agl_m + limits.alt_tolerance_m
-        if not lo <= agl <= hi:
+        if not np.isnan(agl) and not lo <= agl <= hi:  # an unknown ground is said by the clearance check
             out.append(f"seq {item.seq}: altitude {agl:.1f} m above ground outside the band "
                        f"[{limits.alt_min_agl_m:g}, {limits.alt_max_agl_m:g}] m")
     if shapes:
