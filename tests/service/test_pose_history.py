@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from tigris_companion.geo import Origin
 from tigris_companion.service.pose_history import PoseHistory, Refusal
+from tests.terrain.dems import ridge
 
 ORIGIN = Origin(39.7, -74.6, 20.0)
 BOOT_UNIX_S = 1_765_609_200.0  # SYSTEM_TIME: Unix time at boot
@@ -99,6 +100,18 @@ def test_relative_altitude_uses_home():
     h.add_attitude(1_000_100, 0, 0, 0)
     assert h.at(unix(1_000_000)).pose.up_m == pytest.approx(105.0)
     assert h.at(unix(1_000_100)).pose.up_m == pytest.approx(110.0)
+
+
+def test_over_terrain_up_is_the_height_above_the_dem_under_the_aircraft():
+    """A mission with terrain: the camera's height is above the ground under it (a 100 m ridge east of the
+    origin), and above the DEM's highest sample where the aircraft is beyond it (the smaller footprint)."""
+    ground = ridge(ORIGIN.alt_amsl_m, 100.0, ridge_east_m=400.0, width_m=100.0, half_m=1000.0)
+    h = history(home_alt_amsl_m=25.0, ground=ground)
+    for k, east in enumerate((0.0, 400.0, 5000.0)):
+        h.add_position(1_000_000 + 100 * k, *latlon(east, 0), 150.0)
+        h.add_attitude(1_000_000 + 100 * k, 0, 0, 0)
+    up = [h.at(unix(1_000_000 + 100 * k)).pose.up_m for k in range(3)]
+    assert up == pytest.approx([155.0 - 100.0 * math.exp(-16.0), 55.0, 55.0], abs=0.05)
 
 
 @pytest.mark.parametrize("t_ms, refusal", [

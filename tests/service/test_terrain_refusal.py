@@ -1,7 +1,7 @@
-"""The service over a mission whose DEM says the ground is higher than the plan: an RTL below the
-hills makes the mission not flyable; with the RTL raised, every upload is refused by the clearance
-check; the journal says where and why, nothing reaches the vehicle, and the service carries on (it
-never exits because of what the planner or the vehicle's parameters made)."""
+"""The service over a mission whose DEM puts the ground far above the origin: an RTL below the hills
+makes the mission not flyable (the journal says where and why, nothing reaches the vehicle, and the
+service carries on: it never exits because of the vehicle's parameters); with the RTL raised, the
+plan's heights are above the DEM and the uploaded mission clears it."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from tigris_companion.autopilot.limits import default_params
 
 
 @pytest.mark.slow
-def test_a_mission_into_a_plateau_is_refused_and_the_service_carries_on(tmp_path, default_mission):
-    """The default mission is planned at 100-150 m above its origin (20 m AMSL); the DEM puts the
-    ground at 200 m AMSL everywhere (the clearance 50 m)."""
+def test_over_a_plateau_a_low_rtl_is_refused_and_the_mission_flies_above_the_dem(tmp_path, default_mission):
+    """The default mission (origin 20 m AMSL, heights 100-150 m above ground); the DEM puts the ground at
+    200 m AMSL everywhere (the clearance 50 m)."""
     write_hgt(tmp_path, 39, -75, lambda lat, lon: 200.0 + 0 * lat)
     area = default_mission.area_en_m
     centre = {"east_m": float(area[:, 0].mean()), "north_m": float(area[:, 1].mean())}
@@ -34,11 +34,12 @@ def test_a_mission_into_a_plateau_is_refused_and_the_service_carries_on(tmp_path
 
     high = FakeFlight(tmp_path / "high", **centre, terrain=terrain,
                       params={**default_params("ardupilot"), "RTL_ALTITUDE": 300.0})
-    high.fly(until=lambda sup: sup.counters.upload_failures >= 2)
-    refused = [e for e in _events(high) if e["event"] == "upload_refused"]
-    assert len(refused) >= 2, [e["event"] for e in _events(high)]
-    assert "m above the ground at" in refused[0]["error"] and "the clearance is 50 m" in refused[0]["error"]
-    assert high.sup.counters.uploads == 0 and _at_most_home(high)
+    high.fly(until=lambda sup: sup.counters.uploads >= 1)
+    assert not [e for e in _events(high) if e["event"] == "upload_refused"]
+    home_amsl_m = high.mission.origin.alt_amsl_m  # the test vehicle's home is at the origin
+    flown = [i for i in high.vehicle.mission if i.command in (16, 17) and i.seq > 0]
+    assert flown and all(i.frame == 3 for i in flown)  # relative altitudes, computed over the DEM
+    assert min(i.z for i in flown) + home_amsl_m >= 200.0 + 100.0 - 0.5  # the band's floor above the plateau
 
 
 def _at_most_home(flight: FakeFlight) -> bool:

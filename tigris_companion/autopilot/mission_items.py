@@ -68,6 +68,13 @@ class MissionOptions:
             raise ValueError(f"climb_gradient must be > 0 over ground, got {self.climb_gradient!r}")
 
 
+def over_ground(mission) -> dict:
+    """The MissionOptions fields that make items follow a `config.Mission`'s terrain (none on flat ground)."""
+    if mission.ground is None:
+        return {}
+    return {"ground": mission.ground, "climb_gradient": math.tan(math.radians(mission.vehicle.max_climb_angle_deg))}
+
+
 def waypoint_acceptance_m(options: MissionOptions) -> float:
     """NAV_WAYPOINT param2 [m]: the option, else the dialect's; whole metres as ArduPlane keeps them
     (a radius never rounds down to 0, which would mean the autopilot's own rule)."""

@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         raise OutputFormatError(args.out)
     operator = resolve(load_plan(args.plan), args)
     plan = operator.plan
-    items = plan_to_items(plan, mission_options(args, args.autopilot, plan))
+    items = plan_to_items(plan, mission_options(args, args.autopilot, operator.mission))
     safety.enforce(items, operator.safety_limits(args.autopilot))
     home = (plan.origin.lat_deg, plan.origin.lon_deg, plan.origin.alt_amsl_m)
     if fmt == "qgc-plan":

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     plan = operator.plan
     # a first safety pass before touching the link (home = the plan origin)
     pre_kind = ARDUPILOT.name if args.autopilot == "auto" else args.autopilot
-    safety.enforce(plan_to_items(plan, mission_options(args, pre_kind, plan)), operator.safety_limits(pre_kind))
+    safety.enforce(plan_to_items(plan, mission_options(args, pre_kind, operator.mission)), operator.safety_limits(pre_kind))
 
     print(f"link: connecting to {args.connect}")
     session = open_session(args)
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"home: no HOME_POSITION within {args.home_wait_s:g} s; relative altitudes assume home at the "
                   f"plan origin ({plan.origin.alt_amsl_m:.1f} m AMSL)")
 
-        items = plan_to_items(plan, mission_options(args, kind, plan, home))
+        items = plan_to_items(plan, mission_options(args, kind, operator.mission, home))
         limits = operator.safety_limits(kind, None if home is None else home[2])
         safety.enforce(items, limits)
         print(f"safety: {len(items)} items and their legs inside the area (+{limits.margin_m:g} m), altitudes in "

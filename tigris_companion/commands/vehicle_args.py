@@ -8,9 +8,9 @@ from tigris_companion.autopilot.command_protocol import CommandTimeouts
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mavlink_ids import COMP_ID_ONBOARD_COMPUTER
-from tigris_companion.autopilot.mission_items import ALTITUDE_FRAMES, MissionOptions
+from tigris_companion.autopilot.mission_items import ALTITUDE_FRAMES, MissionOptions, over_ground
 from tigris_companion.autopilot.mission_protocol import Timeouts
-from tigris_companion.autopilot.plan_file import PlanFile
+from tigris_companion.config import Mission
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.argtypes import non_negative, positive
 
@@ -57,8 +57,9 @@ def add_protocol_arguments(parser: argparse.ArgumentParser) -> None:
                    help=f"resends, or missed autopilot re-requests during an upload, before giving up (default {spec.retries})")
 
 
-def mission_options(args: argparse.Namespace, kind: str, plan: PlanFile, home=None) -> MissionOptions:
-    """``home`` is (lat_deg, lon_deg, alt_amsl_m) from HOME_POSITION, or None."""
+def mission_options(args: argparse.Namespace, kind: str, mission: Mission, home=None) -> MissionOptions:
+    """``home`` is (lat_deg, lon_deg, alt_amsl_m) from HOME_POSITION, or None; over the mission's terrain the
+    items follow the ground."""
     return MissionOptions(
         kind=kind,
         altitude_frame=args.frame,
@@ -68,6 +69,7 @@ def mission_options(args: argparse.Namespace, kind: str, plan: PlanFile, home=No
         home_lat_deg=None if home is None else home[0],
         home_lon_deg=None if home is None else home[1],
         home_alt_amsl_m=None if home is None else home[2],
+        **over_ground(mission),
     )
 
 

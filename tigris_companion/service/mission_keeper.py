@@ -20,7 +20,7 @@ from tigris_companion.autopilot.errors import CommandError, LinkError, MissionTr
 from tigris_companion.autopilot.limits import enforce_flyable
 from tigris_companion.autopilot.mavlink_ids import NAV_COMMANDS, MavCmd
 from tigris_companion.autopilot.mission_compare import known_differences
-from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_items
+from tigris_companion.autopilot.mission_items import MissionOptions, over_ground, plan_to_items
 from tigris_companion.autopilot.mission_slots import Slots, Stretch, cut_stretch
 from tigris_companion.autopilot.mission_upload import download, set_mode
 from tigris_companion.autopilot.plan_file import PlanFile, plan_from_dict
@@ -173,7 +173,8 @@ class MissionKeeper:
     def _options(self, session: VehicleSession) -> MissionOptions:
         st, d = session.state, self.watch.dialect
         return MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
-                              home_lon_deg=st.home_lon_deg, max_deviation_m=self.settings.uplink.chord_tolerance_m)
+                              home_lon_deg=st.home_lon_deg, max_deviation_m=self.settings.uplink.chord_tolerance_m,
+                              **over_ground(self.mission))
 
     def begin_upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome | None:
         """UPLOADING: the first stretch of a new plan, checked and written; None while it is written, else the refusal."""

@@ -6,7 +6,8 @@ Fed with plain values from three MAVLink messages (the caller converts them):
 - ATTITUDE (time_boot_ms, roll, pitch, yaw [rad]; yaw as MAVLink sends it: 0 = north, clockwise).
 
 Samples are kept on the boot clock, as local ENU poses about the mission origin (up = height
-above the origin, whose altitude is the flat ground's), at most `capacity` per stream.
+above the ground: the origin's altitude on flat ground; over a mission's terrain, its DEM under
+the aircraft, or its highest sample outside the sampled region), at most `capacity` per stream.
 `at(capture_time_unix_s)` converts the capture time with the latest SYSTEM_TIME, then
 interpolates the position linearly and each angle on the circle; it refuses (pose None, with a
 reason) unless both the position and the attitude stream hold a sample within `max_pose_gap_s`
@@ -25,6 +26,7 @@ import numpy as np
 from tigris_companion.angles import wrap_pi
 from tigris_companion.belief.frame_update import Pose
 from tigris_companion.geo import Origin
+from tigris_companion.terrain.ground import Terrain
 
 REBOOT_BACKSTEP_S = 5.0  # a boot time this far behind the newest means the autopilot restarted [s]
 MAX_RANGE_M = 100_000.0  # positions farther from the origin are rejected (e.g. lat = lon = 0 before a fix)
@@ -96,12 +98,13 @@ class PoseHistory:
     """Recent position and attitude samples; `at(t)` poses a capture time (see the module doc)."""
 
     def __init__(self, origin: Origin, *, max_pose_gap_s: float = 0.5, capacity: int = 4096,
-                 home_alt_amsl_m: float | None = None):
+                 home_alt_amsl_m: float | None = None, ground: Terrain | None = None):
         if not max_pose_gap_s > 0 or capacity < 2:
             raise ValueError(f"need max_pose_gap_s > 0 and capacity >= 2, got {max_pose_gap_s!r}, {capacity!r}")
         self.origin = origin
         self.max_pose_gap_s = max_pose_gap_s
         self.home_alt_amsl_m = origin.alt_amsl_m if home_alt_amsl_m is None else home_alt_amsl_m
+        self.ground = ground
         self._pos = _Stream(capacity)
         self._att = _Stream(capacity)
         self._offset_s: float | None = None  # Unix time minus boot time [s]
@@ -132,8 +135,14 @@ class PoseHistory:
         if math.hypot(east, north) > MAX_RANGE_M:
             self.rejected += 1
             return
-        up = relative_alt_m + self.home_alt_amsl_m - self.origin.alt_amsl_m
+        up = relative_alt_m + self.home_alt_amsl_m - self._ground_amsl_m(float(east), float(north))
         self._pos.add(self._boot(time_boot_ms), (float(east), float(north), float(up)))
+
+    def _ground_amsl_m(self, east_m: float, north_m: float) -> float:
+        if self.ground is None:
+            return self.origin.alt_amsl_m
+        h = float(self.ground.height_amsl_m(east_m, north_m))
+        return h if np.isfinite(h) else float(np.nanmax(self.ground.heights_amsl_m))
 
     def add_attitude(self, time_boot_ms: int, roll_rad: float, pitch_rad: float, yaw_rad: float) -> None:
         """ATTITUDE as MAVLink sends it (yaw 0 = north, clockwise); stored with ENU yaw."""

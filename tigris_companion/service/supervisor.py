@@ -63,7 +63,8 @@ class Supervisor:
         self.clock = clock
         self.state = State.CONNECTING
         self.counters = Counters()
-        history = PoseHistory(mission.origin.geo(), max_pose_gap_s=settings.observations.max_pose_gap_s)
+        history = PoseHistory(mission.origin.geo(), max_pose_gap_s=settings.observations.max_pose_gap_s,
+                              ground=mission.ground)
         self.telemetry = Telemetry(history, Odometer(), clock)
         self.journal = Journal(store, history)
         self.ports: Ports | None = None  # `open()` opens them
