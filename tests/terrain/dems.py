@@ -5,14 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import tifffile
 
 from tigris_companion.terrain.dem import SRTM_VOID
 from tigris_companion.terrain.ground import Terrain
-
-PROJECTED, GEOGRAPHIC = 1, 2  # GTModelTypeGeoKey
-AREA, POINT = 1, 2  # GTRasterTypeGeoKey
-
+from tigris_companion.terrain.synthetic import AREA, GEOGRAPHIC, POINT, PROJECTED, write_geotiff  # noqa: F401 (for the tests)
 
 def write_hgt(folder: Path, south: int, west: int, height_m, side: int = 1201) -> Path:
     """An .hgt tile whose SW corner is (south, west); height_m(lat, lon) -> heights, rounded to int16."""
@@ -23,22 +19,6 @@ def write_hgt(folder: Path, south: int, west: int, height_m, side: int = 1201) -
     h = np.rint(np.broadcast_to(height_m(lat, lon), (side, side))).astype(">i2")
     path = folder / name
     path.write_bytes(h.tobytes())
-    return path
-
-
-def write_geotiff(path: Path, heights: np.ndarray, corner_xy: tuple[float, float], pixel_m: tuple[float, float],
-                  epsg: int | None, model: int = PROJECTED, raster: int = AREA, nodata: float | None = None) -> Path:
-    """A one-band GeoTIFF: pixel (0, 0)'s outer corner (PixelIsArea) or centre (PixelIsPoint) at corner_xy."""
-    keys = [1024, 0, 1, model, 1025, 0, 1, raster]
-    if epsg is not None:
-        keys += [3072 if model == PROJECTED else 2048, 0, 1, epsg]
-    directory = [1, 1, 0, len(keys) // 4] + keys
-    tags = [(33550, "d", 3, (pixel_m[0], pixel_m[1], 0.0)),
-            (33922, "d", 6, (0.0, 0.0, 0.0, corner_xy[0], corner_xy[1], 0.0)),
-            (34735, "H", len(directory), directory)]
-    if nodata is not None:
-        tags.append((42113, "s", 0, f"{nodata:g}"))
-    tifffile.imwrite(path, np.asarray(heights, dtype=np.float32), extratags=tags)
     return path
 
 

@@ -165,6 +165,11 @@ class ReturnClearance:
         home = mission.origin.alt_amsl_m if home_alt_amsl_m is None else home_alt_amsl_m
         return cls(float(np.nanmax(mission.ground.heights_amsl_m)), float(home), mission.safety.min_clearance_m)
 
+    @property
+    def needed_m(self) -> float:
+        """The lowest RTL altitude above home that clears the highest ground by the clearance [m]."""
+        return self.highest_ground_amsl_m + self.min_clearance_m - self.home_alt_amsl_m
+
     def refusal(self, limits: AutopilotLimits, items: list[MissionItem]) -> str | None:
         """Why the autopilot's RTL would not clear the ground, or None."""
         rtl_m, what = limits.rtl_altitude_m, f"RTL at {limits.rtl_altitude_m:g} m above home"
@@ -173,7 +178,7 @@ class ReturnClearance:
             if not heights:
                 return None
             rtl_m, what = min(heights), f"RTL at the current altitude (as low as {min(heights):g} m above home)"
-        needed_m = self.highest_ground_amsl_m + self.min_clearance_m - self.home_alt_amsl_m
+        needed_m = self.needed_m
         if rtl_m >= needed_m:
             return None
         return (f"{what} flies at {self.home_alt_amsl_m + rtl_m:.0f} m AMSL, below the highest ground under the "

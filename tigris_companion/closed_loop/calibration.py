@@ -23,7 +23,7 @@ from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.config import Mission
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
-from tigris_companion.planning.planners import ONCE, TREE_SEARCHES, arm_mission, parse_arm
+from tigris_companion.planning.planners import ONCE, FLAT, TREE_SEARCHES, arm_mission, parse_arm
 from tigris_companion.planning.problem import Problem
 
 REPEATS = 5  # plans per measurement (their median)
@@ -60,8 +60,8 @@ def plan_cpu_s(problem: Problem, planner: str, iterations: int) -> float:
 
 
 def calibration_key(arm: str) -> str:
-    """Which calibrated count an arm flies: NAME-once plans as NAME; NAME and NAME+find have their own."""
-    return arm.removesuffix(ONCE)
+    """Which calibrated count an arm flies: NAME-once and NAME+flat plan as NAME; NAME and NAME+find have their own."""
+    return arm.removesuffix(ONCE).removesuffix(FLAT)
 
 
 def calibrate(mission: Mission, arms: tuple[str, ...], reference_iterations: int,

@@ -54,8 +54,8 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
            "within the sensor cutoff along the flown track, the ceiling of P(found).", "",
            "| planner | P(found at budget) [95 % Wilson] | found | median distance to find [m] | "
            "median time to find [s] | false confirmations / flight | mean prior mass seen | "
-           "entropy reduction [bit] | replans | uploads | CPU [s] / flight |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "entropy reduction [bit] | replans | uploads | CPU [s] / flight | crashes |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in planners:
         found = _column(rows, p, "found")
         if not len(found):
@@ -66,7 +66,8 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
                    f"{_median(_column(rows, p, 'first_true_flown_m'))} | {_median(_column(rows, p, 'first_true_t_s'))} | "
                    f"{np.mean(_column(rows, p, 'false_confirmations')):.3f} | {np.mean(_column(rows, p, 'prior_mass_seen')):.3f} | "
                    f"{np.mean(_column(rows, p, 'entropy_reduction_bits')):.1f} | {np.mean(_column(rows, p, 'replans')):.1f} | "
-                   f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} |")
+                   f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} | "
+                   f"{int(np.sum(_column(rows, p, 'crashed')))} |")
     out += _funnel(rows, planners)
     if REFERENCE in planners and len(planners) > 1:
         ref = _name(REFERENCE)

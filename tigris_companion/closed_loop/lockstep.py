@@ -43,6 +43,7 @@ from tigris_companion.service.flight_summary import TRUE_DETECTION_RADIUS_M, nea
 from tigris_companion.service.run_store import RunStore
 from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
+from tigris_companion.sitl.jsbsim_model import AirframeError
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 
 __all__ = ["FlightOptions", "FlightProgress", "Confirmation", "TargetFunnel", "FlightResult", "FlightError", "fly"]
@@ -210,18 +211,28 @@ class _Lockstep:
         self._last_s = -math.inf
         self._shown = -math.inf
         self.why_stopped = ""
+        self.crash: dict | None = None  # where and when the aircraft hit the ground (the flight ends there)
 
     def wait(self, fds: list[int], wait_s: float) -> list[int]:
         """The link's wait: step the SITL until a socket is readable or `wait_s` of simulated time passed."""
         end_s = self.clock() + wait_s
         while True:
             readable = select.select(fds, [], [], 0.0)[0]
-            if readable or self.clock() >= end_s:
+            if readable or self.clock() >= end_s or self.crash is not None:
                 return readable
-            self.sitl.step()
+            try:
+                self.sitl.step()
+            except AirframeError as err:
+                n = self.sitl.aircraft.nav
+                self.crash = {"t_s": round(self.clock(), 3), "east_m": round(n.east_m, 1), "north_m": round(n.north_m, 1),
+                              "reason": str(err)}
+                self.why_stopped = f"crash: {err}"
+                return readable
             self.planner.release(self.clock())
 
     def stop(self) -> bool:
+        if self.crash is not None:
+            return True
         if self.clock() > self.hard_limit_s:
             self.why_stopped = f"the hard limit of {self.hard_limit_s:.0f} s of simulated time"
         elif self.stall_passes > STALL_PASSES:
@@ -264,10 +275,10 @@ class _Lockstep:
 
 
 def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep: bool) -> FlightResult:
-    mission = arm_mission(mission, options.planner)
+    world, mission = mission, arm_mission(mission, options.planner)  # the SITL flies over the mission's ground
     clock = SimClock()
     truth_log = out / "truth.jsonl"
-    sitl = SitlSession(mission, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None, seed=options.seed,
+    sitl = SitlSession(world, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None, seed=options.seed,
                                              truth_log=truth_log, targets=options.targets),
                        wall_clock=clock, unix_clock=clock.unix_s)
     try:
@@ -296,7 +307,7 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
             sup.close()
     finally:
         sitl.close()
-    if final is not State.DONE:
+    if final is not State.DONE and lock.crash is None:
         raise FlightError(f"{options.planner} seed {options.seed}: the flight stopped in {final.value} at "
                           f"t={clock():.0f} s: {lock.why_stopped} (events: {sup.store.run_dir / 'events.jsonl'})")
     return _result(sup, lock, mission, options, truth_log, keep)
@@ -307,6 +318,7 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
     targets, poses, frames = read_truth(truth_log)
     summary = summarize(sup, targets, frames, lock.clock.unix_s())
     summary["planner"] = options.planner
+    summary["crash"] = lock.crash
     summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.plan_cost.time_s,
                            "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]).reshape(-1, 2)

@@ -8,7 +8,10 @@ it is planned once at take-off and never replanned (`replans`).
 A flight (demo, campaign) flies an *arm*: a planner's name, `NAME-once` for a tree search
 planned once at take-off and never replanned (what replanning on observations is worth), or
 `NAME+find` for a tree search whose reward is the probability of confirming a target
-(`reward.objective: find_probability`, belief/reward.py) whatever the mission file says.
+(`reward.objective: find_probability`, belief/reward.py) whatever the mission file says, or
+`NAME+flat` for any planner flown by a service that is not told the mission's terrain (it plans
+and checks as if the ground were flat at the origin) while the SITL still flies over it: the
+contrast that shows what knowing the terrain is worth, crashes included.
 """
 
 from __future__ import annotations
@@ -28,13 +31,16 @@ COVERAGE_PATTERNS = ("lawnmower", "survey")  # planning/plan.py: COVERAGE_PATHS
 PLANNERS = (*TREE_SEARCHES, *COVERAGE_PATTERNS)  # what the settings, the CLI and run_planner accept
 ONCE = "-once"
 FIND = "+find"
-ARMS = (*PLANNERS, *(name + ONCE for name in TREE_SEARCHES), *(name + FIND for name in TREE_SEARCHES))  # demo, campaign
+FLAT = "+flat"
+ARMS = (*PLANNERS, *(name + ONCE for name in TREE_SEARCHES), *(name + FIND for name in TREE_SEARCHES),
+        *(name + FLAT for name in PLANNERS))  # demo, campaign
 
 
 class Arm(NamedTuple):
     planner: str
     replans: bool
     objective: str | None  # the reward objective it flies; None: the mission file's
+    terrain: bool = True  # the service knows the mission's terrain (False: NAME+flat)
 
 
 def replans(planner: str) -> bool:
@@ -51,12 +57,19 @@ def parse_arm(arm: str) -> Arm:
         return Arm(arm, replans(arm), None)
     if arm.endswith(FIND):
         return Arm(arm.removesuffix(FIND), True, "find_probability")
+    if arm.endswith(FLAT):
+        name = arm.removesuffix(FLAT)
+        return Arm(name, replans(name), None, terrain=False)
     return Arm(arm.removesuffix(ONCE), False, None)
 
 
 def arm_mission(mission, arm: str):
-    """The mission an arm flies: the mission file's, with the arm's reward objective when it has one."""
-    objective = parse_arm(arm).objective
-    if objective is None or objective == mission.reward.objective:
-        return mission
-    return mission.model_copy(update={"reward": mission.reward.model_copy(update={"objective": objective})})
+    """The mission an arm's service flies: the mission file's, with the arm's reward objective when it has one,
+    and without its terrain for `NAME+flat`."""
+    a = parse_arm(arm)
+    if a.objective is not None and a.objective != mission.reward.objective:
+        mission = mission.model_copy(update={"reward": mission.reward.model_copy(update={"objective": a.objective})})
+    if not a.terrain and mission.terrain is not None:
+        mission = mission.model_copy(update={"terrain": None})
+        mission._ground = None
+    return mission

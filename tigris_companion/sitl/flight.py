@@ -7,12 +7,16 @@ are kept for the MAVLink endpoint, the camera and the truth log.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from tigris_companion.geo import Origin
 from tigris_companion.sitl.flight_controller import AutopilotParams, Controls, FlightController, NavState
 from tigris_companion.sitl.jsbsim_model import AirframeError, AirframeState, JSBSimModel
 from tigris_companion.sitl.params import ParameterTable
+from tigris_companion.terrain.ground import Terrain
 
 CRASH_AGL_M = 0.5  # below this height above the ground the flight ends with AirframeError
 
@@ -28,7 +32,11 @@ class StartPose:
 
 
 class Aircraft:
-    """Airframe + autopilot about a mission origin (home, on flat ground at the origin's altitude).
+    """Airframe + autopilot about a mission origin (home, at the origin's altitude).
+
+    The ground is flat at the origin's altitude, or a mission's terrain: JSBSim's terrain elevation is
+    then set to the DEM under the aircraft before every controller step (its highest sample outside
+    the sampled region), and the start height is above that ground.
 
     wind_ne_m_s is the air mass's velocity north, east [m/s]; turbulence_m_s the wind speed at
     20 ft AGL that scales JSBSim's Dryden turbulence (0: none), seeded by ``seed``.
@@ -44,18 +52,22 @@ class Aircraft:
         wind_ne_m_s: tuple[float, float] = (0.0, 0.0),
         turbulence_m_s: float = 0.0,
         seed: int = 0,
+        ground: Terrain | None = None,
     ):
         self.origin = origin
+        self.ground = ground
         self.model = JSBSimModel(rate_hz=model_rate_hz)
         self.controller = FlightController(params, rate_hz=model_rate_hz / model_steps_per_control)
         self.parameters = ParameterTable(self.controller)  # ArduPlane-named, live (sitl/params.py)
         self._steps_per_control = model_steps_per_control
-        lat, lon, alt = origin.to_geodetic(start.east_m, start.north_m, start.alt_agl_m)
+        ground_amsl_m = self.ground_amsl_m(start.east_m, start.north_m)
+        up = start.alt_agl_m if ground is None else start.alt_agl_m + ground_amsl_m - origin.alt_amsl_m
+        lat, lon, alt = origin.to_geodetic(start.east_m, start.north_m, up)
         self.model.reset(
             lat_deg=float(lat),
             lon_deg=float(lon),
             alt_amsl_m=float(alt),
-            ground_amsl_m=origin.alt_amsl_m,
+            ground_amsl_m=ground_amsl_m,
             heading_rad=start.heading_rad,
             airspeed_m_s=params.airspeed_m_s,
             throttle=params.energy.trim_throttle_at_cruise,
@@ -65,6 +77,13 @@ class Aircraft:
             self.model.set_turbulence(turbulence_m_s, seed)
         self.truth: AirframeState = self.model.state()
         self.nav: NavState = self._nav(self.truth)
+
+    def ground_amsl_m(self, east_m: float, north_m: float) -> float:
+        """The ground's height [m AMSL] at a local point."""
+        if self.ground is None:
+            return self.origin.alt_amsl_m
+        h = float(self.ground.height_amsl_m(east_m, north_m))
+        return h if math.isfinite(h) else float(np.nanmax(self.ground.heights_amsl_m))
 
     @property
     def time_s(self) -> float:
@@ -93,6 +112,8 @@ class Aircraft:
         """One controller step (or these controls instead), then the airframe steps until the next one."""
         c = controls if controls is not None else self.controller.update(self.nav)
         self.model.set_controls(c.aileron, c.elevator, c.rudder, c.throttle)
+        if self.ground is not None:
+            self.model.set_ground_amsl_m(self.ground_amsl_m(self.nav.east_m, self.nav.north_m))
         self.model.step(self._steps_per_control)
         self.truth = self.model.state()
         self.nav = self._nav(self.truth)

@@ -157,6 +157,10 @@ class JSBSimModel:
         if not fdm.run_ic():
             raise AirframeError("JSBSim rejected the initial conditions")
 
+    def set_ground_amsl_m(self, ground_amsl_m: float) -> None:
+        """The terrain's elevation under the aircraft [m AMSL] (JSBSim's ground plane, which its AGL and contact use)."""
+        self._fdm["position/terrain-elevation-asl-ft"] = ground_amsl_m / FT_M
+
     def set_wind_ned(self, north_m_s: float, east_m_s: float, down_m_s: float = 0.0) -> None:
         """Constant wind: the velocity of the air mass, NED [m/s] (a west wind blows east)."""
         self._fdm["atmosphere/wind-north-fps"] = north_m_s / FT_M

@@ -27,6 +27,7 @@ import numpy as np
 
 from tigris_companion.autopilot.link import Link
 from tigris_companion.autopilot.mission_protocol import ReceiverOptions
+from tigris_companion.autopilot.limits import ReturnClearance
 from tigris_companion.belief.frame_update import Detection
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
@@ -71,11 +72,13 @@ class SitlSettings:
 
 def autopilot_params(mission: Mission) -> AutopilotParams:
     """The SITL's parameters for a mission: AIRSPEED_CRUISE the vehicle's airspeed, RTL_ALTITUDE
-    the start height, WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
+    the start height (over terrain, at least what clears its highest ground by the clearance, in whole
+    ten metres), WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
     v = mission.vehicle
+    rtl = ReturnClearance.of(mission, None)
     return AutopilotParams(
         airspeed_m_s=v.airspeed_m_s,
-        rtl_alt_m=v.start.alt_agl_m,
+        rtl_alt_m=v.start.alt_agl_m if rtl is None else max(v.start.alt_agl_m, 10.0 * math.ceil(rtl.needed_m / 10)),
         loiter_radius_m=max(120.0, v.min_turn_radius_m * 1.2),
     )
 
@@ -103,7 +106,7 @@ class SitlSession:
         params = with_assignments(settings.autopilot or autopilot_params(mission), settings.params)
         east, north = settings.wind_en_m_s
         self.aircraft = Aircraft(origin, start, params=params, wind_ne_m_s=(north, east),
-                                 turbulence_m_s=settings.turbulence_m_s, seed=settings.seed)
+                                 turbulence_m_s=settings.turbulence_m_s, seed=settings.seed, ground=mission.ground)
         self.rng = np.random.default_rng(settings.seed)
         self.grid = BeliefGrid.from_mission(mission)
         self.targets = draw_targets(self.grid, self.rng, settings.targets)
@@ -184,11 +187,14 @@ class SitlSession:
 
     def _write_pose(self) -> None:
         t, n, c = self.aircraft.truth, self.aircraft.nav, self.aircraft.controller
-        self._write({"type": "pose", "t_s": round(t.time_s, 3), "east_m": round(n.east_m, 2),
-                     "north_m": round(n.north_m, 2), "up_m": round(n.up_m, 2), "lat_deg": t.lat_deg,
-                     "lon_deg": t.lon_deg, "roll_rad": round(t.roll_rad, 5), "pitch_rad": round(t.pitch_rad, 5),
-                     "heading_rad": round(t.heading_rad, 5), "airspeed_m_s": round(t.airspeed_m_s, 3),
-                     "mode": int(c.mode), "seq": c.current_seq, "crosstrack_m": round(c.crosstrack_m, 2)})
+        pose = {"type": "pose", "t_s": round(t.time_s, 3), "east_m": round(n.east_m, 2),
+                "north_m": round(n.north_m, 2), "up_m": round(n.up_m, 2), "lat_deg": t.lat_deg,
+                "lon_deg": t.lon_deg, "roll_rad": round(t.roll_rad, 5), "pitch_rad": round(t.pitch_rad, 5),
+                "heading_rad": round(t.heading_rad, 5), "airspeed_m_s": round(t.airspeed_m_s, 3),
+                "mode": int(c.mode), "seq": c.current_seq, "crosstrack_m": round(c.crosstrack_m, 2)}
+        if self.aircraft.ground is not None:  # over terrain, the height above it (up is above the origin)
+            pose["agl_m"] = round(t.alt_agl_m, 2)
+        self._write(pose)
 
     # --- the loop -------------------------------------------------------------------------
 
