@@ -71,6 +71,17 @@ def _draw_detections(ax, detections_en_m: np.ndarray, detection_true: np.ndarray
                     label=f"{what} detections ({int(mask.sum())})")
 
 
+def _draw_terrain(ax, ground) -> None:
+    """Contours of a mission's ground every 50 m (labelled every 100 m) over a belief picture."""
+    rows, cols = ground.heights_amsl_m.shape
+    e = ground.south_west_en_m[0] + ground.step_m * np.arange(cols)
+    n = ground.south_west_en_m[1] + ground.step_m * np.arange(rows)
+    h = ground.heights_amsl_m
+    lo, hi = np.floor(np.nanmin(h) / 50) * 50, np.ceil(np.nanmax(h) / 50) * 50
+    lines = ax.contour(e, n, h, levels=np.arange(lo, hi + 1, 50), colors="white", linewidths=0.5, alpha=0.45)
+    ax.clabel(lines, levels=[v for v in lines.levels if v % 100 == 0], fmt="%.0f m", fontsize=6, inline=True)
+
+
 def write_report(out_dir: Path, mission: Mission, prior: BeliefGrid, final: BeliefGrid, track_en_m: np.ndarray,
                  plans: list[np.ndarray], detections_en_m: np.ndarray, targets_en_m: np.ndarray | None,
                  title: str, *, detection_true: np.ndarray | None = None,
@@ -88,6 +99,9 @@ def write_report(out_dir: Path, mission: Mission, prior: BeliefGrid, final: Beli
         left.plot(poses[:, 0], poses[:, 1], lw=1.0, alpha=0.5 + 0.5 * (k == len(plans) - 1),
                   color="lime" if k == len(plans) - 1 else "deepskyblue", label="last plan" if k == len(plans) - 1 else None)
     draw_belief(right, final, mission.area_en_m, "final belief, flown track, detections", vmax=vmax)
+    if mission.ground is not None:
+        for ax in (left, right):
+            _draw_terrain(ax, mission.ground)
     if len(track_en_m):
         right.plot(track_en_m[:, 0], track_en_m[:, 1], color="deepskyblue", lw=0.8, alpha=0.7, label="flown track")
     _draw_detections(right, detections_en_m, detection_true)

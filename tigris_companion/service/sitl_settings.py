@@ -17,7 +17,8 @@ from tigris_companion.service.settings import (ControlSettings, LinkSettings, Ob
 def sitl_settings(arm: str, limit: PlanningLimit, replan_period_s: float, mission_file: str, mavlink_url: str,
                   observations_url: str, data_dir: Path, reuse_tree: bool = True) -> Settings:
     """Settings flying `arm` (planners.parse_arm: a planned-once arm gets `replanning.replan` false)."""
-    planner, replan, _ = parse_arm(arm)  # the objective is the mission's (planners.arm_mission)
+    a = parse_arm(arm)  # the objective and the terrain are the mission's (planners.arm_mission)
+    planner, replan = a.planner, a.replans
     triggers = {"period_s": replan_period_s} if replan else {}
     return Settings(
         link=LinkSettings(url=mavlink_url, autopilot="ardupilot", link_timeout_s=5.0),
