@@ -251,3 +251,15 @@ def test_uniform_motion_is_recovered_exactly_from_irregular_samples(steps_ms, ve
     yaw_err = math.remainder(p.yaw_rad - (yaw0_rad + yaw_rate_rad_s * s), 2 * math.pi)
     assert abs(yaw_err) < 1e-5  # capture times are taken to the microsecond: 2 rad/s x 1 us
     assert -math.pi <= p.yaw_rad < math.pi
+
+
+def test_over_terrain_the_odometer_counts_climbs():
+    """Flat ground: horizontal metres, as before. Over terrain: the path's length with its climbs."""
+    from tigris_companion.service.telemetry import Odometer
+
+    flat, hills = Odometer(), Odometer(climbs=True)
+    for o in (flat, hills):
+        o.counting = True
+        for k in range(11):
+            o.add(30.0 * k, 40.0 * k, 12.0 * k)  # 50 m across and 12 m up a step
+    assert flat.flown_m == pytest.approx(500.0) and hills.flown_m == pytest.approx(10 * math.hypot(50.0, 12.0))

@@ -65,7 +65,7 @@ class Supervisor:
         self.counters = Counters()
         history = PoseHistory(mission.origin.geo(), max_pose_gap_s=settings.observations.max_pose_gap_s,
                               ground=mission.ground)
-        self.telemetry = Telemetry(history, Odometer(), clock)
+        self.telemetry = Telemetry(history, Odometer(climbs=mission.ground is not None), clock)
         self.journal = Journal(store, history)
         self.ports: Ports | None = None  # `open()` opens them
         self.jobs = VehicleJobs(settings.link.upload_timeout_s)  # every exchange with the vehicle, one at a time
