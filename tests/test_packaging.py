@@ -138,14 +138,14 @@ def built_wheel(tmp_path_factory) -> Path:
 
 def test_the_wheel_carries_every_package_the_missions_and_the_airframe(built_wheel):
     """Every package of the checkout is in the wheel (pyproject.toml lists them by hand), and
-    mission/*.yaml and sim/jsbsim_aircraft/**/*.xml are in it byte for byte."""
+    mission/*.yaml (with the mountain mission's .tif DEM) and sim/jsbsim_aircraft/**/*.xml are in it byte for byte."""
     with zipfile.ZipFile(built_wheel) as wheel:
         names = set(wheel.namelist())
         packages = {str(Path(n).parent).replace("/", ".") for n in names if n.endswith("/__init__.py")}
         assert _checkout_packages() <= packages, _checkout_packages() - packages
         data = {"mission": "tigris_companion/missions", "sim/jsbsim_aircraft": "tigris_companion/jsbsim_aircraft"}
         files = [(src, f"{dst}/{src.relative_to(REPO / folder).as_posix()}")
-                 for folder, dst in data.items() for src in (REPO / folder).rglob("*") if src.suffix in (".yaml", ".xml")]
+                 for folder, dst in data.items() for src in (REPO / folder).rglob("*") if src.suffix in (".yaml", ".xml", ".tif")]
         assert len(files) >= 4
         for src, inside in files:
             assert wheel.read(inside) == src.read_bytes(), inside

@@ -43,8 +43,13 @@ ARDUPILOT_ROWS = [
     # altitude as int32 cm (truncated); frame from relative_alt: 6 -> 3; autocontinue always 1
     (_item(C.NAV_WAYPOINT, F.GLOBAL_RELATIVE_ALT_INT, (5.0, 10.7, 300.0, 45.0), z=120.456, autocontinue=0),
      _item(C.NAV_WAYPOINT, F.GLOBAL_RELATIVE_ALT, (0.0, 10.0, 255.0, 0.0), z=f32(120.45))),
+    # terrain frames 10/11 stored with relative_alt and terrain_alt (built with AP_TERRAIN_AVAILABLE; no check
+    # that the autopilot has terrain data there) and returned as frame 10 (docs/terrain.md)
     (_item(C.NAV_WAYPOINT, F.GLOBAL_TERRAIN_ALT_INT, (0.0, 8.0, 0.0, 0.0), z=80.0),
      _item(C.NAV_WAYPOINT, F.GLOBAL_TERRAIN_ALT, (0.0, 8.0, 0.0, 0.0), z=80.0)),
+    # AMSL over a DEM (--frame amsl): frame 5 -> 0, the altitude in whole cm
+    (_item(C.NAV_WAYPOINT, F.GLOBAL_INT, (0.0, 10.0, 0.0, 0.0), z=1412.37),
+     _item(C.NAV_WAYPOINT, F.GLOBAL, (0.0, 10.0, 0.0, 0.0), z=f32(1412.37))),
     (_item(C.NAV_WAYPOINT, 1, (0.0, 8.0, 0.0, 0.0)), MavMissionResult.UNSUPPORTED_FRAME),  # MAV_FRAME_LOCAL_NED
     # content.speed {speed_type uint8, target_ms float, throttle_pct float}; not stored_in_location:
     # the zeroed packet keeps frame 0 and x = y = z = 0 (the ArduPlane 4.7 "seq 1: frame 2 != 0")
@@ -71,7 +76,12 @@ PX4_ROWS = [
     (_item(C.NAV_WAYPOINT, F.GLOBAL_RELATIVE_ALT, (5.0, 10.7, 300.0, -90.0), z=120.456, autocontinue=0),
      _item(C.NAV_WAYPOINT, F.GLOBAL_RELATIVE_ALT_INT, _f32s((5.0, 10.7, 0.0, 270.0)), z=f32(120.456),
            autocontinue=0)),
+    # mavlink_mission.cpp parse_mavlink_mission_item: only GLOBAL(_INT), GLOBAL_RELATIVE_ALT(_INT) and MISSION;
+    # any other frame (the terrain frames 10, 11) is MAV_MISSION_UNSUPPORTED_FRAME (docs/terrain.md)
     (_item(C.NAV_WAYPOINT, F.GLOBAL_TERRAIN_ALT_INT, (0.0, 8.0, 0.0, 0.0)), MavMissionResult.UNSUPPORTED_FRAME),
+    # AMSL (frame 5) stays frame 5, the altitude as sent (what items over a DEM use with --frame amsl)
+    (_item(C.NAV_WAYPOINT, F.GLOBAL_INT, (0.0, 10.0, 0.0, 0.0), z=1412.37),
+     _item(C.NAV_WAYPOINT, F.GLOBAL_INT, (0.0, 10.0, 0.0, 0.0), z=f32(1412.37))),
     # MAV_FRAME_MISSION items keep params[0..6] as sent
     (_item(C.DO_CHANGE_SPEED, F.MISSION, (0.0, 22.5, -1.0, 7.0), x=1, y=2, z=3.0),
      _item(C.DO_CHANGE_SPEED, F.MISSION, (0.0, 22.5, -1.0, 7.0), x=1, y=2, z=3.0)),
