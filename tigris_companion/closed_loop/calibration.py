@@ -23,7 +23,7 @@ from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.config import Mission
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
-from tigris_companion.planning.planners import ONCE, FLAT, TREE_SEARCHES, arm_mission, parse_arm
+from tigris_companion.planning.planners import FLAT, ONCE, TREE_SEARCHES, arm_mission, parse_arm
 from tigris_companion.planning.problem import Problem
 
 REPEATS = 5  # plans per measurement (their median)

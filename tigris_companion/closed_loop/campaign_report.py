@@ -16,7 +16,7 @@ from tigris_companion.bench.report import complete_rows
 from tigris_companion.closed_loop.campaign_stats import found_by, mcnemar_exact, mean_curve, paired_difference, wilson_interval
 from tigris_companion.closed_loop.campaign_store import load_mass_seen, load_trials
 from tigris_companion.service.settings import ObservationSettings
-from tigris_companion.planning.planners import FIND, ONCE
+from tigris_companion.planning.planners import FIND, FLAT, ONCE
 
 NAMES = {"tigris": "TIGRIS", "rig-tree": "RIG-tree", "lawnmower": "Lawnmower", "survey": "Survey"}
 REFERENCE = "tigris"  # the planner every other is tested against
@@ -24,9 +24,12 @@ CONFIRM_P = ObservationSettings().confirm_threshold  # the lock-step flights' co
 
 
 def _name(arm: str) -> str:
-    """A planner's name, "NAME once" for an arm NAME-once, "NAME (find probability)" for NAME+find (planners.ARMS)."""
+    """A planner's name, "NAME once" for an arm NAME-once, "NAME (find probability)" for NAME+find, "NAME
+    (terrain off)" for NAME+flat (planners.ARMS)."""
     if arm.endswith(FIND):
         return f"{_name(arm.removesuffix(FIND))} (find probability)"
+    if arm.endswith(FLAT):
+        return f"{_name(arm.removesuffix(FLAT))} (terrain off)"
     planner = arm.removesuffix(ONCE)
     return f"{_name(planner)} once" if planner != arm else NAMES.get(arm, arm)
 

@@ -36,7 +36,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planners", type=comma_list(ARMS), default=DEFAULT_PLANNERS,
                         help=f"comma-separated, from {', '.join(ARMS)} (NAME-once: planned once at take-off, "
                         f"never replanned; NAME+find: the reward is the probability of confirming a target, "
-                        f"reward.objective find_probability; default: {','.join(DEFAULT_PLANNERS)})")
+                        f"reward.objective find_probability; NAME+flat: the service is not told the mission's "
+                        f"terrain while the SITL flies over it, the contrast for a mission with terrain; "
+                        f"default: {','.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of paired trials (seeds S, S+1, ...)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first trial seed S (default 0)")
     parser.add_argument("--jobs", type=positive(int), default=1, help="local worker processes (default 1)")

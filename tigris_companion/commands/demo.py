@@ -20,7 +20,8 @@ HELP = "fly a whole search in software-in-the-loop (JSBSim + the service) and wr
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", type=Path, default=DEFAULT_MISSION, help="mission file (default: the embedded one)")
     parser.add_argument("--planner", choices=ARMS, default="tigris",
-                        help="NAME-once: the tree search NAME planned once at take-off, never replanned")
+                        help="NAME-once: the tree search NAME planned once at take-off, never replanned; NAME+find: "
+                             "the find objective; NAME+flat: the service not told the mission's terrain")
     parser.add_argument("--out", type=Path, help="report folder (default: out/demo-PLANNER)")
     parser.add_argument("--realtime", action="store_true",
                         help="run the SITL as its own process on the wall clock (at --speedup) instead of lock-step")
