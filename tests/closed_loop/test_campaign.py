@@ -9,7 +9,7 @@ the project's real coverage code on the real default mission.
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import math
 
@@ -47,6 +47,7 @@ class Flown:
     frames: int
     entropy_reduction_bits: float
     funnels: tuple = ()
+    summary: dict = field(default_factory=dict)  # FlightResult's (a crash is summary["crash"])
 
 
 def straight_track(mission, length_m: float, step_m: float = 20.0) -> np.ndarray:

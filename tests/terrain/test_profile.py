@@ -45,13 +45,13 @@ def test_lifted_chord_ends_keep_every_leg_on_or_above_the_profile():
     assert np.all(line >= profile - 1e-9) and np.all(ends >= profile[keep])
 
 
-def _over(ground, frame="amsl", kind="ardupilot"):
-    plan = plan_from_dict(plan_dict(alt_band=(60.0, 400.0)))
+def _over(ground, frame="amsl", kind="ardupilot", band=(60.0, 400.0), clearance_m=110.0):
+    plan = plan_from_dict(plan_dict(alt_band=band))
     options = MissionOptions(kind=kind, altitude_frame=frame, ground=ground, climb_gradient=GRADIENT)
     items = plan_to_items(plan, options)
     limits = SafetyLimits(polygon_en_m=plan.polygon_en_m, origin=plan.origin, alt_min_agl_m=plan.alt_min_agl_m,
                           alt_max_agl_m=plan.alt_max_agl_m, margin_m=50.0, skip_seq0=kind == "ardupilot",
-                          ground=ground, min_clearance_m=110.0)
+                          ground=ground, min_clearance_m=clearance_m)
     return plan, items, limits
 
 
@@ -77,6 +77,18 @@ def test_over_a_ridge_every_leg_clears_the_ground_at_the_planned_height(kind):
     assert np.max(z - ground.height_amsl_m(en[:, 0], en[:, 1])) > 200.0
     crest = np.argmin(np.abs(en[:, 0]))
     assert z[crest] - ground.height_amsl_m(*en[crest]) >= 119.0
+
+
+def test_where_the_planned_heights_would_leave_the_band_the_path_flies_at_its_floor():
+    """The same ridge with the band [60, 200] m: climbing early at 120 m above ground would pass 200 m
+    over the flat before it, so the path flies at the band's floor (60 m) and fits."""
+    ground = ridge(ORIGIN.alt_amsl_m, 150.0, width_m=150.0)
+    _, items, limits = _over(ground, band=(60.0, 200.0), clearance_m=50.0)
+    assert violations(items, limits) == []
+    flown = _positional(items)
+    en = np.array([ORIGIN.to_enu(i.lat_deg, i.lon_deg, ORIGIN.alt_amsl_m)[:2] for i in flown], dtype=float)
+    above = np.array([i.z for i in flown]) - ground.height_amsl_m(en[:, 0], en[:, 1])
+    assert 60.0 - 0.5 <= np.min(above) < 70.0 and np.max(above) <= 200.0  # the floor, and chord ends lifted a little
 
 
 def test_the_upload_check_still_refuses_what_the_profile_cannot_clear():

@@ -147,6 +147,21 @@ def _z(amsl_m: np.ndarray, above_ground_m: np.ndarray, plan: PlanFile, options: 
     return amsl_m - home_alt
 
 
+def _profile_in_band(plan: PlanFile, options: MissionOptions) -> np.ndarray:
+    """The terrain-following profile [m AMSL] of the plan's poses at their planned heights; where that rises
+    above the altitude band (a slope steeper than the climb gradient, climbed early), the profile of the
+    whole path at the band's floor instead, the lowest it may fly (the upload check refuses what still
+    does not fit)."""
+    poses = plan.poses_enu
+    profile = required_amsl_m(options.ground, poses, options.corridor_m, options.climb_gradient)
+    above = profile - options.ground.height_amsl_m(poses[:, 0], poses[:, 1])
+    if not np.nanmax(above, initial=-np.inf) > plan.alt_max_agl_m:
+        return profile
+    low = poses.copy()
+    low[:, 2] = np.minimum(low[:, 2], plan.alt_min_agl_m)
+    return required_amsl_m(options.ground, low, options.corridor_m, options.climb_gradient)
+
+
 def _ring(centre_en_m: np.ndarray, radius_m: float) -> np.ndarray:
     """Poses (N, 4) around a circle, heading along it, for its corridor's ground."""
     a = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
@@ -184,7 +199,8 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
     the final loiter; and for each waypoint, the index of its pose in ``plan.poses_enu``.
 
     Over ground (``options.ground``) the plan's heights are above it: the chords are cut from the
-    terrain-following profile (terrain/profile.py), so they follow the ground within the same
+    terrain-following profile (terrain/profile.py; at the band's floor where the planned heights
+    would rise above the band), so they follow the ground within the same
     tolerance, and each end is raised until its legs clear the profile; the loiter's altitude
     clears the ground under its circle, and the last waypoint climbs to it; then the ends are raised
     where a chord would climb or descend steeper than ``climb_gradient``.
@@ -199,7 +215,7 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
         loiter_amsl = amsl[-1]
         above = poses[keep, 2]
     else:
-        profile = required_amsl_m(options.ground, poses, options.corridor_m, options.climb_gradient)
+        profile = _profile_in_band(plan, options)
         if np.isnan(profile).any():
             raise SafetyError(["the plan leaves the mission's terrain (its DEM's sampled region): widen "
                                "terrain.margin_m, and the DEM, to cover it"])
