@@ -16,7 +16,7 @@ from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_ite
 from tigris_companion.autopilot.plan_file import plan_from_dict
 from tigris_companion.autopilot.safety import SafetyLimits, violations
 from tigris_companion.terrain.profile import leg_lift_m, limit_gradient
-from tigris_companion.testing.plan_builders import ORIGIN, plan_dict
+from tigris_companion.testing.plan_builders import ORIGIN, plan_dict, straight_arc_poses
 from tests.terrain.dems import ridge
 
 GRADIENT = math.tan(math.radians(10.0))  # plan_dict's max_climb_angle_deg
@@ -89,6 +89,24 @@ def test_where_the_planned_heights_would_leave_the_band_the_path_flies_at_its_fl
     en = np.array([ORIGIN.to_enu(i.lat_deg, i.lon_deg, ORIGIN.alt_amsl_m)[:2] for i in flown], dtype=float)
     above = np.array([i.z for i in flown]) - ground.height_amsl_m(en[:, 0], en[:, 1])
     assert 60.0 - 0.5 <= np.min(above) < 70.0 and np.max(above) <= 200.0  # the floor, and chord ends lifted a little
+
+
+def test_a_loiter_over_a_gully_that_would_leave_the_band_brings_the_path_to_its_floor():
+    """Planned at 190 m in the band [60, 200] m, the path ends at the bottom of a gully 60 m deep: the loiter
+    circle reaches its rim, so the loiter (and the last waypoints) at 190 m above the rim would be 250 m above
+    the end; the path is made again at the band's floor and fits."""
+    poses = straight_arc_poses()
+    poses[:, 2] = 190.0
+    plan = plan_from_dict(plan_dict(poses, alt_band=(60.0, 200.0)))
+    gully = ridge(ORIGIN.alt_amsl_m, -60.0, ridge_east_m=float(poses[-1, 0]), width_m=40.0)
+    options = MissionOptions(kind="px4", altitude_frame="amsl", ground=gully, climb_gradient=GRADIENT)
+    items = plan_to_items(plan, options)
+    limits = SafetyLimits(polygon_en_m=plan.polygon_en_m, origin=plan.origin, alt_min_agl_m=60.0, alt_max_agl_m=200.0,
+                          margin_m=50.0, ground=gully, min_clearance_m=50.0)
+    assert violations(items, limits) == []
+    loiter = items[-1]
+    e, n, _ = ORIGIN.to_enu(loiter.lat_deg, loiter.lon_deg, ORIGIN.alt_amsl_m)
+    assert loiter.z - ORIGIN.alt_amsl_m == pytest.approx(60.0, abs=2.0)  # the floor above the rim
 
 
 def test_the_upload_check_still_refuses_what_the_profile_cannot_clear():

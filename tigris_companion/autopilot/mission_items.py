@@ -147,19 +147,22 @@ def _z(amsl_m: np.ndarray, above_ground_m: np.ndarray, plan: PlanFile, options: 
     return amsl_m - home_alt
 
 
-def _profile_in_band(plan: PlanFile, options: MissionOptions) -> np.ndarray:
-    """The terrain-following profile [m AMSL] of the plan's poses at their planned heights; where that rises
-    above the altitude band (a slope steeper than the climb gradient, climbed early), the profile of the
-    whole path at the band's floor instead, the lowest it may fly (the upload check refuses what still
-    does not fit)."""
-    poses = plan.poses_enu
+def _over_ground(poses: np.ndarray, plan: PlanFile, options: MissionOptions, centre: np.ndarray,
+                 radius_m: float) -> tuple[list[int], np.ndarray]:
+    """Chord indices and their altitudes [m AMSL] over the options' ground for `poses` (their heights above
+    it), the last one the loiter's (see `mission_body`)."""
     profile = required_amsl_m(options.ground, poses, options.corridor_m, options.climb_gradient)
-    above = profile - options.ground.height_amsl_m(poses[:, 0], poses[:, 1])
-    if not np.nanmax(above, initial=-np.inf) > plan.alt_max_agl_m:
-        return profile
-    low = poses.copy()
-    low[:, 2] = np.minimum(low[:, 2], plan.alt_min_agl_m)
-    return required_amsl_m(options.ground, low, options.corridor_m, options.climb_gradient)
+    if np.isnan(profile).any():
+        raise SafetyError(["the plan leaves the mission's terrain (its DEM's sampled region): widen "
+                           "terrain.margin_m, and the DEM, to cover it"])
+    tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
+    keep = chord_indices(np.column_stack([poses[:, :2], profile]), tol)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
+    amsl = leg_lift_m(profile, s, keep)
+    ring = corridor_ground_m(options.ground, _ring(centre, radius_m), options.corridor_m)
+    amsl[-1] = max(float(amsl[-1]), float(np.max(ring)) + float(poses[-1, 2]))
+    chord_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[keep, :2], axis=0), axis=1))])
+    return keep, limit_gradient(amsl, chord_s, options.climb_gradient)  # raising an end keeps its legs clear
 
 
 def _ring(centre_en_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -199,11 +202,13 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
     the final loiter; and for each waypoint, the index of its pose in ``plan.poses_enu``.
 
     Over ground (``options.ground``) the plan's heights are above it: the chords are cut from the
-    terrain-following profile (terrain/profile.py; at the band's floor where the planned heights
-    would rise above the band), so they follow the ground within the same
+    terrain-following profile (terrain/profile.py), so they follow the ground within the same
     tolerance, and each end is raised until its legs clear the profile; the loiter's altitude
     clears the ground under its circle, and the last waypoint climbs to it; then the ends are raised
-    where a chord would climb or descend steeper than ``climb_gradient``.
+    where a chord would climb or descend steeper than ``climb_gradient``. Where that puts a waypoint
+    above the altitude band (a slope steeper than the climb, climbed early; a loiter over a gully),
+    the whole path is made again at the band's floor, the lowest it may fly (the upload check
+    refuses what still does not fit).
     """
     poses = plan.poses_enu
     tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
@@ -215,17 +220,11 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
         loiter_amsl = amsl[-1]
         above = poses[keep, 2]
     else:
-        profile = _profile_in_band(plan, options)
-        if np.isnan(profile).any():
-            raise SafetyError(["the plan leaves the mission's terrain (its DEM's sampled region): widen "
-                               "terrain.margin_m, and the DEM, to cover it"])
-        keep = chord_indices(np.column_stack([poses[:, :2], profile]), tol)
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
-        amsl = leg_lift_m(profile, s, keep)
-        ring = corridor_ground_m(options.ground, _ring(centre, radius), options.corridor_m)
-        amsl[-1] = max(float(amsl[-1]), float(np.max(ring)) + float(poses[-1, 2]))
-        chord_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[keep, :2], axis=0), axis=1))])
-        amsl = limit_gradient(amsl, chord_s, options.climb_gradient)  # raising an end keeps its legs clear
+        keep, amsl = _over_ground(poses, plan, options, centre, radius)
+        if np.max(amsl - options.ground.height_amsl_m(poses[keep, 0], poses[keep, 1])) > plan.alt_max_agl_m:
+            low = poses.copy()
+            low[:, 2] = np.minimum(low[:, 2], plan.alt_min_agl_m)
+            keep, amsl = _over_ground(low, plan, options, centre, radius)
         loiter_amsl = float(amsl[-1])
         above = amsl - options.ground.height_amsl_m(poses[keep, 0], poses[keep, 1])
     frame = ALTITUDE_FRAMES[options.altitude_frame]
