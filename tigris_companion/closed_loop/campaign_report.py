@@ -43,6 +43,12 @@ def _median(x: np.ndarray, fmt: str = "{:.0f}") -> str:
     return f"{fmt.format(np.median(x))} (n = {len(x)})" if len(x) else "-"
 
 
+def _least(x: np.ndarray) -> str:
+    """The lowest of a column, '-' where no flight had terrain."""
+    x = x[np.isfinite(x)]
+    return f"{np.min(x):.0f}" if len(x) else "-"
+
+
 def _column(rows: list[dict], planner: str, key: str) -> np.ndarray:
     return np.array([r[key] for r in rows if r["planner"] == planner], dtype=float)
 
@@ -57,8 +63,8 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
            "within the sensor cutoff along the flown track, the ceiling of P(found).", "",
            "| planner | P(found at budget) [95 % Wilson] | found | median distance to find [m] | "
            "median time to find [s] | false confirmations / flight | mean prior mass seen | "
-           "entropy reduction [bit] | replans | uploads | CPU [s] / flight | crashes |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "entropy reduction [bit] | replans | uploads | CPU [s] / flight | crashes | least height above the DEM [m] |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for p in planners:
         found = _column(rows, p, "found")
         if not len(found):
@@ -70,7 +76,7 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
                    f"{np.mean(_column(rows, p, 'false_confirmations')):.3f} | {np.mean(_column(rows, p, 'prior_mass_seen')):.3f} | "
                    f"{np.mean(_column(rows, p, 'entropy_reduction_bits')):.1f} | {np.mean(_column(rows, p, 'replans')):.1f} | "
                    f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} | "
-                   f"{int(np.sum(_column(rows, p, 'crashed')))} |")
+                   f"{int(np.sum(_column(rows, p, 'crashed')))} | {_least(_column(rows, p, 'lowest_agl_m'))} |")
     out += _funnel(rows, planners)
     if REFERENCE in planners and len(planners) > 1:
         ref = _name(REFERENCE)

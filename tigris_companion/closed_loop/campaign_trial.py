@@ -28,7 +28,7 @@ TRIAL_FIELDS = (
     "seed", "planner", "targets", "true_confirmed", "false_confirmations", "found", "first_true_flown_m",
     "first_true_t_s", "confirmations", "entropy_reduction_bits", "replans", "uploads", "frames", "flown_m", "sim_s",
     "prior_mass_seen", "in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections",
-    "first_detection_t_s", "max_posterior", "wall_s", "cpu_s", "crashed",
+    "first_detection_t_s", "max_posterior", "wall_s", "cpu_s", "crashed", "lowest_agl_m",
 )
 FUNNEL_FIELDS = ("in_view_frames", "closest_range_m", "first_in_view_flown_m", "true_detections", "first_detection_t_s",
                  "max_posterior")
@@ -146,6 +146,7 @@ def run_flight(task: FlightTask, fly: Callable = lockstep_fly) -> FlightOutcome:
         "wall_s": f"{wall_s:.2f}",
         "cpu_s": f"{cpu_s:.2f}",
         "crashed": int(result.summary.get("crash") is not None),  # hit the ground (the SITL over a mission's terrain)
+        "lowest_agl_m": "" if (low := result.summary.get("lowest_agl_m")) is None else f"{low:.1f}",  # over terrain
     }
     return FlightOutcome(row, tuple((float(a), float(m)) for a, m in zip(at_m, mass)))
 

@@ -319,6 +319,8 @@ def _result(sup: Supervisor, lock: _Lockstep, mission: Mission, options: FlightO
     summary = summarize(sup, targets, frames, lock.clock.unix_s())
     summary["planner"] = options.planner
     summary["crash"] = lock.crash
+    agl = [p["agl_m"] for p in poses if "agl_m" in p]  # over a mission's terrain (sitl/runner.py)
+    summary["lowest_agl_m"] = min(agl) if agl else None  # the flown track's least height above the DEM [m]
     summary["lockstep"] = {"seed": options.seed, "planning_time_s": options.plan_cost.time_s,
                            "iterations_per_s": options.iterations_per_s, "sim_s": round(lock.clock(), 3)}
     track = np.array([[p["east_m"], p["north_m"]] for p in poses]).reshape(-1, 2)
