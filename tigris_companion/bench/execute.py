@@ -9,6 +9,9 @@ function for a pool or a cluster must be picklable (a module-level function, or 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Callable, Iterable, Iterator, TypeVar
 
@@ -35,16 +38,35 @@ def run_serial(specs: Iterable[Task], fn: Callable[[Task], Result] = run_trial) 
         yield fn(spec)
 
 
+PARENT_POLL_S = 1.0  # how often a pool worker looks whether the process that started it is alive [s]
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """A pool worker's initializer: end the worker once its parent is gone (killed, or stopped by SIGTERM,
+    which ends it without shutting the pool down), instead of flying trials nobody will read."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _pool(jobs: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
 def run_pool(specs: list[Task], jobs: int, fn: Callable[[Task], Result] = run_trial,
              warm: Callable[[Task], None] | None = warm_up) -> Iterator[Result]:
-    """`jobs` worker processes (spawned, one trial each at a time); at most `jobs` trials in flight."""
-    context = multiprocessing.get_context("spawn")
+    """`jobs` worker processes (spawned, one trial each at a time); at most `jobs` trials in flight.
+    A worker ends itself when this process is gone."""
     if specs and warm is not None:
         # Compile into the cache in a process of its own: the workers then load the kernels instead
         # of each compiling them (about 15 s and 200 MB each), and the caller's own process stays small.
-        with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        with _pool(1) as pool:
             pool.submit(warm, specs[0]).result()
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+    with _pool(jobs) as pool:
         queue = list(reversed(specs))
         running = set()
         try:
