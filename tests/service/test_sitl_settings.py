@@ -39,12 +39,26 @@ def test_planned_once_arms_turn_every_trigger_off(monkeypatch, arm, planner):
 
 def test_arms_come_from_the_planner_registry():
     assert ARMS == ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once", "rig-tree-once", "tigris+find",
-                    "rig-tree+find")
-    assert parse_arm("tigris") == ("tigris", True, None) and parse_arm("survey") == ("survey", False, None)
-    assert parse_arm("tigris+find") == ("tigris", True, "find_probability")
-    for wrong in ("survey-once", "survey+find", "tigris-once+find"):
+                    "rig-tree+find", "tigris+flat", "rig-tree+flat", "lawnmower+flat", "survey+flat")
+    assert parse_arm("tigris") == ("tigris", True, None, True) and parse_arm("survey") == ("survey", False, None, True)
+    assert parse_arm("tigris+find") == ("tigris", True, "find_probability", True)
+    assert parse_arm("survey+flat") == ("survey", False, None, False)
+    for wrong in ("survey-once", "survey+find", "tigris-once+find", "tigris+find+flat"):
         with pytest.raises(ValueError, match=f"unknown planner '{re.escape(wrong)}'"):
             parse_arm(wrong)
+
+
+def test_a_flat_arm_flies_the_mission_without_its_terrain(tmp_path):
+    """NAME+flat: the service's mission has no terrain (no DEM, no clearance, heights above the origin); the
+    mission file's own stays as it was, for the SITL."""
+    from tigris_companion.config import load_mission
+    from tigris_companion.package_data import MISSION_DIR
+
+    mountain = load_mission(MISSION_DIR / "mountain-creek.yaml")
+    flat = arm_mission(mountain, "tigris+flat")
+    assert flat.terrain is None and flat.ground is None
+    assert mountain.ground is not None and arm_mission(mountain, "tigris") is mountain
+    assert flat.vehicle == mountain.vehicle and flat.prior == mountain.prior
 
 
 def test_a_find_arm_flies_the_mission_with_the_find_objective(default_mission, monkeypatch):
