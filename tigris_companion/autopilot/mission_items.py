@@ -211,22 +211,22 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
     refuses what still does not fit).
     """
     poses = plan.poses_enu
-    tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
     radius = float(round(options.loiter_radius_m or 1.2 * plan.min_turn_radius_m))
     centre, clockwise = loiter_centre(plan, radius)
     if options.ground is None:
-        keep = chord_indices(poses[:, :3], tol)
+        keep = chord_indices(poses[:, :3], effective_tolerance_m(options.max_deviation_m, plan.spacing_m,
+                                                                 plan.min_turn_radius_m))
         amsl = plan.origin.alt_amsl_m + poses[keep, 2]
-        loiter_amsl = amsl[-1]
         above = poses[keep, 2]
+        loiter_above = above[-1]
     else:
         keep, amsl = _over_ground(poses, plan, options, centre, radius)
         if np.max(amsl - options.ground.height_amsl_m(poses[keep, 0], poses[keep, 1])) > plan.alt_max_agl_m:
             low = poses.copy()
             low[:, 2] = np.minimum(low[:, 2], plan.alt_min_agl_m)
             keep, amsl = _over_ground(low, plan, options, centre, radius)
-        loiter_amsl = float(amsl[-1])
         above = amsl - options.ground.height_amsl_m(poses[keep, 0], poses[keep, 1])
+        loiter_above = amsl[-1] - float(options.ground.height_amsl_m(*centre))
     frame = ALTITUDE_FRAMES[options.altitude_frame]
     lat, lon, _ = plan.origin.to_geodetic(poses[keep, 0], poses[keep, 1], poses[keep, 2])
     z = _z(amsl, above, plan, options)
@@ -237,7 +237,7 @@ def mission_body(plan: PlanFile, options: MissionOptions, first_seq: int) -> tup
     for la, lo, zz in zip(lat, lon, z):
         items.append(_item(first_seq + len(items), MavCmd.NAV_WAYPOINT, frame, la, lo, zz, param2=acceptance))
     c_lat, c_lon, _ = plan.origin.to_geodetic(centre[0], centre[1], poses[-1, 2])
-    loiter_z = _z(np.array([loiter_amsl]), np.array([z[-1]]), plan, options)[0]
+    loiter_z = _z(amsl[-1:], np.array([loiter_above]), plan, options)[0]
     items.append(_item(first_seq + len(items), MavCmd.NAV_LOITER_UNLIM, frame, float(c_lat), float(c_lon),
                        float(loiter_z), param3=float(radius if clockwise else -radius)))
     return items, list(keep)
