@@ -139,10 +139,7 @@ class PoseHistory:
         self._pos.add(self._boot(time_boot_ms), (float(east), float(north), float(up)))
 
     def _ground_amsl_m(self, east_m: float, north_m: float) -> float:
-        if self.ground is None:
-            return self.origin.alt_amsl_m
-        h = float(self.ground.height_amsl_m(east_m, north_m))
-        return h if np.isfinite(h) else float(np.nanmax(self.ground.heights_amsl_m))
+        return self.origin.alt_amsl_m if self.ground is None else self.ground.height_or_top_amsl_m(east_m, north_m)
 
     def add_attitude(self, time_boot_ms: int, roll_rad: float, pitch_rad: float, yaw_rad: float) -> None:
         """ATTITUDE as MAVLink sends it (yaw 0 = north, clockwise); stored with ENU yaw."""

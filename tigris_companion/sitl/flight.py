@@ -7,10 +7,7 @@ are kept for the MAVLink endpoint, the camera and the truth log.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from tigris_companion.geo import Origin
 from tigris_companion.sitl.flight_controller import AutopilotParams, Controls, FlightController, NavState
@@ -80,10 +77,7 @@ class Aircraft:
 
     def ground_amsl_m(self, east_m: float, north_m: float) -> float:
         """The ground's height [m AMSL] at a local point."""
-        if self.ground is None:
-            return self.origin.alt_amsl_m
-        h = float(self.ground.height_amsl_m(east_m, north_m))
-        return h if math.isfinite(h) else float(np.nanmax(self.ground.heights_amsl_m))
+        return self.origin.alt_amsl_m if self.ground is None else self.ground.height_or_top_amsl_m(east_m, north_m)
 
     @property
     def time_s(self) -> float:

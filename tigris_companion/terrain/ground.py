@@ -40,6 +40,12 @@ class Terrain:
         return bilinear(self.heights_amsl_m, (n - self.south_west_en_m[1]) / self.step_m,
                         (e - self.south_west_en_m[0]) / self.step_m)
 
+    def height_or_top_amsl_m(self, east_m: float, north_m: float) -> float:
+        """The ground's height [m AMSL] at one point; outside the sampled region the highest sample (the
+        aircraft is then at its lowest over what it may be above)."""
+        h = float(self.height_amsl_m(east_m, north_m))
+        return h if np.isfinite(h) else float(np.nanmax(self.heights_amsl_m))
+
 
 def _fill_voids(heights: np.ndarray, needed: np.ndarray) -> tuple[np.ndarray, int]:
     """`heights` with the void samples of `needed` filled (module docstring); (filled, count filled)."""
