@@ -240,3 +240,9 @@ def signed_depth_m(polygon_en_m: np.ndarray, east_m, north_m) -> np.ndarray:
     north = np.atleast_1d(np.asarray(north_m, dtype=float))
     d = distance_to_boundary_m(polygon_en_m, east, north)
     return np.where(contains(polygon_en_m, east, north), d, -d)
+
+
+def arc_length_m(poses: np.ndarray) -> np.ndarray:
+    """Cumulative horizontal distance [m] along dense poses (N,), starting at 0."""
+    step = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
+    return np.concatenate([[0.0], np.cumsum(step)])

@@ -17,7 +17,8 @@ import numpy as np
 
 from tigris_companion.belief.camera import in_convex
 from tigris_companion.belief.reward import optimistic_look
-from tigris_companion.planning.evaluate import arc_length_m, pieces
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import pieces
 from tigris_companion.planning.problem import Problem
 
 

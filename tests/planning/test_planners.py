@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tigris_companion.belief.reward import RewardWeights, optimistic_look
-from tigris_companion.planning.evaluate import arc_length_m, pieces
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import pieces
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import PLANNERS, min_turn_radius_m, run_planner
 from tigris_companion.planning.problem import Problem

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.reuse import locate_on_path, reroot

@@ -21,7 +21,8 @@ from tigris_companion import geometry
 from tigris_companion.bench import iros2022
 from tigris_companion.cli import main
 from tigris_companion.config import parse_mission
-from tigris_companion.planning.evaluate import arc_length_m, evaluate_path
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.plan import min_turn_radius_m, run_planner
 from tigris_companion.planning.problem import Problem

@@ -7,7 +7,7 @@ import pytest
 
 from tigris_companion import geometry
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.service.planner_worker import PlanRequest, plan_request
 from tigris_companion.service.transit import entry_pose, outside_m, transit_path

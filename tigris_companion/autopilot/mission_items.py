@@ -21,7 +21,7 @@ from tigris_companion.autopilot.errors import SafetyError
 from tigris_companion.autopilot.mavlink_ids import INT_DEG_SCALE, MavCmd, MavFrame
 from tigris_companion.autopilot.messages import MissionItem
 from tigris_companion.autopilot.plan_file import PlanFile
-from tigris_companion.geometry import signed_depth_m
+from tigris_companion.geometry import arc_length_m, signed_depth_m
 from tigris_companion.terrain.ground import Terrain
 from tigris_companion.terrain.profile import corridor_ground_m, leg_lift_m, limit_gradient, required_amsl_m
 
@@ -151,18 +151,17 @@ def _over_ground(poses: np.ndarray, plan: PlanFile, options: MissionOptions, cen
                  radius_m: float) -> tuple[list[int], np.ndarray]:
     """Chord indices and their altitudes [m AMSL] over the options' ground for `poses` (their heights above
     it), the last one the loiter's (see `mission_body`)."""
-    profile = required_amsl_m(options.ground, poses, options.corridor_m, options.climb_gradient)
+    s = arc_length_m(poses)
+    profile = required_amsl_m(options.ground, poses, s, options.corridor_m, options.climb_gradient)
     if np.isnan(profile).any():
         raise SafetyError(["the plan leaves the mission's terrain (its DEM's sampled region): widen "
                            "terrain.margin_m, and the DEM, to cover it"])
     tol = effective_tolerance_m(options.max_deviation_m, plan.spacing_m, plan.min_turn_radius_m)
     keep = chord_indices(np.column_stack([poses[:, :2], profile]), tol)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1))])
     amsl = leg_lift_m(profile, s, keep)
     ring = corridor_ground_m(options.ground, _ring(centre, radius_m), options.corridor_m)
     amsl[-1] = max(float(amsl[-1]), float(np.max(ring)) + float(poses[-1, 2]))
-    chord_s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[keep, :2], axis=0), axis=1))])
-    return keep, limit_gradient(amsl, chord_s, options.climb_gradient)  # raising an end keeps its legs clear
+    return keep, limit_gradient(amsl, arc_length_m(poses[keep]), options.climb_gradient)  # raising an end keeps its legs clear
 
 
 def _ring(centre_en_m: np.ndarray, radius_m: float) -> np.ndarray:

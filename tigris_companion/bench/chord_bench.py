@@ -20,7 +20,7 @@ from tigris_companion.autopilot.mission_items import MissionOptions, plan_to_ite
 from tigris_companion.bench.flight_check import distance_to_path, fly_plan
 from tigris_companion.bench.replan_bench import default_plan
 from tigris_companion.config import load_mission
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.sitl.runner import autopilot_params
 
 

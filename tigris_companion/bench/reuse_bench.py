@@ -13,7 +13,8 @@ import argparse
 import numpy as np
 
 from tigris_companion.config import load_mission
-from tigris_companion.planning.evaluate import arc_length_m, pieces
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import pieces
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tigris_companion.bench import ia_tigris, iros2022, memory
-from tigris_companion.planning.evaluate import arc_length_m, evaluate, evaluate_frames, evaluate_path
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import evaluate, evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import COVERAGE_PATHS

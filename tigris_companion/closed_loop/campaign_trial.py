@@ -19,6 +19,7 @@ from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
 from tigris_companion.config import Mission, parse_mission
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 
@@ -90,7 +91,7 @@ def prior_mass_seen(problem: Problem, track_en_m: np.ndarray, step_m: float = MA
         return np.zeros(1), np.zeros(1)
     prior = problem.belief.prob
     total = float(prior[problem.belief.inside].sum())
-    flown = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses[:, :2], axis=0).T))])
+    flown = arc_length_m(poses)
     marks = np.append(np.arange(step_m, flown[-1], step_m), flown[-1])
     seen = np.zeros(prior.size, dtype=bool)
     mass = [0.0]

@@ -20,17 +20,12 @@ import numpy as np
 
 from tigris_companion.belief.coverage import level_frame_kernel
 from tigris_companion.belief.reward import path_look
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
 
 FRAME_RATE_HZ = 2.0  # the frame evaluator's default camera frame rate [1/s]
 EVALUATORS = ("pieces", "frames")
-
-
-def arc_length_m(poses: np.ndarray) -> np.ndarray:
-    """Cumulative horizontal distance [m] along dense poses (N,), starting at 0."""
-    step = np.hypot(np.diff(poses[:, 0]), np.diff(poses[:, 1]))
-    return np.concatenate([[0.0], np.cumsum(step)])
 
 
 def pieces(poses: np.ndarray, piece_m: float) -> list[np.ndarray]:

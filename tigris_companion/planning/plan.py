@@ -17,7 +17,8 @@ import numpy as np
 from tigris_companion.angles import wrap_pi
 from tigris_companion.atomic import write_atomic
 from tigris_companion.plan_format import PLAN_FORMAT, PLAN_VERSION
-from tigris_companion.planning.evaluate import arc_length_m, evaluate_frames, evaluate_path
+from tigris_companion.geometry import arc_length_m
+from tigris_companion.planning.evaluate import evaluate_frames, evaluate_path
 from tigris_companion.planning.lawnmower import lawnmower_path
 from tigris_companion.planning.limit import PlanningLimit, mission_planning_limit
 from tigris_companion.planning.planners import PLANNERS, TREE_SEARCHES

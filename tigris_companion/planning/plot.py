@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.problem import Problem
 
 

@@ -14,7 +14,7 @@ from collections import deque
 
 import numpy as np
 
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.dubins import DubinsCurves
 
 RUN_IN_M = 650.0  # the run-in pose lies this far short of the place [m]: just beyond the sensor cutoff
@@ -99,7 +100,7 @@ def with_pass(poses_enu: np.ndarray, progress_index: int, ahead_m: float, sighti
     """The dense path from the aircraft's progress on `poses_enu`: the plan to `ahead_m` further (where the
     pass takes effect), the pass, and the rest of the plan from where it was left; and the index on
     it where the pass is back on the plan."""
-    s_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses_enu[:, :2], axis=0).T))])
+    s_m = arc_length_m(poses_enu)
     ahead = min(int(np.searchsorted(s_m, s_m[progress_index] + ahead_m)), len(poses_enu) - 1)
     detour = pass_path(poses_enu[ahead], sighting, turn_radius_m, spacing_m)
     lead = poses_enu[progress_index:ahead + 1]

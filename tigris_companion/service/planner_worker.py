@@ -27,7 +27,7 @@ import numpy as np
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.reward import DEFAULT_CONFIRM_THRESHOLD
 from tigris_companion.config import Mission
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import Plan, run_planner
 from tigris_companion.planning.problem import Problem

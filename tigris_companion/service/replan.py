@@ -14,7 +14,7 @@ import numpy as np
 
 from tigris_companion.autopilot.mavlink_ids import MavCmd
 from tigris_companion.geo import Origin
-from tigris_companion.planning.evaluate import arc_length_m
+from tigris_companion.geometry import arc_length_m
 
 SEARCH_WINDOW_M = 600.0  # progress is searched this far ahead of the last known progress
 

@@ -41,14 +41,15 @@ def limit_gradient(floor_m: np.ndarray, s_m: np.ndarray, gradient: float) -> np.
     return h
 
 
-def required_amsl_m(ground: Terrain, poses_enu: np.ndarray, corridor_m: float, gradient: float) -> np.ndarray:
+def required_amsl_m(ground: Terrain, poses_enu: np.ndarray, s_m: np.ndarray, corridor_m: float,
+                    gradient: float) -> np.ndarray:
     """The profile of the module docstring [m AMSL] at each pose of `poses_enu` (N, 4: east, north, height
-    above ground, yaw); NaN everywhere if any pose's ground is unknown."""
+    above ground, yaw; `s_m` their distance along the path, geometry.arc_length_m); NaN everywhere if any
+    pose's ground is unknown."""
     floor = corridor_ground_m(ground, poses_enu, corridor_m) + poses_enu[:, 2]
     if np.isnan(floor).any():
         return np.full(len(floor), np.nan)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(poses_enu[:, :2], axis=0).T))])
-    return limit_gradient(floor, s, gradient)
+    return limit_gradient(floor, s_m, gradient)
 
 
 def leg_lift_m(profile_m: np.ndarray, s_m: np.ndarray, keep: list[int]) -> np.ndarray:
