@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tigris_companion.belief.camera import in_convex
+from tigris_companion.belief.camera import body_to_enu, in_convex
+from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.reward import optimistic_look
 from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.evaluate import pieces
@@ -30,8 +31,43 @@ def resample(poses: np.ndarray, step_m: float = 1.0) -> np.ndarray:
     return np.column_stack([np.interp(at, s, poses[:, k]) for k in range(3)] + [np.interp(at, s, yaw)])
 
 
+_CELL_HEIGHTS: dict[int, np.ndarray] = {}
+
+
+def _cell_heights_amsl_m(coverage: Coverage) -> np.ndarray:
+    """The ground at every cell centre, one point at a time."""
+    if id(coverage) not in _CELL_HEIGHTS:
+        east, north = coverage.grid.centres_en_m()
+        _CELL_HEIGHTS[id(coverage)] = np.array([coverage.ground.height_or_top_amsl_m(e, n) for e, n in zip(east, north)])
+    return _CELL_HEIGHTS[id(coverage)]
+
+
+def relief_frame(coverage: Coverage, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> dict[int, float]:
+    """{cell: slant range} of one frame over the DEM, a ray per cell: the cells whose centres, on the ground
+    (`Terrain.height_or_top_amsl_m`, from the Python Terrain), project into the image within the cutoff
+    (`Camera.uv_of_ray_body`, the inverse of the camera's rays)."""
+    ground, camera, cutoff = coverage.ground, coverage.camera, coverage.cutoff_m
+    east0, north0, up, yaw = (float(v) for v in pose[:4])
+    east, north = coverage.grid.centres_en_m()
+    near = np.flatnonzero(((east - east0) ** 2 + (north - north0) ** 2 <= cutoff**2) & coverage.inside.ravel())
+    cam_amsl = up + ground.height_or_top_amsl_m(east0, north0)
+    heights = _cell_heights_amsl_m(coverage)[near]
+    d = np.column_stack([east[near] - east0, north[near] - north0, heights - cam_amsl])
+    body = d @ body_to_enu(yaw, pitch_rad, roll_rad)  # R^T d, row-wise
+    th = camera.pitch_from_nadir_rad
+    depth = body @ np.array([np.sin(th), 0.0, -np.cos(th)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u, v = camera.uv_of_ray_body(body)
+    rng = np.linalg.norm(d, axis=1)
+    ok = (depth > 0) & (np.abs(u) <= 1.0) & (np.abs(v) <= 1.0) & (rng <= cutoff)
+    return dict(zip(near[ok].tolist(), rng[ok].tolist()))
+
+
 def frame(problem: Problem, pose: np.ndarray) -> dict[int, float]:
-    """{cell: slant range} of one level frame: cell centres inside the corner polygon and the cutoff."""
+    """{cell: slant range} of one level frame: cell centres inside the corner polygon and the cutoff (over a
+    DEM: `relief_frame`)."""
+    if problem.coverage.ground is not None:
+        return relief_frame(problem.coverage, pose)
     g = problem.belief.geometry
     cutoff = problem.sensor.cutoff_m
     # The image's corners on the ground, not cut at the cutoff (which would shave the disc's edge).

@@ -35,15 +35,20 @@ yaw): a straight's footprint covers it otherwise, and the end frame covers the e
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from tigris_companion.belief.camera import CORNERS_UV, Camera, body_to_enu
 from tigris_companion.belief.grid import GridGeometry
+from tigris_companion.belief.relief import above_datum, cast_rays, ground_under_m, relief_args
 from tigris_companion.jit import njit
 
+if TYPE_CHECKING:
+    from tigris_companion.terrain.ground import Terrain
+
 STRAIGHT_TOL_RAD = 1e-6  # consecutive poses whose yaw differs less than this are on a straight
+RELIEF_STEP_M = 1.0  # over relief a piece ends where the camera has climbed or sunk this much
 UNSEEN = 1e300  # the sweep's "no range yet": finite, because the sweep is compiled assuming no infinities
 
 
@@ -90,6 +95,15 @@ class CoverageArgs(NamedTuple):
     inside: np.ndarray  # (rows * cols,) bool, cells of the search area
     best: np.ndarray  # (rows * cols,) scratch for the sweep, holding UNSEEN between calls
     touched: np.ndarray  # (rows * cols,) int64 scratch for the sweep
+    relief: bool  # False: flat ground, and the fields below are zeros nobody reads
+    cell_ground_m: np.ndarray  # (rows * cols,) the ground at each cell centre above the datum [m]
+    ground_lo_m: float  # the lowest and highest of cell_ground_m over the area's cells
+    ground_hi_m: float
+    dem_m: np.ndarray  # (R, C) the DEM samples above the datum (NaN where unknown), `Terrain.heights_amsl_m`'s grid
+    dem_south_west_e_m: float
+    dem_south_west_n_m: float
+    dem_step_m: float
+    dem_top_m: float  # the highest sample: the ground assumed where the DEM is unknown
 
 
 @njit
@@ -164,8 +178,9 @@ def _frame_kernel(corners, east0, north0, up, reach, cov):
 
 
 @njit
-def _piece_breaks(poses, arc_chord_m):
-    """Indices where an edge's dense poses are cut into pieces: straights, and arc chords."""
+def _piece_breaks(poses, arc_chord_m, height_step_m=0.0):
+    """Indices where an edge's dense poses are cut into pieces: straights, and arc chords; with
+    `height_step_m` > 0 also where the height has changed by more than that since the piece began."""
     n = poses.shape[0]
     breaks = np.empty(n, dtype=np.int64)
     breaks[0] = 0
@@ -177,13 +192,17 @@ def _piece_breaks(poses, arc_chord_m):
         turning[k] = abs(np.arctan2(np.sin(d), np.cos(d))) > STRAIGHT_TOL_RAD
         step[k] = np.hypot(poses[k + 1, 0] - poses[k, 0], poses[k + 1, 1] - poses[k, 1])
     chord_m = 0.0
+    height0 = poses[0, 2]
     for k in range(1, n - 1):
         chord_m += step[k - 1]
-        # A piece ends where a straight meets an arc, and along an arc every arc_chord_m.
-        if turning[k - 1] != turning[k] or (turning[k] and chord_m + step[k] > arc_chord_m):
+        # A piece ends where a straight meets an arc, along an arc every arc_chord_m, and over relief
+        # where the camera has climbed or sunk height_step_m.
+        if (turning[k - 1] != turning[k] or (turning[k] and chord_m + step[k] > arc_chord_m)
+                or (height_step_m > 0 and abs(poses[k + 1, 2] - height0) > height_step_m)):
             breaks[nb] = k
             nb += 1
             chord_m = 0.0
+            height0 = poses[k, 2]
     breaks[nb] = n - 1
     return breaks[: nb + 1]
 
@@ -222,7 +241,12 @@ _PLANE_AB = np.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [-1.0, 1
 
 
 class Piece(NamedTuple):
-    """One straight piece of an edge flown level, in the terms of the module docstring."""
+    """One straight piece of an edge flown level, in the terms of the module docstring.
+
+    Over relief a cell h metres below the camera sees the trapezoid of height h (the unit one scaled),
+    and h runs over [height_lo_m, height_hi_m] across the area; the bounds below hold for all of them.
+    On flat ground both are `up_m`.
+    """
 
     e0: float  # east and north of the start's nadir point [m]
     n0: float
@@ -231,32 +255,52 @@ class Piece(NamedTuple):
     cy: float  # cos and sin of the heading flown
     sy: float
     length_m: float
-    up_m: float  # the mean height
+    up_m: float  # the mean height above the ground (over relief: above the datum)
+    height_lo_m: float  # the least and greatest height of the camera above an area cell (>= 0)
+    height_hi_m: float
     reach_m: float  # the ground distance a cell within the cutoff can lie from a nadir point
-    near_m: float  # the trapezoid's near edge at that height (the module docstring's n0)
+    near_m: float  # the trapezoid's near edge at height up_m (the module docstring's n0)
     far_m: float
     near_half_width_m: float  # L
     far_half_width_m: float  # W
     slope: float  # of the slanted sides, (far - n0) / (W - L); 0 for a rectangle
-    ahead_lo_m: float  # the along-distances [max(n0, -reach), min(far, reach)] a cell within the cutoff can have
+    near_lo_m: float  # the least near edge over the heights
+    side_gamma_m: float  # the slanted sides' bound: the greatest slope L - n0 over the heights
+    ahead_lo_m: float  # the along-distances [max(near_lo, -reach), min(far, reach)] a cell within the cutoff can have
     ahead_hi_m: float
     half_width_m: float  # min(W, reach): the largest |c| within the cutoff
 
 
+@njit(inline="always")
+def _bound(unit_m, lo_m, hi_m):
+    """The greatest of unit_m h over h in [lo_m, hi_m] (h >= 0)."""
+    return unit_m * hi_m if unit_m >= 0 else unit_m * lo_m
+
+
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
-def _piece(start, end, trap, cutoff_m):
-    """The `Piece` flown from pose `start` to pose `end` with trapezoid `trap` = (n0, far, L, W)."""
+def _piece(start, end, cov):
+    """The `Piece` flown from pose `start` to pose `end` (heights above the datum) with `cov`'s camera."""
     e0, n0 = start[0], start[1]
     de, dn = end[0] - e0, end[1] - n0
     length = np.hypot(de, dn)
     up = 0.5 * (start[2] + end[2])
     yaw = start[3] if length < 1e-9 else np.arctan2(dn, de)
-    reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
-    near_m, far_m, near_w, far_w = trap[0], trap[1], trap[2], trap[3]
+    unit = cov.unit_trapezoid
+    near_m, far_m, near_w, far_w = up * unit[0], up * unit[1], up * unit[2], up * unit[3]
     # a rectangle (a nadir camera, or a very short image) has parallel sides: no slanted edge
     slope = (far_m - near_m) / (far_w - near_w) if far_w - near_w > 1e-9 * far_w else 0.0
-    return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w, slope,
-                 max(near_m, -reach), min(far_m, reach), min(far_w, reach))
+    if cov.relief:
+        lo, hi = max(up - cov.ground_hi_m, 0.0), max(up - cov.ground_lo_m, 0.0)
+        slope = (unit[1] - unit[0]) / (unit[3] - unit[2]) if unit[3] - unit[2] > 1e-9 * unit[3] else 0.0
+    else:
+        lo = hi = up
+    reach = np.sqrt(max(cov.cutoff_m**2 - lo**2, 0.0))
+    near_lo = -_bound(-unit[0], lo, hi) if cov.relief else near_m
+    side = _bound(slope * unit[2] - unit[0], lo, hi) if cov.relief else slope * near_w - near_m
+    far_hi = _bound(unit[1], lo, hi) if cov.relief else far_m
+    half_w = unit[3] * hi if cov.relief else far_w
+    return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, lo, hi, reach, near_m, far_m, near_w, far_w,
+                 slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach))
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
@@ -301,16 +345,31 @@ def _fill_half_planes(planes, pc):
         if k == 0 or k == 1:
             gamma = pc.half_width_m
         elif k == 2:
-            gamma = -pc.near_m
+            gamma = -pc.near_lo_m
         elif k == 3:
             gamma = pc.length_m + pc.ahead_hi_m
         else:
             beta = beta * pc.slope
-            gamma = -pc.near_m + pc.slope * pc.near_half_width_m
+            gamma = pc.side_gamma_m
         k_e = alpha * cy - beta * sy
         planes[k, 0] = 1.0 / k_e if abs(k_e) > 1e-12 else 0.0
         planes[k, 1] = alpha * sy + beta * cy
         planes[k, 2] = gamma
+
+
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
+def _r2_seen(x, c_abs, length, near_m, far_m, near_half_width_m, far_half_width_m, slope, h):
+    """The squared r_min of a cell x ahead of a piece of `length` and c_abs aside, seen `h` below by the
+    trapezoid (near_m, far_m, L, W, slope) at that depth (module docstring); UNSEEN when it never is."""
+    if c_abs > far_half_width_m:
+        return UNSEEN
+    near = near_m + max(c_abs - near_half_width_m, 0.0) * slope
+    low = max(near, x - length)
+    high = min(far_m, x)
+    if low > high:
+        return UNSEEN
+    a_best = min(max(0.0, low), high)
+    return a_best**2 + c_abs**2 + h**2  # squared range: one sqrt per kept cell, at the end
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
@@ -323,6 +382,7 @@ def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
     sw_e, sw_n, s, cols, inside, best, touched = (cov.south_west_e_m, cov.south_west_n_m, cov.cell_m, cov.cols,
                                                   cov.inside, cov.best, cov.touched)
     cutoff2 = cov.cutoff_m**2
+    relief, unit = cov.relief, cov.unit_trapezoid
     for i in range(i0, i1 + 1):
         span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
         span_lo, span_hi = span_lo + e0, span_hi + e0
@@ -338,15 +398,14 @@ def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
             north = sw_n + (i + 0.5) * s
             x = (east - e0) * cy + (north - n0) * sy  # ahead of the start's nadir point
             c_abs = abs(-(east - e0) * sy + (north - n0) * cy)
-            if c_abs > pc.far_half_width_m:
-                continue
-            near = pc.near_m + max(c_abs - pc.near_half_width_m, 0.0) * pc.slope
-            low = max(near, x - length)
-            high = min(pc.far_m, x)
-            if low > high:
-                continue
-            a_best = min(max(0.0, low), high)
-            r2 = a_best**2 + c_abs**2 + up**2  # squared range: one sqrt per kept cell, at the end
+            if relief:  # the trapezoid at the cell's own depth below the camera
+                h = up - cov.cell_ground_m[idx]
+                if h <= 0:
+                    continue
+                r2 = _r2_seen(x, c_abs, length, h * unit[0], h * unit[1], h * unit[2], h * unit[3], pc.slope, h)
+            else:
+                r2 = _r2_seen(x, c_abs, length, pc.near_m, pc.far_m, pc.near_half_width_m, pc.far_half_width_m,
+                              pc.slope, up)
             if r2 > cutoff2:
                 continue
             if r2 < best[idx]:
@@ -358,18 +417,20 @@ def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
 
 
 @njit(fastmath=SWEEP_FASTMATH)
-def _sweep_kernel(starts, ends, traps, cov):
+def _sweep_kernel(starts, ends, cov):
     """r_min of every cell swept by level footprints sliding along straight pieces.
 
-    Piece p flies from starts[p] to ends[p] with the trapezoid traps[p] = (n0, far, L, W).
-    Returns (cells sorted, r_min over the pieces). `cov.best` holds UNSEEN between calls (squared
-    ranges while it runs) and is restored; `cov.touched` lists the cells it lowered.
+    Piece p flies from starts[p] to ends[p] (heights above the datum, `above_datum`) at its mean
+    height, the trapezoid the unit-height one scaled by the depth of each cell below it (the
+    footprint of a level camera grows linearly with height). Returns (cells sorted, r_min over the
+    pieces). `cov.best` holds UNSEEN between calls (squared ranges while it runs) and is restored;
+    `cov.touched` lists the cells it lowered.
     The numpy reference is tests/planning/test_coverage.py::_sweep_reference (the rule on every cell).
     """
     n_touched = 0
     planes = np.empty((6, 3))
     for p in range(starts.shape[0]):
-        pc = _piece(starts[p], ends[p], traps[p], cov.cutoff_m)
+        pc = _piece(starts[p], ends[p], cov)
         if pc.reach_m <= 0 or pc.ahead_lo_m > pc.ahead_hi_m:
             continue
         i0, i1, j0, j1, lo_e, hi_e = _swept_box(pc, cov)
@@ -387,18 +448,9 @@ def _sweep_kernel(starts, ends, traps, cov):
 
 @njit
 def sweep_pieces(starts, ends, cov):
-    """`_sweep_kernel` over straight pieces starts[p] -> ends[p], with `cov` = `Coverage.kernel_args`.
-
-    Each piece's trapezoid is the unit-height one scaled by the piece's mean height (the footprint
-    of a level camera grows linearly with height).
-    """
-    unit_trap = cov.unit_trapezoid
-    traps = np.empty((starts.shape[0], 4))
-    for p in range(starts.shape[0]):
-        up = 0.5 * (starts[p, 2] + ends[p, 2])
-        for q in range(4):
-            traps[p, q] = up * unit_trap[q]
-    return _sweep_kernel(starts, ends, traps, cov)
+    """`_sweep_kernel` over straight pieces starts[p] -> ends[p] (heights above the ground under them), with
+    `cov` = `Coverage.kernel_args`."""
+    return _sweep_kernel(above_datum(starts, cov), above_datum(ends, cov), cov)
 
 
 @njit
@@ -458,6 +510,31 @@ def _refine_arcs(poses, arc_chord_m):
 
 
 @njit
+def _refine_climbs(poses, cov):
+    """`poses` (heights above the datum) with every step whose height changes more than RELIEF_STEP_M split
+    into equal sub-steps (position and yaw linear), each at its own height above the ground under it."""
+    n = poses.shape[0]
+    counts = np.ones(n - 1, dtype=np.int64)
+    for k in range(n - 1):
+        counts[k] = max(int(np.ceil(abs(poses[k + 1, 2] - poses[k, 2]) / RELIEF_STEP_M)), 1)
+    out = np.empty((int(counts.sum()) + 1, 4))
+    m = 0
+    for k in range(n - 1):
+        out[m] = poses[k]
+        m += 1
+        g0 = poses[k, 2] - ground_under_m(poses[k, 0], poses[k, 1], cov)
+        g1 = poses[k + 1, 2] - ground_under_m(poses[k + 1, 0], poses[k + 1, 1], cov)
+        for i in range(1, counts[k]):
+            f = i / counts[k]
+            for q in (0, 1, 3):
+                out[m, q] = poses[k, q] + f * (poses[k + 1, q] - poses[k, q])
+            out[m, 2] = g0 + f * (g1 - g0) + ground_under_m(out[m, 0], out[m, 1], cov)
+            m += 1
+    out[m] = poses[n - 1]
+    return out
+
+
+@njit
 def edge_minus_frame_kernel(poses, frame_cells, cov):
     """(cells sorted, r_min) swept along dense poses, without the sorted `frame_cells` of the end frame.
 
@@ -466,7 +543,9 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
     if poses.shape[0] < 2:
         return np.empty(0, dtype=np.int64), np.empty(0)
     poses = _refine_arcs(poses, cov.arc_chord_m)
-    breaks = _piece_breaks(poses, cov.arc_chord_m)
+    if cov.relief:
+        poses = _refine_climbs(above_datum(poses, cov), cov)
+    breaks = _piece_breaks(poses, cov.arc_chord_m, RELIEF_STEP_M if cov.relief else 0.0)
     n = breaks.shape[0] - 1
     # An edge that starts in a turn also gets its start pose's own footprint (a zero-length piece at
     # the true yaw): the first chord flies a heading half a chord's turn ahead of it.
@@ -480,7 +559,7 @@ def edge_minus_frame_kernel(poses, frame_cells, cov):
     for p in range(n):
         starts[p + first] = poses[breaks[p]]
         ends[p + first] = poses[breaks[p + 1]]
-    cells, ranges = sweep_pieces(starts, ends, cov)
+    cells, ranges = _sweep_kernel(starts, ends, cov)
     return _without(cells, ranges, frame_cells)
 
 
@@ -494,6 +573,9 @@ def edge_kernel(poses, cov):
 @njit
 def level_frame_kernel(pose, cov):
     """Coverage.frame compiled for a level body: (cells sorted, slant ranges) one frame at `pose` sees."""
+    if cov.relief:  # a piece of no length: the trapezoid at each cell's depth, at the pose's own yaw
+        at = above_datum(pose.reshape(1, 4), cov)
+        return _sweep_kernel(at, at, cov)
     east0, north0, up, yaw = pose[0], pose[1], pose[2], pose[3]
     cutoff_m = cov.cutoff_m
     reach = np.sqrt(max(cutoff_m**2 - up**2, 0.0))
@@ -501,6 +583,39 @@ def level_frame_kernel(pose, cov):
         return np.empty(0, dtype=np.int64), np.empty(0)
     corners = _level_corners(cov.corner_rays, east0, north0, up, yaw, 4 * reach)
     return _frame_kernel(corners, east0, north0, up, reach, cov)
+
+
+@njit
+def _pyramid_kernel(normals, east0, north0, height, i0, i1, j0, j1, cov):
+    """Area cells in rows i0..i1, columns j0..j1 whose centres, on the ground, lie within the cutoff and
+    inside the image's pyramid (apex at the camera, `height` above the datum; `normals` (4, 3) the inward
+    normals of its sides, ENU): (cells sorted, slant ranges)."""
+    sw_e, sw_n, s, cols, inside, ground = (cov.south_west_e_m, cov.south_west_n_m, cov.cell_m, cov.cols, cov.inside,
+                                           cov.cell_ground_m)
+    n_max = max(i1 - i0 + 1, 0) * max(j1 - j0 + 1, 0)
+    cells = np.empty(n_max, dtype=np.int64)
+    ranges = np.empty(n_max)
+    n = 0
+    cutoff2 = cov.cutoff_m**2
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            idx = i * cols + j
+            if not inside[idx]:
+                continue
+            de = sw_e + (j + 0.5) * s - east0
+            dn = sw_n + (i + 0.5) * s - north0
+            dz = ground[idx] - height
+            r2 = de * de + dn * dn + dz * dz
+            if r2 > cutoff2:
+                continue
+            ok = True
+            for k in range(4):
+                ok = ok and normals[k, 0] * de + normals[k, 1] * dn + normals[k, 2] * dz >= 0
+            if ok:
+                cells[n] = idx
+                ranges[n] = np.sqrt(r2)
+                n += 1
+    return cells[:n], ranges[:n]
 
 
 class Coverage:
@@ -511,8 +626,11 @@ class Coverage:
     fused extension). The scratch arrays make a `Coverage` unsafe to share between threads.
     """
 
-    def __init__(self, camera: Camera, grid: GridGeometry, inside: np.ndarray, cutoff_m: float, arc_chord_m: float):
+    def __init__(self, camera: Camera, grid: GridGeometry, inside: np.ndarray, cutoff_m: float, arc_chord_m: float,
+                 ground: Terrain | None = None):
         self.camera = camera
+        self.ground = ground
+        self._centres_en_m = grid.centres_en_m()
         self.grid = grid
         self.inside = np.ascontiguousarray(inside, dtype=bool)
         self.cutoff_m = float(cutoff_m)
@@ -528,6 +646,7 @@ class Coverage:
             south_west_e_m=float(grid.south_west_en_m[0]), south_west_n_m=float(grid.south_west_en_m[1]),
             cell_m=float(grid.cell_size_m), rows=int(grid.shape[0]), cols=int(grid.shape[1]), inside=self.inside,
             best=np.full(grid.size, UNSEEN), touched=np.empty(grid.size, dtype=np.int64),
+            **relief_args(ground, grid, self.inside),
         )
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:
@@ -541,8 +660,55 @@ class Coverage:
             return Seen.empty()
         u, v = np.array(CORNERS_UV).T
         rot = body_to_enu(yaw, pitch_rad, roll_rad)
+        if self.kernel_args.relief:
+            return self._pyramid_frame(east0, north0, up, rot)
         corners = np.ascontiguousarray(self.camera.ground_points((east0, north0, up), rot, u, v, 4 * reach))
         return Seen(*_frame_kernel(corners, east0, north0, up, float(reach), self.kernel_args))
+
+    def _pyramid_frame(self, east0: float, north0: float, up: float, rotation: np.ndarray) -> Seen:
+        """`frame` over relief: the cells whose centres on the DEM lie inside the image's pyramid.
+
+        The box searched holds the pyramid between the planes through the highest and the lowest
+        area cell (its cross-sections there, cut at the cutoff's reach); the cutoff's whole disc when
+        a corner's ray points up (a rolled or pitched-up camera can see a hillside above it)."""
+        cov = self.kernel_args
+        height = up + ground_under_m(east0, north0, cov)
+        lo, hi = max(height - cov.ground_hi_m, 0.0), max(height - cov.ground_lo_m, 0.0)
+        reach = np.sqrt(max(self.cutoff_m**2 - lo**2, 0.0))
+        if reach <= 0:
+            return Seen.empty()
+        rays = cov.corner_rays @ rotation.T
+        normals = np.cross(rays, np.roll(rays, -1, axis=0))
+        normals *= np.sign(normals @ rays.mean(axis=0))[:, None]  # inward: the optical axis is inside
+        box_lo, box_hi = np.array([east0 - reach, north0 - reach]), np.array([east0 + reach, north0 + reach])
+        if np.all(rays[:, 2] < 0):
+            section = np.concatenate([(east0, north0) + rays[:, :2] * (h / -rays[:, 2])[:, None] for h in (lo, hi)])
+            box_lo, box_hi = np.maximum(box_lo, section.min(axis=0)), np.minimum(box_hi, section.max(axis=0))
+        i0, i1, j0, j1 = _box(box_lo[0], box_lo[1], box_hi[0], box_hi[1], cov)
+        return Seen(*_pyramid_kernel(np.ascontiguousarray(normals), east0, north0, height, i0, i1, j0, j1, cov))
+
+    def footprint_en_m(self, pose) -> np.ndarray:
+        """The level image's four ground corners (4, 2) from `pose` (east_m, north_m, up_m, yaw_rad), cut at
+        the cutoff: on flat ground `Camera.footprint_en_m`, over relief the corner rays cast onto the DEM
+        (a ray that meets no ground within the cutoff ends at the cutoff's horizontal reach)."""
+        east0, north0, up, yaw = (float(v) for v in np.asarray(pose, dtype=float)[:4])
+        if not self.kernel_args.relief:
+            return self.camera.footprint_en_m(east0, north0, up, yaw, self.cutoff_m)
+        cov = self.kernel_args
+        rays = cov.corner_rays @ body_to_enu(yaw).T
+        rays /= np.linalg.norm(rays, axis=1)[:, None]
+        points, dist = cast_rays(east0, north0, up + ground_under_m(east0, north0, cov), np.ascontiguousarray(rays),
+                                 self.cutoff_m, cov)
+        horizontal = rays[:, :2] / np.linalg.norm(rays[:, :2], axis=1)[:, None]
+        return np.where(np.isfinite(dist)[:, None], points[:, :2], (east0, north0) + horizontal * self.cutoff_m)
+
+    def ranges_m(self, pose, cells: np.ndarray) -> np.ndarray:
+        """The slant ranges [m] from `pose` (east_m, north_m, up_m, yaw_rad) to the centres of `cells` on the ground."""
+        cov = self.kernel_args
+        east0, north0, up = (float(v) for v in np.asarray(pose, dtype=float)[:3])
+        depth = up + ground_under_m(east0, north0, cov) - cov.cell_ground_m[cells] if cov.relief else up
+        east, north = self._centres_en_m
+        return np.sqrt((east[cells] - east0) ** 2 + (north[cells] - north0) ** 2 + depth**2)
 
     def straight(self, start, end) -> Seen:
         """r_min of every cell swept by the level footprint from `start` to `end` (one heading)."""

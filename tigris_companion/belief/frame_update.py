@@ -6,9 +6,9 @@ The inputs are pure values: the `Pose` the vehicle had at the capture time and t
 Given the vehicle pose and attitude at the capture time:
 1. the footprint: the cells whose centres the image covers within the sensor cutoff, each at
    its slant range (`Coverage.frame`);
-2. each detection's (u, v) ray is cast to the flat ground (`Camera.rays_body`,
-   `Camera.ground_points`); a ray above the horizon, beyond the cutoff, or landing outside the
-   search area is not placed;
+2. each detection's (u, v) ray is cast to the ground (`Camera.rays_body`, then
+   `Camera.ground_points` on flat ground, `relief.cast_rays` onto the mission's DEM); a ray above
+   the horizon, beyond the cutoff, or landing outside the search area is not placed;
 3. the cells holding a placed detection get a positive measurement, every other footprint
    cell a negative one, each with the sensor's TPR at the range from the camera to the cell's
    centre and the FPR of the mission's false-positive form (`SensorModel.tpr`, `.fpr`: the paper's
@@ -25,6 +25,7 @@ import numpy as np
 from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid
+from tigris_companion.belief.relief import cast_rays, ground_under_m
 from tigris_companion.belief.sensor import SensorModel, entropy_bits, posterior
 
 
@@ -125,6 +126,16 @@ class FrameUpdate:
         }
 
 
+def _cast_onto_relief(coverage: Coverage, pose: Pose, rays: np.ndarray, cutoff_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where the rays (k, 3, ENU) meet the DEM within the cutoff: ((k, 2) east/north, NaN where they do not;
+    slant ranges, inf there)."""
+    cov = coverage.kernel_args
+    height = pose.up_m + ground_under_m(pose.east_m, pose.north_m, cov)
+    unit = np.ascontiguousarray(rays / np.linalg.norm(rays, axis=1)[:, None])
+    points, slant = cast_rays(pose.east_m, pose.north_m, height, unit, cutoff_m, cov)
+    return points[:, :2], slant
+
+
 def place_detections(coverage: Coverage, belief: BeliefGrid, cutoff_m: float, pose: Pose,
                      detections: tuple[Detection, ...] | list[Detection], min_score: float = 0.0,
                      ) -> tuple[list[PlacedDetection], list[UnplacedDetection]]:
@@ -143,13 +154,16 @@ def place_detections(coverage: Coverage, belief: BeliefGrid, cutoff_m: float, po
     v = np.array([d.v for d in keep])
     rays = camera.rays_body(u, v) @ rotation.T
     # Cut at the cutoff: a ray meeting the ground farther away is not placed anyway.
-    ground = camera.ground_points(pose.position_enu_m, rotation, u, v, cutoff_m)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slant = np.where(rays[:, 2] < 0, pose.up_m / -rays[:, 2], np.inf) * np.linalg.norm(rays, axis=1)
+    if coverage.kernel_args.relief:
+        ground, slant = _cast_onto_relief(coverage, pose, rays, cutoff_m)
+    else:
+        ground = camera.ground_points(pose.position_enu_m, rotation, u, v, cutoff_m)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slant = np.where(rays[:, 2] < 0, pose.up_m / -rays[:, 2], np.inf) * np.linalg.norm(rays, axis=1)
     cells = belief.geometry.cell_index(np.where(np.isfinite(ground[:, 0]), ground[:, 0], 0.0),
                                        np.where(np.isfinite(ground[:, 1]), ground[:, 1], 0.0))
     for k, d in enumerate(keep):
-        if not rays[k, 2] < 0:
+        if not rays[k, 2] < 0 and not np.isfinite(slant[k]):  # over relief a ray upward can meet a hillside
             unplaced.append(UnplacedDetection(d, "above the horizon"))
         elif slant[k] > cutoff_m:
             unplaced.append(UnplacedDetection(d, "beyond the sensor cutoff"))
@@ -175,8 +189,7 @@ def apply_frame(belief: BeliefGrid, coverage: Coverage, sensor: SensorModel, pos
     positive = np.unique(np.array([p.cell for p in placed], dtype=np.int64))
     negative = ~np.isin(seen.cells, positive)
     cells = np.concatenate([seen.cells[negative], positive])
-    pos_range = np.sqrt((belief.centres_east_m[positive] - pose.east_m) ** 2
-                        + (belief.centres_north_m[positive] - pose.north_m) ** 2 + pose.up_m**2)
+    pos_range = coverage.ranges_m(pose.frame_pose, positive)
     ranges = np.concatenate([seen.range_m[negative], pos_range])
     detected = np.concatenate([np.zeros(int(negative.sum()), dtype=bool), np.ones(len(positive), dtype=bool)])
     old = belief.prob[cells]

@@ -25,8 +25,10 @@ class Sensing(NamedTuple):
     @classmethod
     def of(cls, mission: Mission, grid: BeliefGrid) -> Sensing:
         """The mission's camera and sensor; arc chords turning ARC_CHORD_YAW_RAD each at the
-        minimum turn radius (the far footprint swings with the heading)."""
+        minimum turn radius (the far footprint swings with the heading); footprints cast onto the
+        mission's terrain, if it has one."""
         camera = Camera.from_config(mission.camera)
         sensor = SensorModel.from_config(mission.sensor)
         arc_chord_m = ARC_CHORD_YAW_RAD * mission.vehicle.min_turn_radius_m
-        return cls(camera, sensor, Coverage(camera, grid.geometry, grid.inside, sensor.cutoff_m, arc_chord_m))
+        return cls(camera, sensor, Coverage(camera, grid.geometry, grid.inside, sensor.cutoff_m, arc_chord_m,
+                                            mission.ground))

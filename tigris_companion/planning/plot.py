@@ -44,7 +44,7 @@ def draw_path(ax, problem: Problem, poses: np.ndarray, label: str, colour: str =
     ax.plot(*poses[0, :2], "o", color="white", ms=6, label="start")
     for target in np.linspace(0, s[-1], footprints + 2)[1:-1]:
         k = int(np.searchsorted(s, target))
-        corners = problem.camera.footprint_en_m(*poses[k], cutoff_m=problem.sensor.cutoff_m)
+        corners = problem.coverage.footprint_en_m(poses[k])
         ring = np.vstack([corners, corners[:1]])
         ax.plot(ring[:, 0], ring[:, 1], color="white", lw=0.8, alpha=0.8)
 

@@ -10,7 +10,10 @@ import math
 import numpy as np
 
 from tigris_companion import geometry
+from tigris_companion.belief.relief import ground_under_m
 from tigris_companion.planning.problem import Problem
+
+RELIEF_BACK_OFF_PASSES = 3
 
 
 class InformedSampler:
@@ -19,7 +22,8 @@ class InformedSampler:
     z * tan(theta - v_opt * Theta_v / 2) so the cell lands on image row v_opt.
 
     theta is the camera's pitch from nadir, Theta_v its vertical field of view and v_opt the
-    image row aimed at (`planner.viewpoint_v`, 1 = bottom edge = nearest ground).
+    image row aimed at (`planner.viewpoint_v`, 1 = bottom edge = nearest ground). Over relief z is
+    the cell's depth below the camera, found by RELIEF_BACK_OFF_PASSES fixed-point steps from `up`.
     """
 
     def __init__(self, problem: Problem, rng: np.random.Generator):
@@ -46,8 +50,15 @@ class InformedSampler:
         north = self.problem.belief.centres_north_m[k] + jitter[1] * g.cell_size_m
         up = self.rng.uniform(lo, hi)
         yaw = self.rng.uniform(-math.pi, math.pi)
-        back_m = up * math.tan(self.view_angle_rad)
-        return np.array([east - back_m * math.cos(yaw), north - back_m * math.sin(yaw), up, yaw])
+        tan_view, c, s = math.tan(self.view_angle_rad), math.cos(yaw), math.sin(yaw)
+        back_m = up * tan_view
+        cov = self.problem.coverage.kernel_args
+        if cov.relief:  # the cell lies as deep below the camera as `up` plus the ground's fall from there to it
+            cell_m = ground_under_m(east, north, cov)
+            for _ in range(RELIEF_BACK_OFF_PASSES):
+                depth_m = up + ground_under_m(east - back_m * c, north - back_m * s, cov) - cell_m
+                back_m = max(depth_m, 0.0) * tan_view
+        return np.array([east - back_m * c, north - back_m * s, up, yaw])
 
 
 class UniformSampler:

@@ -6,7 +6,8 @@ Targets (``draw_targets``), with ``rng = np.random.default_rng(seed)``:
   area with that cell's prior probability - exactly the independent-cells world the belief
   grid assumes;
 - ``count=N``: N cells drawn with replacement in proportion to their prior probability.
-Each target sits at a uniformly random point of its cell; flat ground (up = 0).
+Each target sits at a uniformly random point of its cell, on the ground: the mission's DEM if it
+has one (bilinear, as `terrain.ground.Terrain` samples it), else the plane up = 0.
 
 Camera (``CameraSim.capture``): the mission's pinhole camera. The telemetry attitude the
 service geolocates with is the airframe's; the camera's true attitude differs from it by a
@@ -70,7 +71,7 @@ def draw_targets(grid: BeliefGrid, rng: np.random.Generator, count: int | None =
 
 @dataclass(frozen=True)
 class CameraPose:
-    """Where the camera is: local ENU position [m above the flat ground] and body attitude.
+    """Where the camera is: local east/north [m], height [m] above the ground under it, and body attitude.
 
     heading_rad is from north, clockwise (MAVLink); roll right wing down +, pitch nose up +.
     """
@@ -121,12 +122,28 @@ class CameraSim:
         self._cells = inside
         self._cell_e = grid.centres_east_m[inside]
         self._cell_n = grid.centres_north_m[inside]
+        self.ground = mission.ground
+        self._datum_m = float(np.nanmin(self.ground.heights_amsl_m)) if self.ground is not None else 0.0
+        self._top_m = float(np.nanmax(self.ground.heights_amsl_m)) if self.ground is not None else 0.0
+        self._target_ground_m = self.ground_m(targets.east_m, targets.north_m)
+        self._cell_ground_m = self.ground_m(self._cell_e, self._cell_n)
 
-    def project(self, pose: CameraPose, east_m, north_m):
-        """Image coordinates (u, v), slant range [m] and an in-view mask of ground points."""
+    def ground_m(self, east_m, north_m) -> np.ndarray:
+        """The ground's height [m] at points above the DEM's lowest sample (`Terrain.height_or_top_amsl_m`); 0 when flat."""
+        east_m, north_m = np.asarray(east_m, float), np.asarray(north_m, float)
+        if self.ground is None:
+            return np.zeros(np.shape(east_m))
+        return np.nan_to_num(self.ground.height_amsl_m(east_m, north_m), nan=self._top_m) - self._datum_m
+
+    def project(self, pose: CameraPose, east_m, north_m, ground_m=None):
+        """Image coordinates (u, v), slant range [m] and an in-view mask of ground points (their heights
+        `ground_m`, `ground_m(east_m, north_m)` if not given; the camera is `pose.up_m` above the ground under it)."""
         r = pose.rotation()
+        if ground_m is None:
+            ground_m = self.ground_m(east_m, north_m)
+        camera_m = pose.up_m + float(self.ground_m(pose.east_m, pose.north_m)) if self.ground is not None else pose.up_m
         d = np.stack([np.asarray(east_m, float) - pose.east_m, np.asarray(north_m, float) - pose.north_m,
-                      np.full(np.shape(east_m), -pose.up_m)], axis=-1)
+                      np.asarray(ground_m, float) - camera_m], axis=-1)
         body = d @ r  # ENU -> body: R^T d, row-wise
         th = self.camera.pitch_from_nadir_rad
         depth = body @ np.array([np.sin(th), 0.0, -np.cos(th)])
@@ -149,7 +166,7 @@ class CameraSim:
         in_view: list[tuple[int, float]] = []
         t = self.targets
         if len(t):
-            u, v, r, ok = self.project(pose, t.east_m, t.north_m)
+            u, v, r, ok = self.project(pose, t.east_m, t.north_m, self._target_ground_m)
             idx = np.flatnonzero(ok)
             in_view = [(int(k), float(r[k])) for k in idx]
             hit = rng.random(idx.size) < self.sensor.tpr(r[idx])
@@ -170,7 +187,8 @@ class CameraSim:
         count = int(rng.poisson(rate))
         if count == 0:
             return []
-        reach_m = np.sqrt(max(self.sensor.cutoff_m**2 - pose.up_m**2, 0.0))
+        # over relief a point can lie higher than the ground under the camera: the whole cutoff disc
+        reach_m = self.sensor.cutoff_m if self.ground is not None else np.sqrt(max(self.sensor.cutoff_m**2 - pose.up_m**2, 0.0))
         lo = np.array([pose.east_m, pose.north_m]) - reach_m
         hi = lo + 2.0 * reach_m
         out: list[SimulatedDetection] = []
@@ -186,9 +204,9 @@ class CameraSim:
     def _paper_false(self, pose: CameraPose, rng: np.random.Generator) -> list[SimulatedDetection]:
         """The paper's per-cell coin: each empty cell in view yields one with probability 1 - TPR."""
         out: list[SimulatedDetection] = []
-        cutoff2 = self.sensor.cutoff_m**2 - pose.up_m**2
+        cutoff2 = self.sensor.cutoff_m**2 - (pose.up_m**2 if self.ground is None else 0.0)
         near = np.flatnonzero((self._cell_e - pose.east_m) ** 2 + (self._cell_n - pose.north_m) ** 2 <= cutoff2)
-        u, v, r, ok = self.project(pose, self._cell_e[near], self._cell_n[near])
+        u, v, r, ok = self.project(pose, self._cell_e[near], self._cell_n[near], self._cell_ground_m[near])
         idx = [k for k in np.flatnonzero(ok) if int(self._cells[near[k]]) not in self._target_cells]
         if not idx:
             return out
