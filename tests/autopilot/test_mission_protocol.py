@@ -250,8 +250,21 @@ def test_a_dialect_that_needs_unsolicited_resends_gets_them():
     up = MissionUploader(_items(3), target_system=1, target_component=1, timeouts=Timeouts(retries=2),
                          dialect=replace(PX4, unsolicited_resends=True))
     up.start(0.0)
+    up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=0), VEHICLE), 0.0)
     up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=1), VEHICLE), 0.0)
     assert [m["seq"] for m in up.tick(0.51)] == [1] and up.resends == 1
+
+
+def test_uploader_leaves_an_earlier_transfers_requests_unanswered():
+    """Before the vehicle asks for the first item, a request for another is an earlier transfer's, still
+    open on the vehicle (PX4 for 5 s after the last message of it, mavlink_mission.cpp send()): our
+    items would complete it as a mission of both. It goes unanswered, and COUNT is resent."""
+    up = MissionUploader(_items(4), target_system=1, target_component=1, dialect=PX4)
+    up.start(0.0)
+    assert up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=2), VEHICLE), 0.1) == []
+    assert up.stage == "count" and up.foreign_requests == 1
+    assert [m.name for m in up.tick(1.6)] == ["MISSION_COUNT"]
+    assert up.handle(_stamp(msg("MISSION_REQUEST_INT", seq=0), VEHICLE), 1.7)[0]["seq"] == 0
 
 
 def test_mavsdk_rule_appends_a_duplicate_and_ends_with_a_wrong_mission():

@@ -6,6 +6,8 @@ vehicle now holds.
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from tigris_companion.autopilot.dialect import VEHICLE_FLAVOURS, dialect, dialect_for_heartbeat
@@ -241,3 +243,51 @@ def test_auto_is_still_set_when_the_mode_did_not_change():
         _, report, _ = _upload(vehicle.url, "ardupilot", set_current=1, set_auto=True)
         assert vehicle.custom_mode == 10
     assert report.mode == "AUTO" and not report.notes
+
+
+def test_px4_a_new_upload_never_completes_a_transfer_given_up_earlier():
+    """PX4 keeps an upload open for 5 s after the last message of it (mavlink_mission.cpp send():
+    MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT), re-requesting the item it waits for every 250 ms. The
+    companion gives a transfer up sooner (link_timeout_s, here 3 s): the next upload must not answer
+    those requests with its own items (here its MISSION_COUNT is lost), or the vehicle completes a
+    mission of both transfers and switches to it."""
+    first = vehicle_contract.contract_items("px4")
+    second = [dataclasses.replace(i, z=i.z + 10.0) for i in first]
+    switched: list[list] = []
+    with FakeVehicle(profile="px4", heartbeat_hz=4.0) as vehicle, \
+            LossyUdpProxy(("127.0.0.1", vehicle.port), loss=0.0) as proxy:
+        on_item, handle, finish = vehicle._on_item, vehicle._handle, vehicle._finish
+        counts = []
+
+        def on_item_then_out_of_range(m, peer, now):
+            on_item(m, peer, now)
+            if len(counts) == 1 and vehicle._expected == 3:
+                proxy.blackout(3.5)  # the companion gives up at 3 s; the vehicle waits for seq 3 until 5 s
+
+        def handle_losing_the_second_count(m, now):
+            if m.get_type() == "MISSION_COUNT":
+                counts.append(now)
+                if len(counts) == 2:
+                    return  # lost on the radio
+            handle(m, now)
+
+        def finish_and_log(peer):
+            finish(peer)
+            switched.append(list(vehicle.mission))
+
+        vehicle._on_item, vehicle._handle, vehicle._finish = (on_item_then_out_of_range, handle_losing_the_second_count,
+                                                              finish_and_log)
+        session = vehicle_contract.connect(proxy.url)
+        session.link_timeout_s = 3.0
+        try:
+            with pytest.raises(MissionTransferError) as cut:
+                upload_mission(session, first, kind="px4", config=UploadConfig(timeouts=RADIO))
+            assert cut.value.stage == "items"
+            session.wait_heartbeat(5.0)  # the radio is back; the vehicle still waits for seq 3
+            report = upload_mission(session, second, kind="px4", config=UploadConfig(timeouts=RADIO))
+        finally:
+            session.link.close()
+    stored = VEHICLE_FLAVOURS["px4"].read_back
+    assert all(m in ([stored(i) for i in first], [stored(i) for i in second]) for m in switched), \
+        f"the vehicle switched to a mission of both transfers: z = {[[i.z for i in m] for m in switched]}"
+    assert report.verified and vehicle.mission == [stored(i) for i in second]

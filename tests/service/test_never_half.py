@@ -180,3 +180,28 @@ def test_a_stretch_verified_before_auto_failed_is_on_record_as_verified(tmp_path
     assert [d["verified"] for d in docs] == [True] and docs[0]["note"].startswith("verified; AUTO not confirmed")
     [held] = _stretches(flight, "px4", verified=True)
     assert tuple(flight.vehicle.mission) == held
+
+
+def test_px4_stretch_sent_whole_when_the_service_stops_is_on_record(tmp_path, default_mission):
+    """The service stops (a stop request, the end of a run) after PX4 took a stretch's last item and
+    before its read-back is done: PX4 has switched to the whole new stretch (mavlink_mission.cpp
+    handle_mission_item_both -> update_active_mission) and flies it in AUTO, the service never
+    finished verifying it. Abandoning the transfer does not leave the vehicle on its verified
+    stretch: the run store must hold the new one, unverified, as what the vehicle holds."""
+    east, north = _inside(default_mission)
+    flight = FakeFlight(tmp_path, east_m=east, north_m=north, profile="px4",
+                        proxy=lambda upstream: LossyUdpProxy(upstream, loss=0.0, seed=0), wall_limit_s=60.0,
+                        start_mode=0)
+    vehicle, finish = flight.vehicle, flight.vehicle._finish
+
+    def finish_then_out_of_range(peer) -> None:
+        finish(peer)
+        flight.proxy.blackout(1.0)  # the read-back cannot be done before the stop below
+
+    vehicle._finish = finish_then_out_of_range
+    flight.fly(until=lambda sup: vehicle.uploads_accepted >= 1)  # stops at the next loop pass
+    assert flight.sup.counters.uploads == 0 and vehicle.uploads_accepted == 1
+    held = _stretches(flight, "px4", verified=False)
+    assert held == [tuple(vehicle.mission)], f"the vehicle holds a stretch on no record ({len(held)} unverified)"
+    notes = [json.loads(p.read_text()).get("note", "") for p in (flight.sup.store.run_dir / "missions").glob("*.items.json")]
+    assert any(n.startswith("sent whole, the service stopped") for n in notes), notes

@@ -14,8 +14,9 @@ API (every machine is driven the same way; no sockets, no clock reads)::
 GCS side:
 - ``MissionUploader(items, target_system=, target_component=, dialect=)``: MISSION_COUNT (resent
   while no first request comes), then answers every MISSION_REQUEST_INT and MISSION_REQUEST
-  (re-requests and out-of-order requests too) with MISSION_ITEM_INT, and sends no item nobody
-  asked for: the vehicle drives the transfer with its own re-requests. It gives up when the
+  (re-requests and out-of-order requests too) with MISSION_ITEM_INT once the first item was asked
+  for (a request for another one before it is an earlier transfer's, left unanswered), and sends
+  no item nobody asked for: the vehicle drives the transfer with its own re-requests. It gives up when the
   vehicle has stopped re-requesting: no request for ``retries + 1`` periods of the dialect's
   re-request cadence plus ``item_s``, or ``stall_s`` without a new item requested. INVALID_SEQUENCE
   ACKs are not fatal (they show the vehicle alive); succeeds only on MAV_MISSION_ACCEPTED.
@@ -37,7 +38,7 @@ Vehicle side:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, Dialect, ItemRefused, WrongSeq
@@ -86,7 +87,9 @@ class MissionUploader:
     the dialect must support it. To a vehicle that takes the next item unasked
     (``Dialect.takes_next_unasked``), a silence of ``timeouts.ahead_s`` after an item is answered
     by that item and the next (never the last, whose request ends the transfer): a lost request or
-    item then costs ``ahead_s`` instead of the vehicle's re-request period.
+    item then costs ``ahead_s`` instead of the vehicle's re-request period. ``on_last_item`` is
+    called once, as the last item is first asked for and before it is sent: from then on a vehicle
+    that switches to a completed upload (PX4) may hold the new mission, ACK heard or not.
     """
 
     def __init__(
@@ -99,6 +102,7 @@ class MissionUploader:
         timeouts: Timeouts = Timeouts(),
         dialect: Dialect = ARDUPILOT,
         first_seq: int | None = None,
+        on_last_item: Callable[[], None] | None = None,
     ):
         """``dialect`` gives the vehicle's re-request cadence (default ArduPilot's, the slowest)."""
         if first_seq is not None and not dialect.partial_write:
@@ -128,6 +132,8 @@ class MissionUploader:
         self._retry_at_s = float("inf")
         self._ahead_at_s = float("inf")
         self._last_sent = -1
+        self.foreign_requests = 0  # requests of an earlier transfer, left unanswered
+        self._on_last_item = on_last_item
 
     @property
     def succeeded(self) -> bool:
@@ -176,6 +182,13 @@ class MissionUploader:
             seq = int(message["seq"])
             if not self.first_seq <= seq <= self.last_seq:
                 return []
+            if self.requests_seen == 0 and seq != self.first_seq:
+                # not this transfer's: a vehicle answers our COUNT by asking for the first item. This is
+                # an earlier transfer the vehicle still holds open (PX4: 5 s after the last message of it,
+                # mavlink_mission.cpp send(); a COUNT then gets MAV_MISSION_ERROR, handle_mission_count),
+                # which our items would complete as a mission of both. Unanswered, it times out there.
+                self.foreign_requests += 1
+                return []
             self.requests_seen += 1
             # the vehicle is alive and in the transfer; after the last item it only re-requests that
             # one if it was lost, so two silent periods more mean its ACK was: settle by a read-back
@@ -183,6 +196,8 @@ class MissionUploader:
             if seq > self.highest_requested:
                 self.highest_requested = seq
                 self._progress_s = now_s
+                if seq == self.last_seq and self._on_last_item is not None:
+                    self._on_last_item()  # before the item goes out: the vehicle may switch on it
             self.last_requested = seq
             out = [self._item_message(seq, now_s)]
             self._wait(now_s + self.request_wait_s)

@@ -43,6 +43,7 @@ class UploadConfig:
     set_auto: bool = False  # switch to AUTO after the verified upload, unless the mode changed meanwhile
     timeout_s: float = 120.0  # the whole operation's deadline [s]
     transfer_attempts: int = 5  # transfers started (MISSION_COUNT, or MISSION_REQUEST_LIST to verify) when the vehicle abandons one
+    on_sent_whole: Callable[[], None] | None = None  # the last item is about to go out (MissionUploader.on_last_item)
 
     def __post_init__(self) -> None:
         if self.transfer_attempts < 1:
@@ -140,7 +141,7 @@ def _transfer(session: VehicleSession, items: list[MissionItem], model: Dialect,
         report.upload_attempts = attempt
         uploader = MissionUploader(items, target_system=session.target_system,
                                    target_component=session.target_component, timeouts=config.timeouts,
-                                   dialect=model)
+                                   dialect=model, on_last_item=config.on_sent_whole)
         try:
             yield uploader
         except LinkError as err:

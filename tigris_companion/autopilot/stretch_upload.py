@@ -46,6 +46,7 @@ class StretchConfig:
     command_timeouts: CommandTimeouts = CommandTimeouts()
     set_auto: bool = False  # switch to AUTO once the stretch is current (the service's may_set_auto)
     loiter_during_transfer: bool = False  # hold the loiter mode for the transfer, AUTO again after it
+    on_sent_whole: Callable[[], None] | None = None  # a whole upload's last item is about to go out
 
 
 @dataclass
@@ -139,7 +140,8 @@ def _whole(session: VehicleSession, stretch: Stretch, model: Dialect, slots: Slo
         stages["hold"] = session.clock() - t0
         progress(f"{model.loiter_mode.name} for the transfer")
     up = yield from upload(session, items, kind=model,
-                           config=UploadConfig(timeouts=config.timeouts, command_timeouts=config.command_timeouts),
+                           config=UploadConfig(timeouts=config.timeouts, command_timeouts=config.command_timeouts,
+                                               on_sent_whole=config.on_sent_whole),
                            progress=progress)
     stages.update(up.stage_s)
     report = StretchReport(known=list(items), flown=flown, region=None if slots is None else 0, current_seq=-1,

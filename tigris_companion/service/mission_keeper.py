@@ -108,6 +108,8 @@ class _Write:
     options: MissionOptions
     stretch: Stretch
     seqs: list[int]  # the slots the write touches
+    session: VehicleSession | None = None
+    sent_whole: bool = False  # a whole upload's last item went out: PX4 may have switched to the stretch
 
 
 class MissionKeeper:
@@ -156,9 +158,17 @@ class MissionKeeper:
                 self._unjumped = None  # still on the old stretch: the next write goes over the other one
 
     def cancel(self) -> None:
-        """Abandon the running exchange (a stop): nothing more is sent."""
+        """Abandon the running exchange (a stop): nothing more is sent.
+
+        A whole upload abandoned once its last item went out may already be the vehicle's mission
+        (PX4 switches to a transfer as it completes, mavlink_mission.cpp update_active_mission,
+        before any read-back): it is kept on record, unverified, as the stretch the vehicle may fly.
+        """
+        write, self._pending = self._pending, None
         self.jobs.cancel()
-        self._pending = None
+        if write is not None and write.sent_whole and write.session is not None and not self.watch.dialect.store_incrementally:
+            self._on_record(write.session, write.stretch.numbered_from(0), verified=False,
+                            note="sent whole, the service stopped before it was verified")
 
     # --- writing stretches --------------------------------------------------------------------
 
@@ -225,10 +235,15 @@ class MissionKeeper:
         control = self.settings.control
         set_auto = control.may_retake_control if self.watch.operator_has_control else control.may_set_auto
         link = self.settings.link
-        config = StretchConfig(timeouts=link.mission_timeouts.protocol(), command_timeouts=link.command_timeouts.protocol(),
-                               set_auto=set_auto, loiter_during_transfer=uplink.loiter_during_transfer)
-        write = _Write(tracked, plan, options, stretch, [i.seq for i in sent])
+        write = _Write(tracked, plan, options, stretch, [i.seq for i in sent], session=session)
         self._pending = write
+
+        def sent_whole() -> None:
+            write.sent_whole = True
+
+        config = StretchConfig(timeouts=link.mission_timeouts.protocol(), command_timeouts=link.command_timeouts.protocol(),
+                               set_auto=set_auto, loiter_during_transfer=uplink.loiter_during_transfer,
+                               on_sent_whole=sent_whole)
 
         def choose(index: dict[int, int]) -> int:
             return first_ahead(index, write.tracked.poses_enu, self.telemetry.history.latest(),

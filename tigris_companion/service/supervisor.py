@@ -110,7 +110,7 @@ class Supervisor:
 
         A plan still being made gets half of `shutdown.graceful_timeout_s`; the rest is for the disk.
         """
-        self.keeper.cancel()  # a transfer cut here leaves the vehicle on its verified stretch
+        self.keeper.cancel()  # a transfer cut here: the vehicle keeps its verified stretch, or (PX4) the stretch sent whole, on record
         self.planner.worker.close(timeout_s=self.settings.shutdown.graceful_timeout_s / 2)
         self.beliefs.snapshot(self.clock(), self.odometer.flown_m, force=True)
         if self.state is State.DONE:
