@@ -1,6 +1,6 @@
 """Footprints on terrain: the compiled kernels over a DEM against a ray per cell (tests/planning/brute_force.py).
 
-Three sloped DEMs (tests/relief.py) under the default mission's area (4 km square, 50 m cells, a camera
+Three sloped DEMs (tests/terrain/dems.py) under the default mission's area (4 km square, 50 m cells, a camera
 65 degrees from nadir whose footprint reaches the 600 m cutoff): a plane tilted 20 % to the north-east,
 a 300 m ridge across the area, and rolling hills with a valley.
 """
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tests.planning.brute_force import brute_force_reward, relief_frame, resample
-from tests.relief import DEMS, over, terrain
+from tests.terrain.dems import SLOPED, over, sampled
 from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.bench import iros2022
 from tigris_companion.belief.relief import cast_rays, ground_under_m
@@ -24,9 +24,9 @@ from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
 
-@pytest.fixture(scope="module", params=sorted(DEMS))
+@pytest.fixture(scope="module", params=sorted(SLOPED))
 def sloped(request, default_mission):
-    mission = over(default_mission, terrain(DEMS[request.param]))
+    mission = over(default_mission, sampled(SLOPED[request.param]))
     grid = BeliefGrid.from_mission(mission)
     return mission, grid, Sensing.of(mission, grid).coverage
 
@@ -67,7 +67,7 @@ def test_a_level_ground_dem_sees_what_flat_ground_does(default_mission):
     """A DEM of one height: every kernel gives the flat ground's cells and ranges."""
     flat_grid = BeliefGrid.from_mission(default_mission)
     flat = Sensing.of(default_mission, flat_grid).coverage
-    level = Sensing.of(over(default_mission, terrain(lambda e, n: np.full(e.shape, 812.0))), flat_grid).coverage
+    level = Sensing.of(over(default_mission, sampled(lambda e, n: np.full(e.shape, 812.0))), flat_grid).coverage
     assert level.kernel_args.relief and not flat.kernel_args.relief
     rng = np.random.default_rng(1)
     for pose in _poses(rng, 20):
@@ -137,11 +137,11 @@ def test_rays_meet_the_dem_where_a_fine_march_does(sloped):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("dem", sorted(DEMS))
+@pytest.mark.parametrize("dem", sorted(SLOPED))
 def test_plan_rewards_over_relief_agree_with_frames_every_metre(dem):
     """The planner's reward over each DEM (its compiled edges and frames) within 1 % of the brute force, on
     the paper's protocol (iros2022 scenario 4: the reward the brute force re-implements)."""
-    problem = Problem.from_mission(over(iros2022.scenario(4).mission(), terrain(DEMS[dem])))
+    problem = Problem.from_mission(over(iros2022.scenario(4).mission(), sampled(SLOPED[dem])))
     plan = run_planner(problem, "tigris", seed=3, limit=PlanningLimit(iterations=40))
     assert plan.length_m > 0.8 * problem.budget_m
     reference = brute_force_reward(problem, plan.poses_enu, problem.mission.eval_piece_m)

@@ -2,7 +2,7 @@
 
 The simulated camera (sitl/world.py) projects each target's point on the ground into the image; the
 belief's footprint (belief/coverage.py) and its detection placement (belief/frame_update.py) cast
-onto the same DEM (tests/relief.py). Without attitude error or image noise they must agree exactly.
+onto the same DEM (tests/terrain/dems.py). Without attitude error or image noise they must agree exactly.
 """
 
 from __future__ import annotations
@@ -12,16 +12,16 @@ import math
 import numpy as np
 import pytest
 
-from tests.relief import DEMS, over, terrain
+from tests.terrain.dems import SLOPED, over, sampled
 from tigris_companion.belief.frame_update import Detection, Pose, place_detections
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.belief.sensing import Sensing
 from tigris_companion.sitl.world import CameraPose, CameraSim, Targets
 
 
-@pytest.fixture(scope="module", params=sorted(DEMS))
+@pytest.fixture(scope="module", params=sorted(SLOPED))
 def world(request, default_mission):
-    mission = over(default_mission, terrain(DEMS[request.param]))
+    mission = over(default_mission, sampled(SLOPED[request.param]))
     grid = BeliefGrid.from_mission(mission)
     east, north = grid.centres_east_m[grid.inside], grid.centres_north_m[grid.inside]
     targets = Targets(east, north, np.flatnonzero(grid.inside))  # a hiker on every cell centre

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -36,3 +37,29 @@ def ridge(base_m: float, ridge_m: float, ridge_east_m: float = 0.0, width_m: flo
     east = -half_m + step_m * np.arange(n)
     heights = base_m + ridge_m * np.exp(-(((east - ridge_east_m) / width_m) ** 2))
     return Terrain((-half_m, -half_m), step_m, np.tile(heights, (n, 1)), 0, "ridge")
+
+
+SLOPED_STEP_M = 25.0
+SLOPED_HALF_M = 3000.0
+
+# three sloped DEMs under the default mission's area (and the paper's), for the footprint tests
+SLOPED = {
+    "tilted": lambda e, n: 500.0 + 0.2 * (e + n) / math.sqrt(2),  # a plane, 20 % to the north-east
+    "ridge": lambda e, n: 500.0 + 300.0 * np.exp(-(((e - 0.3 * n) / 500.0) ** 2)),  # 300 m across the area
+    "hills": lambda e, n: 500.0 + 120.0 * np.sin(e / 600.0) * np.cos(n / 450.0) - 150.0 * np.exp(-((n + 400.0) / 300.0) ** 2),
+}
+
+
+def sampled(heights_of) -> Terrain:
+    """`heights_of(east_m, north_m)` sampled every SLOPED_STEP_M over +-SLOPED_HALF_M about the origin."""
+    n = int(2 * SLOPED_HALF_M / SLOPED_STEP_M) + 1
+    ax = -SLOPED_HALF_M + SLOPED_STEP_M * np.arange(n)
+    east, north = np.meshgrid(ax, ax)
+    return Terrain((-SLOPED_HALF_M, -SLOPED_HALF_M), SLOPED_STEP_M, heights_of(east, north), 0, "sloped")
+
+
+def over(mission, ground: Terrain | None):
+    """`mission` over `ground` (as if its terrain file had been read)."""
+    m = mission.model_copy()
+    m._ground = ground
+    return m

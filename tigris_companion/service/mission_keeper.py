@@ -128,6 +128,7 @@ class MissionKeeper:
         self.last_mission_plan: Path | None = None  # the verified mission as a QGC .plan
         self._pending: _Write | None = None
         self._unjumped: ActiveMission | None = None  # verified in the other region, its jump not confirmed
+        self._said_no_terrain_frame = False
 
     @property
     def busy(self) -> bool:
@@ -184,7 +185,21 @@ class MissionKeeper:
         st, d = session.state, self.watch.dialect
         return MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
                               home_lon_deg=st.home_lon_deg, max_deviation_m=self.settings.uplink.chord_tolerance_m,
-                              **over_ground(self.mission))
+                              altitude_frame=self._altitude_frame(), **over_ground(self.mission))
+
+    def _altitude_frame(self) -> str:
+        """The settings' frame; terrain only for ArduPilot over a mission's terrain (PX4 refuses frames 10/11:
+        mavlink_mission.cpp parse_mavlink_mission_item, MAV_MISSION_UNSUPPORTED_FRAME), else relative."""
+        frame = self.settings.uplink.altitude_frame
+        if frame == "terrain" and (self.watch.dialect.name != "ardupilot" or self.mission.ground is None):
+            if not self._said_no_terrain_frame:
+                self._said_no_terrain_frame = True
+                why = "the mission has no terrain" if self.mission.ground is None else f"{self.watch.dialect.name} refuses it"
+                log.warning("uplink.altitude_frame terrain: %s; altitudes above home instead", why)
+                self.journal.say("no terrain frame here: altitudes above home", "warning")
+                self.journal.event("altitude_frame", asked="terrain", used="relative", why=why)
+            return "relative"
+        return frame
 
     def begin_upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome | None:
         """UPLOADING: the first stretch of a new plan, checked and written; None while it is written, else the refusal."""

@@ -141,6 +141,9 @@ class UplinkSettings(StrictModel):
     region_items: int = Field(default=40, ge=8, le=300)  # slots of each of the two regions (ArduPilot)
     chord_tolerance_m: float = Field(default=10.0, gt=0, le=50)  # largest distance of the planned curve from the chords [m]
     loiter_during_transfer: bool = False  # hold the loiter mode during each transfer (MAVSDK-built vehicles)
+    # the items' altitudes (docs/terrain.md): above home, AMSL, or (ArduPilot, over a mission's terrain) above
+    # the terrain, which the autopilot then follows from its own terrain data
+    altitude_frame: Literal["relative", "amsl", "terrain"] = "relative"
 
     @model_validator(mode="after")
     def _extend_within_horizon(self):

@@ -54,7 +54,9 @@ class Aircraft:
         self.origin = origin
         self.ground = ground
         self.model = JSBSimModel(rate_hz=model_rate_hz)
-        self.controller = FlightController(params, rate_hz=model_rate_hz / model_steps_per_control)
+        # the autopilot's terrain data is the mission's DEM (ArduPlane loads SRTM tiles as it is made from)
+        self.controller = FlightController(params, rate_hz=model_rate_hz / model_steps_per_control,
+                                           ground_up_m=None if ground is None else self._ground_up_m)
         self.parameters = ParameterTable(self.controller)  # ArduPlane-named, live (sitl/params.py)
         self._steps_per_control = model_steps_per_control
         ground_amsl_m = self.ground_amsl_m(start.east_m, start.north_m)
@@ -74,6 +76,9 @@ class Aircraft:
             self.model.set_turbulence(turbulence_m_s, seed)
         self.truth: AirframeState = self.model.state()
         self.nav: NavState = self._nav(self.truth)
+
+    def _ground_up_m(self, north_m: float, east_m: float) -> float:
+        return self.ground_amsl_m(east_m, north_m) - self.origin.alt_amsl_m
 
     def ground_amsl_m(self, east_m: float, north_m: float) -> float:
         """The ground's height [m AMSL] at a local point."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tigris_companion.angles import wrap_pi
@@ -60,7 +61,8 @@ class MissionStep:
     kind: StepKind
     north_m: float = 0.0
     east_m: float = 0.0
-    alt_m: float = 0.0  # above home
+    alt_m: float = 0.0  # above home; with `terrain`, above the terrain
+    terrain: bool = False  # a terrain-frame item (MAV_FRAME_GLOBAL_TERRAIN_ALT(_INT))
     acceptance_radius_m: float = 0.0
     loiter_radius_m: float = 0.0
     turns: float = 0.0
@@ -108,6 +110,8 @@ class AutopilotParams:
     wp_radius_m: float = 90.0  # WP_RADIUS: the turn distance when an item's acceptance radius is 0
     loiter_radius_m: float = 60.0  # WP_LOITER_RAD: radius when an item's is 0; negative: counter-clockwise
     rtl_alt_m: float = 100.0  # RTL_ALTITUDE above home
+    terrain_lookahead_m: float = 2000.0  # TERRAIN_LOOKAHD (ArduPlane Parameters.cpp default)
+    terrain_spacing_m: float = 100.0  # TERRAIN_SPACING, the terrain grid (AP_Terrain default)
     l1: L1Params = field(default_factory=L1Params)  # NAVL1_PERIOD, NAVL1_DAMPING, NAVL1_XTRACK_I
     energy: EnergyParams = field(default_factory=EnergyParams)  # TECS_*, PTCH_LIM_*
     # inner loops
@@ -131,6 +135,7 @@ class _Loiter:
     alt_m: float
     radius_m: float
     clockwise: bool
+    terrain: bool = False  # alt_m is above the terrain under the aircraft
     started: bool = False  # update_loiter's loiter.start_time_ms != 0: reached the circle (or passed the point)
 
 
@@ -152,8 +157,11 @@ class FlightController:
     """Modes, mission sequencing and the control loops, stepped at ``rate_hz``."""
 
     def __init__(self, params: AutopilotParams = AutopilotParams(), rate_hz: float = 40.0,
-                 initial_mode: Mode = Mode.LOITER):
+                 initial_mode: Mode = Mode.LOITER, ground_up_m: Callable[[float, float], float] | None = None):
+        """``ground_up_m(north_m, east_m)``: the terrain's height above home (the autopilot's terrain
+        data); None: no terrain data, and terrain-frame items are flown as heights above home."""
         self.p = params
+        self.ground_up_m = ground_up_m
         self.dt_s = 1.0 / rate_hz
         self.energy = EnergyController(params.energy)
         self.l1 = L1Controller(params.l1)
@@ -168,6 +176,7 @@ class FlightController:
         self._active: MissionStep | None = None  # the item being flown (survives a re-upload)
         self._prev_ne: tuple[float, float] | None = None
         self._prev_alt_m = 0.0
+        self._prev_terrain_alt_m = 0.0  # the previous waypoint's (or the leg start's) height above the terrain
         self._crosstrack = False  # auto_state.crosstrack: the leg runs from prev_WP (else from here)
         self._next_turn_angle_deg = NO_TURN_ANGLE_DEG
         self._loiter: _Loiter | None = None
@@ -285,6 +294,7 @@ class FlightController:
         """Make item seq active, skipping items that need no flying; the first leg runs from
         here straight to the item (``set_next_WP`` without crosstrack)."""
         self._prev_ne, self._prev_alt_m = (here[0], here[1]), here[2]
+        self._prev_terrain_alt_m = here[2] - self._ground(here[0], here[1])
         self._crosstrack = False
         self.l1.reset()
         self._activate(seq)
@@ -338,6 +348,7 @@ class FlightController:
             self._active = None
         elif step.kind in (StepKind.LOITER_UNLIM, StepKind.LOITER_TURNS, StepKind.LOITER_TIME):
             self._loiter = self._circle(step.north_m, step.east_m, step.alt_m, step.loiter_radius_m)
+            self._loiter.terrain = step.terrain and self.ground_up_m is not None
         else:
             self._loiter = None
             self._next_turn_angle_deg = self._turn_angle_deg(seq, step)
@@ -363,6 +374,7 @@ class FlightController:
             self._prev_ne = (step.north_m, step.east_m)
         if step is not None:
             self._prev_alt_m = step.alt_m
+            self._prev_terrain_alt_m = step.alt_m if step.terrain else step.alt_m - self._ground(step.north_m, step.east_m)
         self._crosstrack = True
         self._activate(self.current_seq + 1)
 
@@ -382,7 +394,9 @@ class FlightController:
                 self._loiter = self._circle(s.north_m, s.east_m, s.up_m, 0.0)
             loiter = self._loiter
             lat = self._fly_loiter(s, loiter, step)
-            alt_target = loiter.alt_m
+            # a terrain-frame loiter holds its height above the terrain under the aircraft
+            # (set_target_altitude_location with terrain_alt: target_altitude.terrain_following)
+            alt_target = loiter.alt_m + (self._ground(s.north_m, s.east_m) if loiter.terrain else 0.0)
         self.crosstrack_m = lat.crosstrack_m
         return self.hold(s, self._bank_rad(s, lat.accel_m_s2), alt_target, self.airspeed_target_m_s)
 
@@ -394,7 +408,10 @@ class FlightController:
         a, b = self._prev_ne, (step.north_m, step.east_m)
         lat = self.l1.update_waypoint(pos, vel, s.heading_rad, a if self._crosstrack else pos, b, self.dt_s)
         proportion = _line_proportion(pos, a, b)
-        alt_target = self._prev_alt_m + _clamp(proportion, 0.0, 1.0) * (step.alt_m - self._prev_alt_m)
+        if step.terrain and self.ground_up_m is not None:
+            alt_target = self._terrain_target_m(s, step, proportion)
+        else:
+            alt_target = self._prev_alt_m + _clamp(proportion, 0.0, 1.0) * (step.alt_m - self._prev_alt_m)
         if step.acceptance_radius_m > 0:
             acceptance = step.acceptance_radius_m
         else:
@@ -402,6 +419,40 @@ class FlightController:
         if math.hypot(b[0] - pos[0], b[1] - pos[1]) <= acceptance or proportion >= 1.0:
             self._advance()
         return lat, alt_target
+
+    def _ground(self, north_m: float, east_m: float) -> float:
+        return self.ground_up_m(north_m, east_m) if self.ground_up_m is not None else 0.0
+
+    def _terrain_target_m(self, s: NavState, step: MissionStep, proportion: float) -> float:
+        """A terrain-frame leg (ArduPlane ``altitude.cpp`` with terrain data): the height above the terrain
+        ramps from the previous waypoint's to this one's (``set_target_altitude_proportion`` on
+        ``target_altitude.terrain_alt_cm``), plus ``lookahead_adjustment``, above the terrain under the
+        aircraft now (``relative_target_altitude_cm``: ``height_relative_home_equivalent``)."""
+        offset_m = step.alt_m - self._prev_terrain_alt_m
+        above_m = step.alt_m - offset_m * (1.0 - _clamp(proportion, 0.0, 1.0))
+        return self._ground(s.north_m, s.east_m) + above_m + self._lookahead_m(s, step, offset_m)
+
+    def _lookahead_m(self, s: NavState, step: MissionStep, offset_m: float) -> float:
+        """``Plane::lookahead_adjustment`` with ``AP_Terrain::lookahead``: toward the waypoint, up to
+        TERRAIN_LOOKAHD (at most the distance left), every TERRAIN_SPACING the terrain's rise above here
+        less a climb at half TECS_CLMB_MAX over the ground speed; the most of it, less the leg's descent,
+        within [0, 1000] m."""
+        groundspeed = math.hypot(s.north_m_s, s.east_m_s)
+        dn, de = step.north_m - s.north_m, step.east_m - s.east_m
+        distance = min(math.hypot(dn, de), self.p.terrain_lookahead_m)
+        climb_ratio = 0.5 * self.p.energy.max_climb_m_s / groundspeed if groundspeed >= 1.0 else 0.0
+        if distance <= 0 or climb_ratio <= 0:
+            return 0.0
+        un, ue = dn / math.hypot(dn, de), de / math.hypot(dn, de)
+        base = self._ground(s.north_m, s.east_m)
+        best, d = 0.0, 0.0
+        while distance - d > 0:
+            d += self.p.terrain_spacing_m
+            rise = self._ground(s.north_m + d * un, s.east_m + d * ue) - base - climb_ratio * d
+            best = max(best, rise)
+        if offset_m < 0:
+            best += offset_m
+        return _clamp(best, 0.0, 1000.0)
 
     def _fly_loiter(self, s: NavState, loiter: _Loiter, step: MissionStep | None) -> LateralDemand:
         """``Plane::update_loiter``: in AUTO, a loiter not yet reached and farther than 3 radii is

@@ -100,9 +100,11 @@ def _step(item: MissionItem, origin: Origin) -> MissionStep:
     kind = _NAV_KINDS.get(item.command)
     if kind is None or item.frame not in GLOBAL_FRAMES:
         return MissionStep(StepKind.IGNORED)
+    terrain = item.frame in (MavFrame.GLOBAL_TERRAIN_ALT, MavFrame.GLOBAL_TERRAIN_ALT_INT)
     alt_amsl = item.z if item.frame in (MavFrame.GLOBAL, MavFrame.GLOBAL_INT) else origin.alt_amsl_m + item.z
     east, north, up = origin.to_enu(item.lat_deg, item.lon_deg, alt_amsl)
-    common = dict(north_m=float(north), east_m=float(east), alt_m=float(up))
+    # a terrain-frame altitude is above the terrain (AP_Mission: Location with terrain_alt set)
+    common = dict(north_m=float(north), east_m=float(east), alt_m=float(item.z if terrain else up), terrain=terrain)
     if kind is StepKind.WAYPOINT:
         # AP_Mission::mavlink_int_to_mission_cmd keeps param2 as whole metres, at most 255
         acceptance = float(min(int(item.param2), 255)) if item.param2 > 0 else 0.0
