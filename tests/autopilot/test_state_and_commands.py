@@ -89,3 +89,20 @@ def test_confirmation_after_ack_and_confirm_timeout():
     lost_ack.start(0.0)
     lost_ack.handle(_m("HEARTBEAT", custom_mode=10), 0.3)  # the ACK was lost, the mode is proof
     assert lost_ack.succeeded
+
+
+def test_terrain_data_counts_only_when_reported_here_with_none_pending():
+    """TERRAIN_REPORT (AP_Terrain::send_terrain_report): spacing 0 means no data at the aircraft; pending
+    blocks mean ArduPilot still waits for some; an old report does not count."""
+    from tigris_companion.autopilot.messages import Message
+    from tigris_companion.autopilot.vehicle_state import VehicleState
+
+    st = VehicleState()
+    assert not st.has_terrain_data(0.0, 10.0)
+    report = {"lat": 0, "lon": 0, "terrain_height": 0.0, "current_height": 0.0, "loaded": 64}
+    st.update(Message("TERRAIN_REPORT", {**report, "spacing": 100, "pending": 0}), 1.0)
+    assert st.has_terrain_data(5.0, 10.0) and not st.has_terrain_data(12.0, 10.0)
+    st.update(Message("TERRAIN_REPORT", {**report, "spacing": 100, "pending": 3}), 2.0)
+    assert not st.has_terrain_data(2.0, 10.0)
+    st.update(Message("TERRAIN_REPORT", {**report, "spacing": 0, "pending": 0}), 3.0)
+    assert not st.has_terrain_data(3.0, 10.0)

@@ -53,22 +53,29 @@ def _events(flight: FakeFlight) -> list[dict]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("profile, frame", [("ardupilot", 10), ("px4", 6)])
-def test_the_terrain_frame_goes_to_arduplane_only(tmp_path, default_mission, profile, frame):
-    """`uplink.altitude_frame: terrain` over the plateau: ArduPilot gets heights above the terrain (frame 11,
-    returned as 10 by AP_Mission), within the band; PX4, which refuses frames 10 and 11
-    (mavlink_mission.cpp parse_mavlink_mission_item: MAV_MISSION_UNSUPPORTED_FRAME), gets relative
-    altitudes (6 as PX4 returns them) and the journal says why."""
+@pytest.mark.parametrize("profile, spacing, frame, why", [
+    ("ardupilot", 100, 10, ""),
+    ("ardupilot", 0, 3, "the autopilot reports no terrain data here (TERRAIN_REPORT)"),
+    ("px4", 100, 6, "px4 refuses it"),
+])
+def test_the_terrain_frame_goes_to_arduplane_with_terrain_data_only(tmp_path, default_mission, profile, spacing, frame,
+                                                                     why):
+    """`uplink.altitude_frame: terrain` over the plateau: ArduPilot reporting terrain data (TERRAIN_REPORT
+    spacing nonzero, none pending: AP_Terrain::send_terrain_report) gets heights above the terrain (frame 11,
+    returned as 10 by AP_Mission), within the band; without data, relative altitudes over our DEM (3 as
+    ArduPilot returns them); PX4, which refuses frames 10 and 11 (mavlink_mission.cpp
+    parse_mavlink_mission_item: MAV_MISSION_UNSUPPORTED_FRAME), relative altitudes (6 as PX4 returns
+    them). The journal says which and why."""
     write_hgt(tmp_path, 39, -75, lambda lat, lon: 200.0 + 0 * lat)
     area = default_mission.area_en_m
     flight = FakeFlight(tmp_path, east_m=float(area[:, 0].mean()), north_m=float(area[:, 1].mean()), profile=profile,
                         terrain={"dem": str(tmp_path / "N39W075.hgt"), "step_m": 60.0}, uplink__altitude_frame="terrain",
                         params={**default_params(profile), "RTL_ALTITUDE": 300.0, "RTL_RETURN_ALT": 300.0},
                         start_mode=0 if profile == "px4" else 10)
+    flight.vehicle.terrain_spacing_m = spacing
     flight.fly(until=lambda sup: sup.counters.uploads >= 1)
     flown = [i for i in flight.vehicle.mission if i.command in (16, 17) and i.seq > 0]
     assert flown and all(i.frame == frame for i in flown)
-    if profile == "ardupilot":
+    if frame == 10:
         assert all(100.0 - 0.5 <= i.z <= 150.0 + 0.5 for i in flown)  # the band, above the plateau
-    else:
-        assert [e["why"] for e in _events(flight) if e["event"] == "altitude_frame"] == ["px4 refuses it"]
+    assert [e["why"] for e in _events(flight) if e["event"] == "altitude_frame"] == ([why] if why else [])

@@ -11,9 +11,9 @@ from tigris_companion.sitl.runner import SitlSession, SitlSettings
 class RunningSitl:
     """``with RunningSitl("udpin") as sitl:`` -> sitl.url is the companion-side URL."""
 
-    def __init__(self, scheme: str = "udpin", speedup: float | None = 10.0, **settings):
-        self.session = SitlSession(load_mission(), SitlSettings(mavlink_url=f"{scheme}:127.0.0.1:0",
-                                                                speedup=speedup, **settings))
+    def __init__(self, scheme: str = "udpin", speedup: float | None = 10.0, mission=None, **settings):
+        self.session = SitlSession(mission or load_mission(), SitlSettings(mavlink_url=f"{scheme}:127.0.0.1:0",
+                                                                           speedup=speedup, **settings))
         self._stop = threading.Event()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="sitl", daemon=True)

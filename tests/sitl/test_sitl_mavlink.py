@@ -393,3 +393,19 @@ def test_the_companion_reads_the_sitl_autopilots_limits():
     assert limits.roll_limit_deg == pytest.approx(table.get("ROLL_LIMIT_DEG"))
     assert limits.min_airspeed_m_s == pytest.approx(table.get("AIRSPEED_MIN"))
     assert limits.loiter_radius_m == pytest.approx(table.get("WP_LOITER_RAD"))
+
+
+@pytest.mark.parametrize("mission_file, spacing", [(None, 0), ("mission/mountain-creek.yaml", 100)])
+def test_terrain_report_says_whether_the_sitl_has_terrain_data(connect, mission_file, spacing):
+    """AP_Terrain::send_terrain_report, asked for with MAV_CMD_REQUEST_MESSAGE: spacing TERRAIN_SPACING where
+    the autopilot has terrain data (over a mission's DEM), 0 where it has none; no grid block pending."""
+    from tigris_companion.config import load_mission
+
+    mission = None if mission_file is None else load_mission(Path(__file__).parents[2] / mission_file)
+    with RunningSitl(mission=mission) as sitl:
+        c = connect(sitl.url)
+        assert c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 136) == mavlink.MAV_RESULT_ACCEPTED
+        report = c.wait("TERRAIN_REPORT")
+        assert report.spacing == spacing and report.pending == 0
+        if spacing:
+            assert report.current_height == pytest.approx(sitl.session.aircraft.truth.alt_agl_m, abs=5.0)

@@ -1,7 +1,7 @@
 """What the companion knows about the vehicle, and how fresh each part is (pure).
 
 ``VehicleState.update(message, now_s)`` folds in HEARTBEAT, GLOBAL_POSITION_INT, ATTITUDE,
-VFR_HUD, HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED and STATUSTEXT. Every group
+VFR_HUD, HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT and TERRAIN_REPORT. Every group
 remembers when it was last set; ``age_s(group, now_s)`` says how old it is. NaN/inf values
 are ignored (the previous value stays) and counted in ``nan_values``.
 """
@@ -61,6 +61,8 @@ class VehicleState:
     mission_seq: int | None = None
     mission_total: int | None = None
     last_item_reached: int | None = None
+    terrain_spacing_m: int | None = None  # TERRAIN_REPORT.spacing: 0 when the autopilot has no terrain data here
+    terrain_pending: int | None = None  # TERRAIN_REPORT.pending: grid blocks it still waits for
     statustexts: deque = field(default_factory=lambda: deque(maxlen=20))
     nan_values: int = 0
     updated_s: dict[str, float] = field(default_factory=dict)
@@ -73,7 +75,7 @@ class VehicleState:
 
     def age_s(self, group: str, now_s: float) -> float:
         """Seconds since ``group`` (heartbeat, position, attitude, vfr_hud, home, mission_current,
-        item_reached, statustext) was last set; inf if never."""
+        item_reached, statustext, terrain) was last set; inf if never."""
         t = self.updated_s.get(group)
         return math.inf if t is None else now_s - t
 
@@ -137,6 +139,16 @@ class VehicleState:
     def _on_mission_item_reached(self, f, now_s: float) -> None:
         self.last_item_reached = int(f["seq"])
         self._stamp("item_reached", now_s)
+
+    def _on_terrain_report(self, f, now_s: float) -> None:
+        self.terrain_spacing_m, self.terrain_pending = int(f["spacing"]), int(f["pending"])
+        self._stamp("terrain", now_s)
+
+    def has_terrain_data(self, now_s: float, max_age_s: float) -> bool:
+        """ArduPilot reports terrain data under the aircraft and none pending (AP_Terrain::send_terrain_report:
+        spacing is nonzero only where it has data; pending counts the grid blocks it still waits for)."""
+        return (self.age_s("terrain", now_s) <= max_age_s and bool(self.terrain_spacing_m)
+                and self.terrain_pending == 0)
 
     def _on_statustext(self, f, now_s: float) -> None:
         text = f["text"]

@@ -41,6 +41,7 @@ from tigris_companion.service.vehicle_jobs import VehicleJobs
 from tigris_companion.service.vehicle_watch import VehicleWatch
 
 log = logging.getLogger("tigris_companion.service")
+TERRAIN_REPORT_MAX_AGE_S = 10.0  # an older TERRAIN_REPORT does not count
 
 REVERIFY_RETRY_S = 5.0  # a failed re-verification is tried again after this long
 EXTEND_RETRY_S = 3.0  # a failed write of the next stretch is tried again after this long
@@ -128,7 +129,7 @@ class MissionKeeper:
         self.last_mission_plan: Path | None = None  # the verified mission as a QGC .plan
         self._pending: _Write | None = None
         self._unjumped: ActiveMission | None = None  # verified in the other region, its jump not confirmed
-        self._said_no_terrain_frame = False
+        self._frame_said: tuple[str, str] = (settings.uplink.altitude_frame, "")
 
     @property
     def busy(self) -> bool:
@@ -185,20 +186,29 @@ class MissionKeeper:
         st, d = session.state, self.watch.dialect
         return MissionOptions(kind=d.name, home_alt_amsl_m=st.home_alt_amsl_m, home_lat_deg=st.home_lat_deg,
                               home_lon_deg=st.home_lon_deg, max_deviation_m=self.settings.uplink.chord_tolerance_m,
-                              altitude_frame=self._altitude_frame(), **over_ground(self.mission))
+                              altitude_frame=self._altitude_frame(session), **over_ground(self.mission))
 
-    def _altitude_frame(self) -> str:
-        """The settings' frame; terrain only for ArduPilot over a mission's terrain (PX4 refuses frames 10/11:
-        mavlink_mission.cpp parse_mavlink_mission_item, MAV_MISSION_UNSUPPORTED_FRAME), else relative."""
-        frame = self.settings.uplink.altitude_frame
-        if frame == "terrain" and (self.watch.dialect.name != "ardupilot" or self.mission.ground is None):
-            if not self._said_no_terrain_frame:
-                self._said_no_terrain_frame = True
-                why = "the mission has no terrain" if self.mission.ground is None else f"{self.watch.dialect.name} refuses it"
+    def _altitude_frame(self, session: VehicleSession) -> str:
+        """The settings' frame; terrain only for ArduPilot over a mission's terrain while it reports terrain data
+        (TERRAIN_REPORT, `VehicleState.has_terrain_data`), else relative (PX4 refuses frames 10/11:
+        mavlink_mission.cpp parse_mavlink_mission_item, MAV_MISSION_UNSUPPORTED_FRAME). Each change of
+        frame and why is said once (STATUSTEXT, journal event)."""
+        frame, why = self.settings.uplink.altitude_frame, ""
+        if frame == "terrain":
+            if self.mission.ground is None:
+                frame, why = "relative", "the mission has no terrain"
+            elif self.watch.dialect.name != "ardupilot":
+                frame, why = "relative", f"{self.watch.dialect.name} refuses it"
+            elif not session.state.has_terrain_data(session.clock(), TERRAIN_REPORT_MAX_AGE_S):
+                frame, why = "relative", "the autopilot reports no terrain data here (TERRAIN_REPORT)"
+        if (frame, why) != self._frame_said:
+            self._frame_said = (frame, why)
+            if why:
                 log.warning("uplink.altitude_frame terrain: %s; altitudes above home instead", why)
-                self.journal.say("no terrain frame here: altitudes above home", "warning")
-                self.journal.event("altitude_frame", asked="terrain", used="relative", why=why)
-            return "relative"
+                self.journal.say("no terrain frame: altitudes above home", "warning")
+            elif frame == "terrain":
+                self.journal.say("terrain frame: the autopilot follows its terrain data", "info")
+            self.journal.event("altitude_frame", asked=self.settings.uplink.altitude_frame, used=frame, why=why)
         return frame
 
     def begin_upload(self, session: VehicleSession, doc: dict, path: np.ndarray) -> Outcome | None:

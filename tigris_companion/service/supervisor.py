@@ -69,7 +69,8 @@ class Supervisor:
         self.journal = Journal(store, history)
         self.ports: Ports | None = None  # `open()` opens them
         self.jobs = VehicleJobs(settings.link.upload_timeout_s)  # every exchange with the vehicle, one at a time
-        self.watch = VehicleWatch(settings.link, mission, self.journal, self.counters, clock, self.jobs)
+        self.watch = VehicleWatch(settings.link, mission, self.journal, self.counters, clock, self.jobs,
+                                  terrain_reports=settings.uplink.altitude_frame == "terrain")
         self.beliefs = BeliefKeeper(mission, settings.observations, self.journal, self.counters)
         self.keeper = MissionKeeper(settings, mission, self.journal, self.counters, self.telemetry, self.watch,
                                     self.jobs)

@@ -19,14 +19,17 @@ from tigris_companion.service.vehicle_jobs import VehicleJobs
 log = logging.getLogger("tigris_companion.service")
 
 HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
+TERRAIN_REPORT_HZ = 0.5  # with uplink.altitude_frame terrain, ArduPilot's TERRAIN_REPORT
 
 
 class VehicleWatch:
     """The vehicle's dialect (forced by `link.autopilot` or from its HEARTBEAT), link edges, operator control."""
 
     def __init__(self, link: LinkSettings, mission: Mission, journal: Journal, counters: Counters,
-                 clock: Callable[[], float], jobs: VehicleJobs):
+                 clock: Callable[[], float], jobs: VehicleJobs, terrain_reports: bool = False):
+        """`terrain_reports`: ask ArduPilot for TERRAIN_REPORT (the terrain frame needs its terrain data)."""
         self.settings = link
+        self.terrain_reports = terrain_reports
         self.journal = journal
         self.counters = counters
         self.clock = clock
@@ -93,7 +96,7 @@ class VehicleWatch:
             self.dialect = DIALECTS[st.kind]
         if self.streams_how is None:
             try:
-                self.streams_how = session.request_streams(self._stream_rates())
+                self.streams_how = session.request_streams(self._stream_rates(st.kind))
             except LinkError as err:
                 log.warning("stream request failed: %s", err)
                 return False
@@ -107,7 +110,10 @@ class VehicleWatch:
             return False
         return st.lat_deg is not None and has_pose
 
-    def _stream_rates(self) -> dict[int, float]:
+    def _stream_rates(self, kind: str | None) -> dict[int, float]:
         hz = self.settings.telemetry_rate_hz
-        return {MsgId.GLOBAL_POSITION_INT: hz, MsgId.ATTITUDE: hz, MsgId.SYSTEM_TIME: 1.0, MsgId.VFR_HUD: 2.0,
-                MsgId.MISSION_CURRENT: 1.0, MsgId.HOME_POSITION: 0.2}
+        rates = {MsgId.GLOBAL_POSITION_INT: hz, MsgId.ATTITUDE: hz, MsgId.SYSTEM_TIME: 1.0, MsgId.VFR_HUD: 2.0,
+                 MsgId.MISSION_CURRENT: 1.0, MsgId.HOME_POSITION: 0.2}
+        if self.terrain_reports and kind == "ardupilot":
+            rates[MsgId.TERRAIN_REPORT] = TERRAIN_REPORT_HZ  # whether it has terrain data (MissionKeeper)
+        return rates

@@ -54,6 +54,7 @@ CMD_DO_REPOSITION = 192
 MAV_SEVERITY_INFO = 6
 MISSION_STATE_NO_MISSION, MISSION_STATE_ACTIVE, MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 1, 3, 4, 5
 
+TERRAIN_BLOCKS_LOADED = 64  # TERRAIN_REPORT.loaded over a DEM: a full grid cache (any nonzero number)
 # Default stream intervals [s of simulated time]: about 1 Hz, as ArduPlane's defaults.
 DEFAULT_INTERVALS_S = {
     int(MsgId.HEARTBEAT): 1.0,
@@ -64,6 +65,7 @@ DEFAULT_INTERVALS_S = {
     MSG_ID_SYSTEM_TIME: 1.0,
     int(MsgId.MISSION_CURRENT): 1.0,
     int(MsgId.HOME_POSITION): 0.0,  # only on request, or with SET_MESSAGE_INTERVAL
+    int(MsgId.TERRAIN_REPORT): 0.0,  # in EXTRA3 (ArduPlane GCS_Mavlink.cpp); here on request
 }
 # REQUEST_DATA_STREAM groups -> the messages they carry (ArduPilot's grouping).
 STREAM_GROUPS = {
@@ -189,7 +191,21 @@ class VehicleEndpoint:
             return msg("HOME_POSITION", latitude=round(o.lat_deg * INT_DEG_SCALE),
                        longitude=round(o.lon_deg * INT_DEG_SCALE), altitude=round(o.alt_amsl_m * 1000),
                        q=[1.0, 0.0, 0.0, 0.0], time_usec=int(a.time_s * 1e6))
+        if mid == MsgId.TERRAIN_REPORT:
+            return self._terrain_report()
         return None
+
+    def _terrain_report(self) -> Message:
+        """AP_Terrain::send_terrain_report for the aircraft's position: spacing TERRAIN_SPACING when the
+        terrain data covers it (here: over a mission's DEM, which is the autopilot's terrain data), else 0;
+        none pending (AP_Terrain::get_statistics: every grid block it wants is loaded)."""
+        a, t = self.aircraft, self.aircraft.truth
+        known = a.ground is not None
+        ground = a.ground_amsl_m(a.nav.east_m, a.nav.north_m)
+        return msg("TERRAIN_REPORT", lat=round(t.lat_deg * INT_DEG_SCALE), lon=round(t.lon_deg * INT_DEG_SCALE),
+                   spacing=int(self.controller.p.terrain_spacing_m) if known else 0,
+                   terrain_height=ground if known else 0.0, current_height=t.alt_amsl_m - ground if known else 0.0,
+                   pending=0, loaded=TERRAIN_BLOCKS_LOADED if known else 0)
 
     def _mission_current(self) -> Message:
         c = self.controller

@@ -118,6 +118,7 @@ class FakeVehicle:
         self.held_log: list[tuple[float, int, tuple[MissionItem, ...]]] = []
         self._next_item_s = 0.0
         self.message_intervals: dict[int, float] = {}
+        self.terrain_spacing_m = 0  # TERRAIN_REPORT.spacing (ArduPilot): 0, no terrain data loaded
         self.data_streams: dict[int, int] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -217,6 +218,12 @@ class FakeVehicle:
         self.mav.mission_current_send(self.current_seq, len(self.mission), 0, 0)
         self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0, 0, 0,
                                     [1, 0, 0, 0], 0, 0, 0)
+
+    def _terrain_report(self) -> None:
+        """ArduPilot, once TERRAIN_REPORT is asked for: AP_Terrain::send_terrain_report, spacing
+        `terrain_spacing_m` (0: no terrain data here), none pending."""
+        if self._ardupilot and mavlink.MAVLINK_MSG_ID_TERRAIN_REPORT in self.message_intervals:
+            self.mav.terrain_report_send(0, 0, self.terrain_spacing_m, 0.0, 0.0, 0, 64 if self.terrain_spacing_m else 0)
 
     # -- the protocol --------------------------------------------------------------------
     def _addressed(self, m) -> bool:
@@ -442,6 +449,7 @@ class FakeVehicle:
                     next_hb = now + 1.0 / self.heartbeat_hz
                 if now >= next_stream:
                     self._streams(now)
+                    self._terrain_report()
                     next_stream = now + 1.0 / self.stream_hz
                 if self.faults.garbage_every_s and now >= next_garbage:
                     junk = bytes(self._rng.integers(0, 256, int(self._rng.integers(5, 60))).astype(np.uint8))
