@@ -1,7 +1,7 @@
 """What leaving occlusion out costs: the share of the prior mass credited as seen along a plan whose every
 sighting is hidden behind the ground (a benchmark, not a test).
 
-    python -m tigris_companion.bench.occlusion_bench [--mission mission/mountain-creek.yaml]
+    python -m tigris_companion.bench.occlusion_bench [--mission mission/mountain-creek.yaml] [--ridge-m H]
         [--planners tigris survey] [--iterations 60] [--seed 0] [--spacing-m 20]
 
 For each planner's plan from the mission's start, frames every `--spacing-m` along it (the frame
@@ -9,6 +9,8 @@ evaluator's model); every cell a frame credits (belief/coverage.py, no occlusion
 line of sight: the ray from the camera to the cell's point on the DEM, cast onto the DEM
 (belief/relief.py `cast_rays`), must not meet the ground more than a cell short of it. Prints, per
 planner, the prior mass credited, the mass never actually in sight, and the share of sightings hidden.
+`--ridge-m H` flies the mission over a ridge H metres high instead of its own ground (tests/terrain/dems.py's
+"ridge": a Gaussian 500 m wide, across the area at 17 degrees from north).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from tigris_companion.planning.evaluate import frame_poses
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import run_planner
 from tigris_companion.planning.problem import Problem
+from tigris_companion.terrain.ground import Terrain
 
 
 def sightings(problem: Problem, poses: np.ndarray, spacing_m: float) -> tuple[set[int], set[int], int, int]:
@@ -49,6 +52,14 @@ def sightings(problem: Problem, poses: np.ndarray, spacing_m: float) -> tuple[se
     return credited, in_sight, total, hidden
 
 
+def ridge(mission, height_m: float, step_m: float = 25.0) -> Terrain:
+    """A ridge `height_m` high over the mission's area plus 2 km (the module docstring)."""
+    lo, hi = mission.area_en_m.min(axis=0) - 2000.0, mission.area_en_m.max(axis=0) + 2000.0
+    east, north = np.meshgrid(np.arange(lo[0], hi[0], step_m), np.arange(lo[1], hi[1], step_m))
+    heights = 500.0 + height_m * np.exp(-(((east - 0.3 * north) / 500.0) ** 2))
+    return Terrain((float(lo[0]), float(lo[1])), step_m, heights, 0, f"a {height_m:g} m ridge")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mission", default="mission/mountain-creek.yaml")
@@ -56,13 +67,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--spacing-m", type=float, default=20.0)
+    ap.add_argument("--ridge-m", type=float, help="over a ridge this high instead of the mission's ground")
     args = ap.parse_args(argv)
-    problem = Problem.from_mission(load_mission(args.mission))
+    mission = load_mission(args.mission)
+    if args.ridge_m is not None:
+        mission = mission.model_copy()
+        mission._ground = ridge(mission, args.ridge_m)
+    problem = Problem.from_mission(mission)
     if problem.coverage.ground is None:
         raise SystemExit(f"{args.mission}: no terrain, nothing can be hidden")
     prior = problem.belief.prob
     area_mass = float(prior[problem.belief.inside].sum())
-    print(f"{args.mission}, frames every {args.spacing_m:g} m\n\n| planner | prior mass credited | never in sight "
+    ground = f" over {problem.coverage.ground.source}" if args.ridge_m is not None else ""
+    print(f"{args.mission}{ground}, frames every {args.spacing_m:g} m\n\n| planner | prior mass credited | never in sight "
           "| share of the credit | sightings hidden |\n|---|---|---|---|---|")
     for name in args.planners:
         plan = run_planner(problem, name, seed=args.seed, limit=PlanningLimit(iterations=args.iterations))
