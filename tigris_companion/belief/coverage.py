@@ -30,6 +30,13 @@ one heading, so a chord turning d_psi misplaces the footprint's far edge, D metr
 to D * d_psi / 2 sideways: the chords are kept short in angle, not only in sagitta. An edge that
 starts in a turn also sweeps its start pose's own footprint (a zero-length piece at the start's
 yaw): a straight's footprint covers it otherwise, and the end frame covers the end pose's.
+
+Over a mission's terrain (docs/terrain.md, "Footprints on the ground") every cell is seen from its
+centre's point on the DEM (belief/relief.py): a level camera h metres above that point sees it
+through the unit trapezoid scaled by h, so the rules above hold per cell with h its own depth below
+the piece. A piece flies one height above the datum (the mean of its ends), and the dense poses are
+split so that no step climbs or sinks more than RELIEF_STEP_M. A level frame is a piece of no
+length; a pitched or rolled one tests cells against the image pyramid's four sides.
 """
 
 from __future__ import annotations
@@ -244,8 +251,8 @@ class Piece(NamedTuple):
     """One straight piece of an edge flown level, in the terms of the module docstring.
 
     Over relief a cell h metres below the camera sees the trapezoid of height h (the unit one scaled),
-    and h runs over [height_lo_m, height_hi_m] across the area; the bounds below hold for all of them.
-    On flat ground both are `up_m`.
+    and h runs over the camera's heights above the area's highest and lowest cell; the bounds below
+    hold for all of them. On flat ground h is `up_m`.
     """
 
     e0: float  # east and north of the start's nadir point [m]
@@ -256,8 +263,6 @@ class Piece(NamedTuple):
     sy: float
     length_m: float
     up_m: float  # the mean height above the ground (over relief: above the datum)
-    height_lo_m: float  # the least and greatest height of the camera above an area cell (>= 0)
-    height_hi_m: float
     reach_m: float  # the ground distance a cell within the cutoff can lie from a nadir point
     near_m: float  # the trapezoid's near edge at height up_m (the module docstring's n0)
     far_m: float
@@ -299,7 +304,7 @@ def _piece(start, end, cov):
     side = _bound(slope * unit[2] - unit[0], lo, hi) if cov.relief else slope * near_w - near_m
     far_hi = _bound(unit[1], lo, hi) if cov.relief else far_m
     half_w = unit[3] * hi if cov.relief else far_w
-    return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, lo, hi, reach, near_m, far_m, near_w, far_w,
+    return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w,
                  slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach))
 
 
