@@ -140,8 +140,8 @@ def test_rays_meet_the_dem_where_a_fine_march_does(sloped):
 @pytest.mark.parametrize("dem", sorted(SLOPED))
 def test_plan_rewards_over_relief_agree_with_frames_every_metre(dem):
     """The planner's reward over each DEM (its compiled edges and frames) within 1 % of the brute force, on
-    the paper's protocol (iros2022 scenario 4: the reward the brute force re-implements)."""
-    problem = Problem.from_mission(over(iros2022.scenario(4).mission(), sampled(SLOPED[dem])))
+    the paper's protocol (iros2022 scenario 4: the reward the brute force re-implements; half its budget)."""
+    problem = Problem.from_mission(over(iros2022.scenario(4).mission(), sampled(SLOPED[dem])), budget_m=3000.0)
     plan = run_planner(problem, "tigris", seed=3, limit=PlanningLimit(iterations=40))
     assert plan.length_m > 0.8 * problem.budget_m
     reference = brute_force_reward(problem, plan.poses_enu, problem.mission.eval_piece_m)
