@@ -271,6 +271,13 @@ class SafetyConfig(StrictModel):
     min_clearance_m: float = Field(default=50.0, ge=0, le=5000)  # every leg and the loiter this high above the DEM [m]
 
 
+class WindConfig(StrictModel):
+    """The forecast wind, planned with until the autopilot's estimate arrives (autopilot/wind.py)."""
+
+    from_deg: float = Field(ge=0, lt=360, allow_inf_nan=False)  # where it comes from, clockwise from north
+    speed_m_s: float = Field(ge=0, le=100, allow_inf_nan=False)
+
+
 class Mission(StrictModel):
     """A whole mission file, with every shape resolved to local east/north metres."""
 
@@ -286,6 +293,7 @@ class Mission(StrictModel):
     planner: PlannerConfig
     terrain: TerrainConfig | None = None  # None: flat ground at the origin's altitude
     safety: SafetyConfig = Field(default_factory=SafetyConfig)
+    wind: WindConfig | None = None  # the forecast; None: calm until the autopilot says otherwise
     _source_sha256: str | None = PrivateAttr(default=None)
     _ground: Any = PrivateAttr(default=None)
 
@@ -298,6 +306,13 @@ class Mission(StrictModel):
     def source_sha256(self) -> str | None:
         """SHA-256 (hex) of the UTF-8 text this mission was parsed from (recorded in plan.json)."""
         return self._source_sha256
+
+    @model_validator(mode="after")
+    def _wind_below_airspeed(self):
+        if self.wind is not None and self.wind.speed_m_s >= self.vehicle.airspeed_m_s:
+            raise ValueError(f"wind.speed_m_s ({self.wind.speed_m_s:g}) is at or above vehicle.airspeed_m_s "
+                             f"({self.vehicle.airspeed_m_s:g}): the aircraft could not make headway")
+        return self
 
     @model_validator(mode="after")
     def _resolve_latlon(self):

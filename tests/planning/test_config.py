@@ -141,3 +141,17 @@ def test_the_planning_limit_is_a_time_an_iteration_count_or_both():
     count = parse_mission(_text(planner__planning_time_s=None, planner__planning_iterations=60))
     assert (count.planner.planning_time_s, count.planner.planning_iterations) == (None, 60)
     assert any("a plan needs a limit" in p for p in _problems(_text(planner__planning_time_s=None)))
+
+
+def test_a_forecast_wind_the_aircraft_cannot_fly_against_is_refused():
+    """`wind:` (the forecast until the autopilot's estimate arrives): at or above the airspeed, or not a
+    direction, is a clear error; a plausible one is read."""
+    text = yaml.safe_load(DEFAULT_MISSION.read_text())
+    airspeed = text["vehicle"]["airspeed_m_s"]
+    for wind, needle in (({"from_deg": 270, "speed_m_s": airspeed}, "at or above vehicle.airspeed_m_s"),
+                         ({"from_deg": 360, "speed_m_s": 5}, "wind.from_deg"),
+                         ({"from_deg": 90, "speed_m_s": "breezy"}, "wind.speed_m_s")):
+        problems = _problems(yaml.safe_dump({**text, "wind": wind}, sort_keys=False))
+        assert any(needle in p for p in problems), problems
+    m = parse_mission(yaml.safe_dump({**text, "wind": {"from_deg": 270, "speed_m_s": 8}}, sort_keys=False))
+    assert (m.wind.from_deg, m.wind.speed_m_s) == (270, 8)

@@ -409,3 +409,13 @@ def test_terrain_report_says_whether_the_sitl_has_terrain_data(connect, mission_
         assert report.spacing == spacing and report.pending == 0
         if spacing:
             assert report.current_height == pytest.approx(sitl.session.aircraft.truth.alt_agl_m, abs=5.0)
+
+
+def test_wind_is_sent_as_arduplane_sends_it(connect):
+    """GCS_MAVLINK_Plane::send_wind: where the wind comes from, degrees(atan2(-wind.y, -wind.x)), and its speed.
+    The SITL's steady wind blows to the east at 8 m/s: from the west, -90 degrees."""
+    with RunningSitl(wind_en_m_s=(8.0, 0.0)) as sitl:
+        c = connect(sitl.url)
+        assert c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 168) == mavlink.MAV_RESULT_ACCEPTED
+        wind = c.wait("WIND")
+        assert wind.direction == pytest.approx(-90.0) and wind.speed == pytest.approx(8.0) and wind.speed_z == 0.0

@@ -129,6 +129,8 @@ class MsgId(IntEnum):
     MISSION_CURRENT = 42
     VFR_HUD = 74
     TERRAIN_REPORT = 136
+    WIND = 168  # ArduPilot
+    WIND_COV = 231  # PX4
     HOME_POSITION = 242
 
 

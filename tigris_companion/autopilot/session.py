@@ -8,6 +8,7 @@ passes. Link loss is silence on every message for ``link_timeout_s``.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts, CommandTransaction
@@ -25,6 +26,8 @@ from tigris_companion.autopilot.messages import Message
 from tigris_companion.autopilot.vehicle_state import VehicleState
 
 # Stream rates the companion asks for [Hz].
+log = logging.getLogger("tigris_companion.autopilot")
+
 DEFAULT_RATES_HZ = {
     MsgId.GLOBAL_POSITION_INT: 5.0,
     MsgId.ATTITUDE: 5.0,
@@ -146,8 +149,10 @@ class VehicleSession:
         return self.run(self.transaction(command, params, confirm=confirm, require_ack=require_ack,
                                          timeouts=timeouts), deadline_s=deadline_s)
 
-    def request_streams(self, rates_hz: dict[int, float] = DEFAULT_RATES_HZ) -> str:
+    def request_streams(self, rates_hz: dict[int, float] = DEFAULT_RATES_HZ,
+                        optional_hz: dict[int, float] | None = None) -> str:
         """MAV_CMD_SET_MESSAGE_INTERVAL per message; REQUEST_DATA_STREAM if refused or unanswered.
+        `optional_hz` are asked for after them, and a refusal of one is only logged (older firmware).
 
         Returns ``"message_interval"`` or ``"data_stream"`` (what was used).
         """
@@ -157,6 +162,9 @@ class VehicleSession:
             if not txn.succeeded:
                 break
         else:
+            for msg_id, rate in (optional_hz or {}).items():
+                if not self.command(MavCmd.SET_MESSAGE_INTERVAL, (int(msg_id), 1e6 / rate), timeouts=quick).succeeded:
+                    log.info("the vehicle does not stream message %d", int(msg_id))
             return "message_interval"
         for stream, rate in ((MavDataStream.POSITION, 5), (MavDataStream.EXTRA1, 5),
                              (MavDataStream.EXTRA2, 2), (MavDataStream.EXTENDED_STATUS, 1)):

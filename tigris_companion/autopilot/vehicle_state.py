@@ -1,7 +1,8 @@
 """What the companion knows about the vehicle, and how fresh each part is (pure).
 
 ``VehicleState.update(message, now_s)`` folds in HEARTBEAT, GLOBAL_POSITION_INT, ATTITUDE,
-VFR_HUD, HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT and TERRAIN_REPORT. Every group
+VFR_HUD, HOME_POSITION, MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT, TERRAIN_REPORT and the
+wind (ArduPilot's WIND, PX4's WIND_COV: autopilot/wind.py). Every group
 remembers when it was last set; ``age_s(group, now_s)`` says how old it is. NaN/inf values
 are ignored (the previous value stays) and counted in ``nan_values``.
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field
 from tigris_companion.autopilot.dialect import DIALECTS, dialect_for_heartbeat
 from tigris_companion.autopilot.mavlink_ids import INT_DEG_SCALE, MAV_MODE_FLAG_SAFETY_ARMED
 from tigris_companion.autopilot.messages import Message
+from tigris_companion.autopilot.wind import Wind, wind_from_ardupilot, wind_from_px4
 
 
 def autopilot_kind(autopilot: int) -> str:
@@ -63,6 +65,7 @@ class VehicleState:
     last_item_reached: int | None = None
     terrain_spacing_m: int | None = None  # TERRAIN_REPORT.spacing: 0 when the autopilot has no terrain data here
     terrain_pending: int | None = None  # TERRAIN_REPORT.pending: grid blocks it still waits for
+    wind: Wind | None = None  # the autopilot's wind estimate (autopilot/wind.py)
     statustexts: deque = field(default_factory=lambda: deque(maxlen=20))
     nan_values: int = 0
     updated_s: dict[str, float] = field(default_factory=dict)
@@ -75,7 +78,7 @@ class VehicleState:
 
     def age_s(self, group: str, now_s: float) -> float:
         """Seconds since ``group`` (heartbeat, position, attitude, vfr_hud, home, mission_current,
-        item_reached, statustext, terrain) was last set; inf if never."""
+        item_reached, statustext, terrain, wind) was last set; inf if never."""
         t = self.updated_s.get(group)
         return math.inf if t is None else now_s - t
 
@@ -143,6 +146,19 @@ class VehicleState:
     def _on_terrain_report(self, f, now_s: float) -> None:
         self.terrain_spacing_m, self.terrain_pending = int(f["spacing"]), int(f["pending"])
         self._stamp("terrain", now_s)
+
+    def _on_wind(self, f, now_s: float) -> None:
+        self._wind(wind_from_ardupilot(float(f["direction"]), float(f["speed"]), float(f["speed_z"])), now_s)
+
+    def _on_wind_cov(self, f, now_s: float) -> None:
+        self._wind(wind_from_px4(float(f["wind_x"]), float(f["wind_y"])), now_s)
+
+    def _wind(self, wind: Wind, now_s: float) -> None:
+        if not _finite(wind.north_m_s, wind.east_m_s):
+            self.nan_values += 1
+            return
+        self.wind = wind
+        self._stamp("wind", now_s)
 
     def has_terrain_data(self, now_s: float, max_age_s: float) -> bool:
         """ArduPilot reports terrain data under the aircraft and none pending (AP_Terrain::send_terrain_report:

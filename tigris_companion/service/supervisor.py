@@ -161,6 +161,7 @@ class Supervisor:
         in_search, verified = self.state in IN_SEARCH, self.keeper.active is not None
         if self.watch.operator_released(session, in_search=in_search, verified=verified) and in_search:
             self._start_plan("back in AUTO")  # (in FINISHING the end action comes first)
+        self.watch.wind(session)  # announced; the planner does not plan in wind yet (issue 28)
         self.journal.announce_store_health()
         self.journal.announcer.flush()
         handler = {State.WAITING_FOR_VEHICLE: self._waiting, State.PLANNING: self._planning,

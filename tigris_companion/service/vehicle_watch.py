@@ -1,14 +1,16 @@
-"""Watching the vehicle: who it is, the link, who holds it (the service or the operator), its limits."""
+"""Watching the vehicle: who it is, the link, who holds it (the service or the operator), its limits, the wind."""
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 
 from tigris_companion.autopilot.dialect import DIALECTS, Dialect, dialect
 from tigris_companion.autopilot.errors import LinkError
 from tigris_companion.autopilot.mavlink_ids import MavCmd, MsgId
 from tigris_companion.autopilot.session import VehicleSession
+from tigris_companion.autopilot.wind import Wind, WindRule
 from tigris_companion.config import Mission
 from tigris_companion.service.journal import Journal
 from tigris_companion.service.limits_check import LimitsCheck
@@ -20,6 +22,7 @@ log = logging.getLogger("tigris_companion.service")
 
 HOME_REQUEST_PERIOD_S = 2.0  # ask for HOME_POSITION this often until it arrives
 TERRAIN_REPORT_HZ = 0.5  # with uplink.altitude_frame terrain, ArduPilot's TERRAIN_REPORT
+WIND_HZ = 1.0  # ArduPilot's WIND, PX4's WIND_COV
 
 
 class VehicleWatch:
@@ -35,6 +38,9 @@ class VehicleWatch:
         self.clock = clock
         self.dialect: Dialect | None = None if link.autopilot == "auto" else dialect(link.autopilot)
         self.limits = LimitsCheck(mission, journal, clock, jobs)  # the autopilot's limits, read once it is known
+        forecast = None if mission.wind is None else Wind.from_direction(mission.wind.from_deg, mission.wind.speed_m_s,
+                                                                         "forecast")
+        self.wind_rule = WindRule(mission.vehicle.airspeed_m_s, forecast)
         self.operator_has_control = False
         self.streams_how: str | None = None  # how the telemetry streams were asked for, once they were
         self._link_was_lost = False
@@ -96,7 +102,7 @@ class VehicleWatch:
             self.dialect = DIALECTS[st.kind]
         if self.streams_how is None:
             try:
-                self.streams_how = session.request_streams(self._stream_rates(st.kind))
+                self.streams_how = session.request_streams(self._stream_rates(st.kind), self._optional_rates(st.kind))
             except LinkError as err:
                 log.warning("stream request failed: %s", err)
                 return False
@@ -117,3 +123,19 @@ class VehicleWatch:
         if self.terrain_reports and kind == "ardupilot":
             rates[MsgId.TERRAIN_REPORT] = TERRAIN_REPORT_HZ  # whether it has terrain data (MissionKeeper)
         return rates
+
+    @staticmethod
+    def _optional_rates(kind: str | None) -> dict[int, float]:
+        """What a vehicle may not stream: the wind estimate (autopilot/wind.py)."""
+        return {MsgId.WIND if kind == "ardupilot" else MsgId.WIND_COV: WIND_HZ}
+
+    def wind(self, session: VehicleSession) -> Wind:
+        """The wind to plan with now (autopilot/wind.py's rule), announced (STATUSTEXT, journal) when its reason changes."""
+        st = session.state
+        wind, said = self.wind_rule.choose(st.wind, st.updated_s.get("wind", -math.inf), self.clock())
+        if said is not None:
+            log.info("%s", said)
+            self.journal.say(said, "info" if wind.source in ("WIND", "WIND_COV") else "warning")
+            self.journal.event("wind", source=wind.source, north_m_s=round(wind.north_m_s, 2),
+                               east_m_s=round(wind.east_m_s, 2), why=said)
+        return wind

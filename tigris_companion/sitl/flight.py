@@ -71,6 +71,7 @@ class Aircraft:
             airspeed_m_s=params.airspeed_m_s,
             throttle=params.energy.trim_throttle_at_cruise,
         )
+        self.wind_ne_m_s = (float(wind_ne_m_s[0]), float(wind_ne_m_s[1]))  # the steady wind, as the autopilot estimates it
         self.model.set_wind_ned(wind_ne_m_s[0], wind_ne_m_s[1])
         if turbulence_m_s > 0:
             self.model.set_turbulence(turbulence_m_s, seed)

@@ -66,6 +66,7 @@ DEFAULT_INTERVALS_S = {
     int(MsgId.MISSION_CURRENT): 1.0,
     int(MsgId.HOME_POSITION): 0.0,  # only on request, or with SET_MESSAGE_INTERVAL
     int(MsgId.TERRAIN_REPORT): 0.0,  # in EXTRA3 (ArduPlane GCS_Mavlink.cpp); here on request
+    int(MsgId.WIND): 0.0,  # in EXTRA3 too; here on request
 }
 # REQUEST_DATA_STREAM groups -> the messages they carry (ArduPilot's grouping).
 STREAM_GROUPS = {
@@ -73,7 +74,7 @@ STREAM_GROUPS = {
     int(MavDataStream.POSITION): (int(MsgId.GLOBAL_POSITION_INT),),
     int(MavDataStream.EXTRA1): (int(MsgId.ATTITUDE),),
     int(MavDataStream.EXTRA2): (int(MsgId.VFR_HUD),),
-    12: (MSG_ID_SYSTEM_TIME,),  # MAV_DATA_STREAM_EXTRA3
+    12: (MSG_ID_SYSTEM_TIME, int(MsgId.WIND)),  # MAV_DATA_STREAM_EXTRA3
 }
 STREAM_ALL = 0
 
@@ -193,6 +194,12 @@ class VehicleEndpoint:
                        q=[1.0, 0.0, 0.0, 0.0], time_usec=int(a.time_s * 1e6))
         if mid == MsgId.TERRAIN_REPORT:
             return self._terrain_report()
+        if mid == MsgId.WIND:
+            # GCS_MAVLINK_Plane::send_wind: where it comes from, atan2(-wind.y, -wind.x) in degrees; the steady
+            # wind is the estimate (ArduPlane's EKF converges on it; gusts and turbulence are not in it)
+            north, east = a.wind_ne_m_s
+            return msg("WIND", direction=math.degrees(math.atan2(-east, -north)), speed=math.hypot(north, east),
+                       speed_z=0.0)
         return None
 
     def _terrain_report(self) -> Message:

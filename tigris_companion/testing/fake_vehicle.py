@@ -119,6 +119,7 @@ class FakeVehicle:
         self._next_item_s = 0.0
         self.message_intervals: dict[int, float] = {}
         self.terrain_spacing_m = 0  # TERRAIN_REPORT.spacing (ArduPilot): 0, no terrain data loaded
+        self.wind_ne_m_s: tuple[float, float] | None = None  # the wind estimate it sends (None: none)
         self.data_streams: dict[int, int] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -218,6 +219,18 @@ class FakeVehicle:
         self.mav.mission_current_send(self.current_seq, len(self.mission), 0, 0)
         self.mav.home_position_send(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0, 0, 0,
                                     [1, 0, 0, 0], 0, 0, 0)
+
+    def _wind(self) -> None:
+        """Once asked for, the wind estimate `wind_ne_m_s` (north, east: where the air blows to) as each autopilot
+        sends it: ArduPilot's WIND (GCS_MAVLINK_Plane::send_wind: direction it comes from, atan2(-y, -x) in
+        degrees, and the speed), PX4's WIND_COV (MavlinkStreamWindCov: wind_x north, wind_y east)."""
+        if self.wind_ne_m_s is None:
+            return
+        north, east = self.wind_ne_m_s
+        if self._ardupilot and mavlink.MAVLINK_MSG_ID_WIND in self.message_intervals:
+            self.mav.wind_send(math.degrees(math.atan2(-east, -north)), math.hypot(north, east), 0.0)
+        elif not self._ardupilot and mavlink.MAVLINK_MSG_ID_WIND_COV in self.message_intervals:
+            self.mav.wind_cov_send(0, north, east, 0.0, 0.5, 0.0, math.nan, 0.0, 0.0)
 
     def _terrain_report(self) -> None:
         """ArduPilot, once TERRAIN_REPORT is asked for: AP_Terrain::send_terrain_report, spacing
@@ -450,6 +463,7 @@ class FakeVehicle:
                 if now >= next_stream:
                     self._streams(now)
                     self._terrain_report()
+                    self._wind()
                     next_stream = now + 1.0 / self.stream_hz
                 if self.faults.garbage_every_s and now >= next_garbage:
                     junk = bytes(self._rng.integers(0, 256, int(self._rng.integers(5, 60))).astype(np.uint8))
