@@ -112,6 +112,9 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
         def link_back(self, *args):
             return pick(both)
 
+        def wind(self, *args):  # announced only: no choice of the walk
+            return None
+
         def operator_released(self, *args, **kwargs):
             return pick(both)
 

@@ -190,7 +190,7 @@ class MissionKeeper:
 
     def _altitude_frame(self, session: VehicleSession) -> str:
         """The settings' frame; terrain only for ArduPilot over a mission's terrain while it reports terrain data
-        (TERRAIN_REPORT, `VehicleState.has_terrain_data`), else relative (PX4 refuses frames 10/11:
+        (TERRAIN_REPORT, the session state's `has_terrain_data`), else relative (PX4 refuses frames 10/11:
         mavlink_mission.cpp parse_mavlink_mission_item, MAV_MISSION_UNSUPPORTED_FRAME). Each change of
         frame and why is said once (STATUSTEXT, journal event)."""
         frame, why = self.settings.uplink.altitude_frame, ""
