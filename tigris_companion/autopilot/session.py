@@ -25,9 +25,9 @@ from tigris_companion.autopilot.mavlink_ids import (
 from tigris_companion.autopilot.messages import Message
 from tigris_companion.autopilot.vehicle_state import VehicleState
 
-# Stream rates the companion asks for [Hz].
 log = logging.getLogger("tigris_companion.autopilot")
 
+# Stream rates the companion asks for [Hz].
 DEFAULT_RATES_HZ = {
     MsgId.GLOBAL_POSITION_INT: 5.0,
     MsgId.ATTITUDE: 5.0,

@@ -372,9 +372,10 @@ class FlightController:
             self._prev_ne = exit_ne
         elif step is not None:
             self._prev_ne = (step.north_m, step.east_m)
-        if step is not None:
-            self._prev_alt_m = step.alt_m
-            self._prev_terrain_alt_m = step.alt_m if step.terrain else step.alt_m - self._ground(step.north_m, step.east_m)
+        if step is not None:  # its altitude above home and above the terrain, whichever frame it came in
+            ground = self._ground(step.north_m, step.east_m)
+            self._prev_alt_m = step.alt_m + ground if step.terrain else step.alt_m
+            self._prev_terrain_alt_m = step.alt_m if step.terrain else step.alt_m - ground
         self._crosstrack = True
         self._activate(self.current_seq + 1)
 
