@@ -8,7 +8,6 @@ passes. Link loss is silence on every message for ``link_timeout_s``.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 
 from tigris_companion.autopilot.command_protocol import CommandTimeouts, CommandTransaction
@@ -24,8 +23,6 @@ from tigris_companion.autopilot.mavlink_ids import (
 )
 from tigris_companion.autopilot.messages import Message
 from tigris_companion.autopilot.vehicle_state import VehicleState
-
-log = logging.getLogger("tigris_companion.autopilot")
 
 # Stream rates the companion asks for [Hz].
 DEFAULT_RATES_HZ = {
@@ -152,7 +149,8 @@ class VehicleSession:
     def request_streams(self, rates_hz: dict[int, float] = DEFAULT_RATES_HZ,
                         optional_hz: dict[int, float] | None = None) -> str:
         """MAV_CMD_SET_MESSAGE_INTERVAL per message; REQUEST_DATA_STREAM if refused or unanswered.
-        `optional_hz` are asked for after them, and a refusal of one is only logged (older firmware).
+        `optional_hz` are asked for after them without waiting for an answer: a vehicle without one sends
+        nothing, and the exchange takes no longer than before (a lock-step flight is the same flight).
 
         Returns ``"message_interval"`` or ``"data_stream"`` (what was used).
         """
@@ -162,9 +160,10 @@ class VehicleSession:
             if not txn.succeeded:
                 break
         else:
-            for msg_id, rate in (optional_hz or {}).items():
-                if not self.command(MavCmd.SET_MESSAGE_INTERVAL, (int(msg_id), 1e6 / rate), timeouts=quick).succeeded:
-                    log.info("the vehicle does not stream message %d", int(msg_id))
+            for msg_id, rate in (optional_hz or {}).items():  # asked, not waited for
+                self.link.send("COMMAND_LONG", target_system=self.target_system, target_component=self.target_component,
+                               command=int(MavCmd.SET_MESSAGE_INTERVAL), confirmation=0, param1=float(int(msg_id)),
+                               param2=1e6 / rate, param3=0.0, param4=0.0, param5=0.0, param6=0.0, param7=0.0)
             return "message_interval"
         for stream, rate in ((MavDataStream.POSITION, 5), (MavDataStream.EXTRA1, 5),
                              (MavDataStream.EXTRA2, 2), (MavDataStream.EXTENDED_STATUS, 1)):

@@ -126,7 +126,7 @@ class VehicleWatch:
 
     @staticmethod
     def _optional_rates(kind: str | None) -> dict[int, float]:
-        """What a vehicle may not stream: the wind estimate (autopilot/wind.py)."""
+        """What a vehicle may not stream, asked for without waiting: the wind estimate (autopilot/wind.py)."""
         return {MsgId.WIND if kind == "ardupilot" else MsgId.WIND_COV: WIND_HZ}
 
     def wind(self, session: VehicleSession) -> Wind:
