@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from tigris_companion.autopilot.dialect import ARDUPILOT, MAVSDK, PX4, Dialect, dialect
 from tigris_companion.autopilot.errors import SafetyError
@@ -163,7 +162,7 @@ class ReturnClearance:
         if mission.ground is None:
             return None
         home = mission.origin.alt_amsl_m if home_alt_amsl_m is None else home_alt_amsl_m
-        return cls(float(np.nanmax(mission.ground.heights_amsl_m)), float(home), mission.safety.min_clearance_m)
+        return cls(mission.ground.top_amsl_m, float(home), mission.safety.min_clearance_m)
 
     @property
     def needed_m(self) -> float:

@@ -294,16 +294,15 @@ def _piece(start, end, cov):
     near_m, far_m, near_w, far_w = up * unit[0], up * unit[1], up * unit[2], up * unit[3]
     # a rectangle (a nadir camera, or a very short image) has parallel sides: no slanted edge
     slope = (far_m - near_m) / (far_w - near_w) if far_w - near_w > 1e-9 * far_w else 0.0
-    if cov.relief:
+    if cov.relief:  # the bounds over every cell's depth lo..hi below the camera
         lo, hi = max(up - cov.ground_hi_m, 0.0), max(up - cov.ground_lo_m, 0.0)
         slope = (unit[1] - unit[0]) / (unit[3] - unit[2]) if unit[3] - unit[2] > 1e-9 * unit[3] else 0.0
+        near_lo, side = -_bound(-unit[0], lo, hi), _bound(slope * unit[2] - unit[0], lo, hi)
+        far_hi, half_w = _bound(unit[1], lo, hi), unit[3] * hi
     else:
-        lo = hi = up
+        lo = up
+        near_lo, side, far_hi, half_w = near_m, slope * near_w - near_m, far_m, far_w
     reach = np.sqrt(max(cov.cutoff_m**2 - lo**2, 0.0))
-    near_lo = -_bound(-unit[0], lo, hi) if cov.relief else near_m
-    side = _bound(slope * unit[2] - unit[0], lo, hi) if cov.relief else slope * near_w - near_m
-    far_hi = _bound(unit[1], lo, hi) if cov.relief else far_m
-    half_w = unit[3] * hi if cov.relief else far_w
     return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w,
                  slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach))
 
@@ -677,7 +676,7 @@ class Coverage:
         area cell (its cross-sections there, cut at the cutoff's reach); the cutoff's whole disc when
         a corner's ray points up (a rolled or pitched-up camera can see a hillside above it)."""
         cov = self.kernel_args
-        height = up + ground_under_m(east0, north0, cov)
+        height = self.camera_height_m(east0, north0, up)
         lo, hi = max(height - cov.ground_hi_m, 0.0), max(height - cov.ground_lo_m, 0.0)
         reach = np.sqrt(max(self.cutoff_m**2 - lo**2, 0.0))
         if reach <= 0:
@@ -699,19 +698,29 @@ class Coverage:
         east0, north0, up, yaw = (float(v) for v in np.asarray(pose, dtype=float)[:4])
         if not self.kernel_args.relief:
             return self.camera.footprint_en_m(east0, north0, up, yaw, self.cutoff_m)
-        cov = self.kernel_args
-        rays = cov.corner_rays @ body_to_enu(yaw).T
-        rays /= np.linalg.norm(rays, axis=1)[:, None]
-        points, dist = cast_rays(east0, north0, up + ground_under_m(east0, north0, cov), np.ascontiguousarray(rays),
-                                 self.cutoff_m, cov)
+        rays = self.kernel_args.corner_rays @ body_to_enu(yaw).T
+        points, dist = self.cast(east0, north0, up, rays, self.cutoff_m)
         horizontal = rays[:, :2] / np.linalg.norm(rays[:, :2], axis=1)[:, None]
-        return np.where(np.isfinite(dist)[:, None], points[:, :2], (east0, north0) + horizontal * self.cutoff_m)
+        return np.where(np.isfinite(dist)[:, None], points, (east0, north0) + horizontal * self.cutoff_m)
+
+    def camera_height_m(self, east_m: float, north_m: float, up_m: float) -> float:
+        """Over relief, the height [m] above the datum of a camera `up_m` above the ground under it."""
+        return up_m + ground_under_m(east_m, north_m, self.kernel_args)
+
+    def cast(self, east_m: float, north_m: float, up_m: float, rays_enu: np.ndarray,
+             max_range_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Over relief, where rays (k, 3, ENU, any length) from a camera `up_m` above the ground under it first
+        meet the DEM within `max_range_m`: ((k, 2) east/north, NaN where they do not; distances, inf there)."""
+        unit = np.ascontiguousarray(rays_enu / np.linalg.norm(rays_enu, axis=1)[:, None])
+        points, dist = cast_rays(east_m, north_m, self.camera_height_m(east_m, north_m, up_m), unit, max_range_m,
+                                 self.kernel_args)
+        return points[:, :2], dist
 
     def ranges_m(self, pose, cells: np.ndarray) -> np.ndarray:
         """The slant ranges [m] from `pose` (east_m, north_m, up_m, yaw_rad) to the centres of `cells` on the ground."""
         cov = self.kernel_args
         east0, north0, up = (float(v) for v in np.asarray(pose, dtype=float)[:3])
-        depth = up + ground_under_m(east0, north0, cov) - cov.cell_ground_m[cells] if cov.relief else up
+        depth = self.camera_height_m(east0, north0, up) - cov.cell_ground_m[cells] if cov.relief else up
         east, north = self._centres_en_m
         return np.sqrt((east[cells] - east0) ** 2 + (north[cells] - north0) ** 2 + depth**2)
 

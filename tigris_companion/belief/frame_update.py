@@ -7,7 +7,7 @@ Given the vehicle pose and attitude at the capture time:
 1. the footprint: the cells whose centres the image covers within the sensor cutoff, each at
    its slant range (`Coverage.frame`);
 2. each detection's (u, v) ray is cast to the ground (`Camera.rays_body`, then
-   `Camera.ground_points` on flat ground, `relief.cast_rays` onto the mission's DEM); a ray above
+   `Camera.ground_points` on flat ground, `Coverage.cast` onto the mission's DEM); a ray above
    the horizon, beyond the cutoff, or landing outside the search area is not placed;
 3. the cells holding a placed detection get a positive measurement, every other footprint
    cell a negative one, each with the sensor's TPR at the range from the camera to the cell's
@@ -25,7 +25,6 @@ import numpy as np
 from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.relief import cast_rays, ground_under_m
 from tigris_companion.belief.sensor import SensorModel, entropy_bits, posterior
 
 
@@ -126,16 +125,6 @@ class FrameUpdate:
         }
 
 
-def _cast_onto_relief(coverage: Coverage, pose: Pose, rays: np.ndarray, cutoff_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Where the rays (k, 3, ENU) meet the DEM within the cutoff: ((k, 2) east/north, NaN where they do not;
-    slant ranges, inf there)."""
-    cov = coverage.kernel_args
-    height = pose.up_m + ground_under_m(pose.east_m, pose.north_m, cov)
-    unit = np.ascontiguousarray(rays / np.linalg.norm(rays, axis=1)[:, None])
-    points, slant = cast_rays(pose.east_m, pose.north_m, height, unit, cutoff_m, cov)
-    return points[:, :2], slant
-
-
 def place_detections(coverage: Coverage, belief: BeliefGrid, cutoff_m: float, pose: Pose,
                      detections: tuple[Detection, ...] | list[Detection], min_score: float = 0.0,
                      ) -> tuple[list[PlacedDetection], list[UnplacedDetection]]:
@@ -155,7 +144,7 @@ def place_detections(coverage: Coverage, belief: BeliefGrid, cutoff_m: float, po
     rays = camera.rays_body(u, v) @ rotation.T
     # Cut at the cutoff: a ray meeting the ground farther away is not placed anyway.
     if coverage.kernel_args.relief:
-        ground, slant = _cast_onto_relief(coverage, pose, rays, cutoff_m)
+        ground, slant = coverage.cast(pose.east_m, pose.north_m, pose.up_m, rays, cutoff_m)
     else:
         ground = camera.ground_points(pose.position_enu_m, rotation, u, v, cutoff_m)
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -27,15 +27,13 @@ def relief_args(ground: Terrain | None, grid: GridGeometry, inside: np.ndarray) 
         return {"relief": False, "cell_ground_m": np.zeros(grid.size), "ground_lo_m": 0.0, "ground_hi_m": 0.0,
                 "dem_m": np.zeros((1, 1)), "dem_south_west_e_m": 0.0, "dem_south_west_n_m": 0.0, "dem_step_m": 1.0,
                 "dem_top_m": 0.0}
-    datum = float(np.nanmin(ground.heights_amsl_m))
-    east, north = grid.centres_en_m()
-    top = float(np.nanmax(ground.heights_amsl_m))
-    heights = np.nan_to_num(ground.height_amsl_m(east, north), nan=top) - datum  # Terrain.height_or_top_amsl_m
+    datum = ground.lowest_amsl_m
+    heights = ground.heights_or_top_amsl_m(*grid.centres_en_m()) - datum
     area = heights[inside] if inside.any() else heights
     return {"relief": True, "cell_ground_m": np.ascontiguousarray(heights), "ground_lo_m": float(area.min()),
             "ground_hi_m": float(area.max()), "dem_m": np.ascontiguousarray(ground.heights_amsl_m - datum),
             "dem_south_west_e_m": float(ground.south_west_en_m[0]), "dem_south_west_n_m": float(ground.south_west_en_m[1]),
-            "dem_step_m": float(ground.step_m), "dem_top_m": top - datum}
+            "dem_step_m": float(ground.step_m), "dem_top_m": ground.top_amsl_m - datum}
 
 
 @njit

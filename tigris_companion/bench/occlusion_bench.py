@@ -7,7 +7,7 @@ sighting is hidden behind the ground (a benchmark, not a test).
 For each planner's plan from the mission's start, frames every `--spacing-m` along it (the frame
 evaluator's model); every cell a frame credits (belief/coverage.py, no occlusion) is checked for a
 line of sight: the ray from the camera to the cell's point on the DEM, cast onto the DEM
-(belief/relief.py `cast_rays`), must not meet the ground more than a cell short of it. Prints, per
+(`Coverage.cast`), must not meet the ground more than a cell short of it. Prints, per
 planner, the prior mass credited, the mass never actually in sight, and the share of sightings hidden.
 `--ridge-m H` flies the mission over a ridge H metres high instead of its own ground (tests/terrain/dems.py's
 "ridge": a Gaussian 500 m wide, across the area at 17 degrees from north).
@@ -19,7 +19,6 @@ import argparse
 
 import numpy as np
 
-from tigris_companion.belief.relief import cast_rays, ground_under_m
 from tigris_companion.config import load_mission
 from tigris_companion.planning.evaluate import frame_poses
 from tigris_companion.planning.limit import PlanningLimit
@@ -39,11 +38,10 @@ def sightings(problem: Problem, poses: np.ndarray, spacing_m: float) -> tuple[se
         seen = cov.frame(pose)
         if not len(seen.cells):
             continue
-        height = pose[2] + ground_under_m(pose[0], pose[1], args)
+        height = cov.camera_height_m(pose[0], pose[1], pose[2])
         to = np.column_stack([east[seen.cells] - pose[0], north[seen.cells] - pose[1],
                               args.cell_ground_m[seen.cells] - height])
-        rays = np.ascontiguousarray(to / seen.range_m[:, None])
-        _, dist = cast_rays(pose[0], pose[1], height, rays, float(seen.range_m.max()), args)
+        _, dist = cov.cast(pose[0], pose[1], pose[2], to, float(seen.range_m.max()))
         blocked = dist < seen.range_m - args.cell_m
         credited.update(seen.cells.tolist())
         in_sight.update(seen.cells[~blocked].tolist())

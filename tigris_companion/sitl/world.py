@@ -123,17 +123,14 @@ class CameraSim:
         self._cell_e = grid.centres_east_m[inside]
         self._cell_n = grid.centres_north_m[inside]
         self.ground = mission.ground
-        self._datum_m = float(np.nanmin(self.ground.heights_amsl_m)) if self.ground is not None else 0.0
-        self._top_m = float(np.nanmax(self.ground.heights_amsl_m)) if self.ground is not None else 0.0
         self._target_ground_m = self.ground_m(targets.east_m, targets.north_m)
         self._cell_ground_m = self.ground_m(self._cell_e, self._cell_n)
 
     def ground_m(self, east_m, north_m) -> np.ndarray:
-        """The ground's height [m] at points above the DEM's lowest sample (`Terrain.height_or_top_amsl_m`); 0 when flat."""
-        east_m, north_m = np.asarray(east_m, float), np.asarray(north_m, float)
+        """The ground's height [m] at points above the DEM's lowest sample (`Terrain.heights_or_top_amsl_m`); 0 when flat."""
         if self.ground is None:
             return np.zeros(np.shape(east_m))
-        return np.nan_to_num(self.ground.height_amsl_m(east_m, north_m), nan=self._top_m) - self._datum_m
+        return self.ground.heights_or_top_amsl_m(east_m, north_m) - self.ground.lowest_amsl_m
 
     def project(self, pose: CameraPose, east_m, north_m, ground_m=None):
         """Image coordinates (u, v), slant range [m] and an in-view mask of ground points (their heights
@@ -141,7 +138,7 @@ class CameraSim:
         r = pose.rotation()
         if ground_m is None:
             ground_m = self.ground_m(east_m, north_m)
-        camera_m = pose.up_m + float(self.ground_m(pose.east_m, pose.north_m)) if self.ground is not None else pose.up_m
+        camera_m = pose.up_m + float(self.ground_m(pose.east_m, pose.north_m))
         d = np.stack([np.asarray(east_m, float) - pose.east_m, np.asarray(north_m, float) - pose.north_m,
                       np.asarray(ground_m, float) - camera_m], axis=-1)
         body = d @ r  # ENU -> body: R^T d, row-wise

@@ -11,6 +11,7 @@ a wider one refuses the DEM. The count filled is reported.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pyproj
@@ -40,11 +41,26 @@ class Terrain:
         return bilinear(self.heights_amsl_m, (n - self.south_west_en_m[1]) / self.step_m,
                         (e - self.south_west_en_m[0]) / self.step_m)
 
-    def height_or_top_amsl_m(self, east_m: float, north_m: float) -> float:
-        """The ground's height [m AMSL] at one point; outside the sampled region the highest sample (the
+    @cached_property
+    def top_amsl_m(self) -> float:
+        """The highest sample [m AMSL]."""
+        return float(np.nanmax(self.heights_amsl_m))
+
+    @cached_property
+    def lowest_amsl_m(self) -> float:
+        """The lowest sample [m AMSL]."""
+        return float(np.nanmin(self.heights_amsl_m))
+
+    def heights_or_top_amsl_m(self, east_m, north_m) -> np.ndarray:
+        """Bilinear ground heights [m AMSL] at local points; outside the sampled region the highest sample (the
         aircraft is then at its lowest over what it may be above)."""
+        h = self.height_amsl_m(east_m, north_m)
+        return np.where(np.isfinite(h), h, self.top_amsl_m)
+
+    def height_or_top_amsl_m(self, east_m: float, north_m: float) -> float:
+        """`heights_or_top_amsl_m` at one point."""
         h = float(self.height_amsl_m(east_m, north_m))
-        return h if np.isfinite(h) else float(np.nanmax(self.heights_amsl_m))
+        return h if np.isfinite(h) else self.top_amsl_m
 
 
 def _fill_voids(heights: np.ndarray, needed: np.ndarray) -> tuple[np.ndarray, int]:
