@@ -13,6 +13,8 @@ metres of arc length, each one update of the cells it sees at their own ranges.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from tigris_companion.belief.camera import body_to_enu, in_convex
@@ -31,15 +33,15 @@ def resample(poses: np.ndarray, step_m: float = 1.0) -> np.ndarray:
     return np.column_stack([np.interp(at, s, poses[:, k]) for k in range(3)] + [np.interp(at, s, yaw)])
 
 
-_CELL_HEIGHTS: dict[int, np.ndarray] = {}
+_CELL_HEIGHTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # a Coverage's, while it lives
 
 
 def _cell_heights_amsl_m(coverage: Coverage) -> np.ndarray:
     """The ground at every cell centre, one point at a time."""
-    if id(coverage) not in _CELL_HEIGHTS:
+    if coverage not in _CELL_HEIGHTS:
         east, north = coverage.grid.centres_en_m()
-        _CELL_HEIGHTS[id(coverage)] = np.array([coverage.ground.height_or_top_amsl_m(e, n) for e, n in zip(east, north)])
-    return _CELL_HEIGHTS[id(coverage)]
+        _CELL_HEIGHTS[coverage] = np.array([coverage.ground.height_or_top_amsl_m(e, n) for e, n in zip(east, north)])
+    return _CELL_HEIGHTS[coverage]
 
 
 def relief_frame(coverage: Coverage, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> dict[int, float]:

@@ -20,7 +20,7 @@ it gives one; otherwise calm. It never returns NaN.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 STALE_S = 10.0  # an estimate older than this is not the wind now
 HOLD_S = 120.0  # the last good estimate stands in for this long after the estimates stop or go bad
@@ -72,9 +72,9 @@ class WindRule:
     forecast: Wind | None = None
     stale_s: float = STALE_S
     hold_s: float = HOLD_S
-    _taken: Wind | None = None
-    _taken_s: float = -math.inf
-    _said: str = ""
+    _taken: Wind | None = field(default=None, init=False)  # the last estimate taken, and when it was received
+    _taken_s: float = field(default=-math.inf, init=False)
+    _said: str = field(default="", init=False)  # the kind of the last choice announced
 
     def choose(self, estimate: Wind | None, estimate_s: float, now_s: float) -> tuple[Wind, str | None]:
         """The wind to use at `now_s` given the newest `estimate` (received at `estimate_s`), and a line to
