@@ -161,8 +161,28 @@ class VehicleConfig(StrictModel):
     min_turn_radius_m: float = Field(ge=1, le=5000)
     altitude_agl_m: AltitudeBand
     max_climb_angle_deg: float = Field(gt=0, le=45)
+    # The budget: budget_m metres flown over the ground, or budget_s seconds of flight (what runs out in wind).
+    # With budget_s, budget_m is read as the air distance budget_s x airspeed_m_s, and the service counts
+    # flight time (service/telemetry.py's Odometer).
     budget_m: float = Field(gt=0, le=1_000_000)
+    budget_s: float | None = Field(default=None, gt=0, le=36_000)
     start: StartPose
+
+    @model_validator(mode="before")
+    @classmethod
+    def _budget_from_flight_time(cls, data):
+        if isinstance(data, dict) and data.get("budget_s") is not None:
+            if data.get("budget_m") is not None:
+                raise ValueError("give the budget as budget_m (metres over the ground) or budget_s (seconds of "
+                                 "flight), not both")
+            if isinstance(data.get("budget_s"), (int, float)) and isinstance(data.get("airspeed_m_s"), (int, float)):
+                data = {**data, "budget_m": float(data["budget_s"]) * float(data["airspeed_m_s"])}
+        return data
+
+    @property
+    def counts_flight_time(self) -> bool:
+        """True when the budget is flight time (budget_s): plans and the odometer count air metres."""
+        return self.budget_s is not None
 
 
 class CameraConfig(StrictModel):

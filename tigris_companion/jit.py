@@ -23,7 +23,7 @@ import numba
 from numba.core import config
 
 PACKAGE_DIR = Path(__file__).resolve().parent
-COMPILED_MODULES = ("belief/coverage.py", "belief/relief.py", "belief/reward.py", "belief/sensor.py", "planning/dubins_closed_form.py",
+COMPILED_MODULES = ("belief/coverage.py", "belief/relief.py", "belief/reward.py", "belief/sensor.py", "planning/dubins_closed_form.py", "planning/trochoid.py",
                     "planning/tree.py", "planning/tigris.py", "jit.py")
 
 

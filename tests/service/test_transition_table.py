@@ -17,6 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tigris_companion.autopilot.wind import Wind
 from tigris_companion.service import mission_keeper, replanner
 from tigris_companion.service.look_again import Sighting
 from tigris_companion.service.mission_keeper import UPLOAD_EVENTS, MissionKeeper
@@ -112,8 +113,8 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
         def link_back(self, *args):
             return pick(both)
 
-        def wind(self, *args):  # announced only: no choice of the walk
-            return None
+        def wind(self, *args):  # the rule's choice; no choice of the walk
+            return Wind(0.0, 0.0, "calm")
 
         def operator_released(self, *args, **kwargs):
             return pick(both)

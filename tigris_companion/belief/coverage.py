@@ -41,6 +41,7 @@ length; a pitched or rolled one tests cells against the image pyramid's four sid
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -111,6 +112,8 @@ class CoverageArgs(NamedTuple):
     dem_south_west_n_m: float
     dem_step_m: float
     dem_top_m: float  # the highest sample: the ground assumed where the DEM is unknown
+    wind_ratio_e: float = 0.0  # the wind over the airspeed, east and north: pieces crab into it (0: calm)
+    wind_ratio_n: float = 0.0
 
 
 @njit
@@ -274,6 +277,8 @@ class Piece(NamedTuple):
     ahead_lo_m: float  # the along-distances [max(near_lo, -reach), min(far, reach)] a cell within the cutoff can have
     ahead_hi_m: float
     half_width_m: float  # min(W, reach): the largest |c| within the cutoff
+    crab_cos: float  # the heading's angle from the course flown (the crab angle chi): cos and sin; 1, 0 in calm air
+    crab_sin: float
 
 
 @njit(inline="always")
@@ -303,8 +308,13 @@ def _piece(start, end, cov):
         lo = up
         near_lo, side, far_hi, half_w = near_m, slope * near_w - near_m, far_m, far_w
     reach = np.sqrt(max(cov.cutoff_m**2 - lo**2, 0.0))
+    # The crab: air velocity = ground velocity - wind, so sin(chi) = -(course x wind) / airspeed.
+    crab_sin = 0.0
+    if length >= 1e-9 and (cov.wind_ratio_e != 0.0 or cov.wind_ratio_n != 0.0):
+        crab_sin = min(max(-(de * cov.wind_ratio_n - dn * cov.wind_ratio_e) / length, -1.0), 1.0)
     return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w,
-                 slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach))
+                 slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach),
+                 np.sqrt(1.0 - crab_sin**2), crab_sin)
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
@@ -321,11 +331,13 @@ def _swept_box(pc, cov):
     r_lo_e = r_lo_n = UNSEEN
     r_hi_e = r_hi_n = -UNSEEN
     w = pc.half_width_m
+    hy = pc.cy * pc.crab_cos - pc.sy * pc.crab_sin  # the heading's cos and sin
+    hs = pc.sy * pc.crab_cos + pc.cy * pc.crab_sin
     for a in (pc.ahead_lo_m, pc.ahead_hi_m):
         for c in (-w, w):
             for t in (0.0, pc.length_m):
-                pe = e0 + (t + a) * pc.cy - c * pc.sy
-                pn = n0 + (t + a) * pc.sy + c * pc.cy
+                pe = e0 + t * pc.cy + a * hy - c * hs
+                pn = n0 + t * pc.sy + a * hs + c * hy
                 r_lo_e, r_hi_e = min(r_lo_e, pe), max(r_hi_e, pe)
                 r_lo_n, r_hi_n = min(r_lo_n, pn), max(r_hi_n, pn)
     lo_e, hi_e = max(lo_e, r_lo_e - 1.0), min(hi_e, r_hi_e + 1.0)
@@ -345,6 +357,9 @@ def _fill_half_planes(planes, pc):
     """
     cy, sy = pc.cy, pc.sy
     for k in range(6):
+        if pc.crab_sin != 0.0:  # the planes are the course's: a crabbed piece visits its whole box
+            planes[k, 0], planes[k, 1], planes[k, 2] = 0.0, 0.0, 1.0
+            continue
         alpha, beta, gamma = _PLANE_AB[k, 0], _PLANE_AB[k, 1], 0.0
         if k == 0 or k == 1:
             gamma = pc.half_width_m
@@ -377,6 +392,41 @@ def _r2_seen(x, c_abs, length, near_m, far_m, near_half_width_m, far_half_width_
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
+def _r2_seen_crabbed(x, c, length, near_m, far_m, near_half_width_m, far_half_width_m, slope, h, crab_cos, crab_sin):
+    """`_r2_seen` for a piece whose heading is the crab angle chi off its course; `c` is signed (left positive).
+
+    At along-track position s the cell lies q = x - s ahead of the nadir point along the course, which in
+    the camera's frame is u = q cos(chi) + c sin(chi) ahead and v = c cos(chi) - q sin(chi) to the left.
+    Each edge of the trapezoid bounds q on one side, so the positions that see the cell are one interval,
+    and the range is least at the q in it nearest zero. With chi = 0 this is `_r2_seen`.
+    """
+    lo, hi = x - length, x  # s in [0, length]
+    hi = min(hi, (far_m - c * crab_sin) / crab_cos)  # u <= far
+    lo = max(lo, (near_m - c * crab_sin) / crab_cos)  # u >= near
+    if slope > 0.0:  # the slanted sides: u >= near + slope (+-v - L)
+        for side in (1.0, -1.0):
+            a = crab_cos + side * slope * crab_sin
+            b = near_m - slope * near_half_width_m - c * crab_sin + side * slope * c * crab_cos
+            if a > 0.0:
+                lo = max(lo, b / a)
+            elif a < 0.0:
+                hi = min(hi, b / a)
+            elif b > 0.0:
+                return UNSEEN
+    else:  # a rectangle, as `_r2_seen` reads it: |v| <= W
+        if crab_sin > 0.0:
+            lo = max(lo, (c * crab_cos - far_half_width_m) / crab_sin)
+            hi = min(hi, (c * crab_cos + far_half_width_m) / crab_sin)
+        else:
+            lo = max(lo, (c * crab_cos + far_half_width_m) / crab_sin)
+            hi = min(hi, (c * crab_cos - far_half_width_m) / crab_sin)
+    if lo > hi:
+        return UNSEEN
+    q = min(max(0.0, lo), hi)
+    return q**2 + c**2 + h**2
+
+
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
     """Lower `cov.best` (squared r_min) of every cell the piece sees in the box; returns the new `n_touched`.
 
@@ -386,7 +436,7 @@ def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
     sw_e, sw_n, s, cols, inside, best, touched = (cov.south_west_e_m, cov.south_west_n_m, cov.cell_m, cov.cols,
                                                   cov.inside, cov.best, cov.touched)
     cutoff2 = cov.cutoff_m**2
-    relief, unit = cov.relief, cov.unit_trapezoid
+    relief, unit, crabbed = cov.relief, cov.unit_trapezoid, pc.crab_sin != 0.0
     for i in range(i0, i1 + 1):
         span_lo, span_hi = _row_span(planes, sw_n + (i + 0.5) * s - n0, lo_e - e0, hi_e - e0)
         span_lo, span_hi = span_lo + e0, span_hi + e0
@@ -401,12 +451,20 @@ def _sweep_piece(pc, i0, i1, j0, j1, lo_e, hi_e, planes, cov, n_touched):
             east = sw_e + (j + 0.5) * s
             north = sw_n + (i + 0.5) * s
             x = (east - e0) * cy + (north - n0) * sy  # ahead of the start's nadir point
-            c_abs = abs(-(east - e0) * sy + (north - n0) * cy)
+            c = -(east - e0) * sy + (north - n0) * cy
+            c_abs = abs(c)
             if relief:  # the trapezoid at the cell's own depth below the camera
                 h = up - cov.cell_ground_m[idx]
                 if h <= 0:
                     continue
-                r2 = _r2_seen(x, c_abs, length, h * unit[0], h * unit[1], h * unit[2], h * unit[3], pc.slope, h)
+                if crabbed:
+                    r2 = _r2_seen_crabbed(x, c, length, h * unit[0], h * unit[1], h * unit[2], h * unit[3], pc.slope,
+                                          h, pc.crab_cos, pc.crab_sin)
+                else:
+                    r2 = _r2_seen(x, c_abs, length, h * unit[0], h * unit[1], h * unit[2], h * unit[3], pc.slope, h)
+            elif crabbed:
+                r2 = _r2_seen_crabbed(x, c, length, pc.near_m, pc.far_m, pc.near_half_width_m, pc.far_half_width_m,
+                                      pc.slope, up, pc.crab_cos, pc.crab_sin)
             else:
                 r2 = _r2_seen(x, c_abs, length, pc.near_m, pc.far_m, pc.near_half_width_m, pc.far_half_width_m,
                               pc.slope, up)
@@ -652,6 +710,14 @@ class Coverage:
             best=np.full(grid.size, UNSEEN), touched=np.empty(grid.size, dtype=np.int64),
             **relief_args(ground, grid, self.inside),
         )
+
+    def in_wind(self, wind_ratio_en) -> "Coverage":
+        """This coverage for an aircraft that crabs into the wind `wind_ratio_en` (the wind over the airspeed, east
+        and north): its edges sweep the footprint turned by the crab angle off the course (poses' yaws are headings)."""
+        out = copy.copy(self)
+        out.kernel_args = self.kernel_args._replace(wind_ratio_e=float(wind_ratio_en[0]),
+                                                    wind_ratio_n=float(wind_ratio_en[1]))
+        return out
 
     def frame(self, pose, pitch_rad: float = 0.0, roll_rad: float = 0.0) -> Seen:
         """Cells one frame sees from pose (east_m, north_m, up_m, yaw_rad), at their slant ranges."""

@@ -65,16 +65,20 @@ def calibration_key(arm: str) -> str:
 
 
 def calibrate(mission: Mission, arms: tuple[str, ...], reference_iterations: int,
-              cost: Callable[[Problem, str, int], float] = plan_cpu_s) -> Calibration:
+              cost: Callable[[Problem, str, int], float] = plan_cpu_s,
+              wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> Calibration:
     """The iterations of each tree search among `arms` for the CPU of `reference_iterations` of TIGRIS;
-    `cost(problem, planner, iterations)` measures a plan (the CPU clock, `plan_cpu_s`)."""
-    problem = Problem.from_mission(mission)
+    `cost(problem, planner, iterations)` measures a plan (the CPU clock, `plan_cpu_s`). In a wind, the arms
+    that plan in it (all but NAME+calm) are measured planning in it."""
+    problem = Problem.from_mission(mission, wind_en_m_s=wind_en_m_s)
     warm_kernels(problem, 0)
     keys = sorted({calibration_key(a) for a in arms if parse_arm(a).planner in TREE_SEARCHES} | {REFERENCE})
     target = cost(problem, REFERENCE, reference_iterations)
     iterations, cpu = {REFERENCE: reference_iterations}, {REFERENCE: target}
     for key in (k for k in keys if k != REFERENCE):
-        planner, arm_problem = parse_arm(key).planner, Problem.from_mission(arm_mission(mission, key))
+        a = parse_arm(key)
+        planner = a.planner
+        arm_problem = Problem.from_mission(arm_mission(mission, key), wind_en_m_s=wind_en_m_s if a.wind else (0.0, 0.0))
         n, c = reference_iterations, cost(arm_problem, planner, reference_iterations)
         points = [(n, c)]
         for _ in range(ROUNDS):

@@ -45,6 +45,7 @@ class CampaignConfig:
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S
     sim_limit_s: float | None = None
     calibration: Calibration | None = None  # equal CPU (closed_loop/calibration.py); None: equal iterations
+    wind_m_s: float = 0.0  # each trial's steady wind speed, from a direction its seed draws (campaign_trial.py)
 
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.trials)
@@ -55,7 +56,7 @@ class CampaignConfig:
         else:
             text, source = self.mission_text, self.mission_source
         return FlightTask(seed, planner, text, source, self.targets, self.planning_limit, self.replan_period_s,
-                          self.rate(planner), self.sim_limit_s)
+                          self.rate(planner), self.sim_limit_s, self.wind_m_s)
 
     def rate(self, arm: str) -> float:
         """The arm's planner iterations per simulated second: the calibrated count over the planning time
@@ -77,7 +78,8 @@ class CampaignConfig:
                 "replan_period_s": self.replan_period_s, "iterations_per_s": self.iterations_per_s,
                 "compute": "equal-iterations" if self.calibration is None else "equal-cpu",
                 "calibration": None if self.calibration is None else self.calibration.to_json(),
-                "sim_limit_s": self.sim_limit_s, "mass_step_m": MASS_STEP_M, "first_seed": self.first_seed,
+                "sim_limit_s": self.sim_limit_s, "wind_m_s": self.wind_m_s, "mass_step_m": MASS_STEP_M,
+                "first_seed": self.first_seed,
                 "trials": self.trials, "planners": list(self.planners)}
 
 

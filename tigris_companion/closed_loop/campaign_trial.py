@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from tigris_companion.autopilot.wind import Wind
 from tigris_companion.belief.coverage import sweep_pieces
 from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
@@ -49,9 +50,28 @@ class FlightTask:
     replan_period_s: float = 60.0
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     sim_limit_s: float | None = None
+    wind_m_s: float = 0.0  # a steady wind of this speed, from a direction drawn from the seed (`trial_wind_en_m_s`)
 
     def mission(self) -> Mission:
-        return parse_mission(self.mission_text, source=self.mission_source)
+        """The mission flown; in wind its budget is flight time, the budget's metres at the airspeed (budget_s)."""
+        mission = parse_mission(self.mission_text, source=self.mission_source)
+        if self.wind_m_s == 0.0 or mission.vehicle.counts_flight_time:
+            return mission
+        v = mission.vehicle
+        return mission.model_copy(update={"vehicle": v.model_copy(update={"budget_s": v.budget_m / v.airspeed_m_s})})
+
+    @property
+    def wind_en_m_s(self) -> tuple[float, float]:
+        return trial_wind_en_m_s(self.seed, self.wind_m_s)
+
+
+def trial_wind_en_m_s(seed: int, speed_m_s: float) -> tuple[float, float]:
+    """The trial's steady wind east, north [m/s]: `speed_m_s` from a direction uniform over the compass, drawn
+    from the seed (the same for every planner of a trial, and apart from the SITL's own draws)."""
+    if speed_m_s == 0.0:
+        return 0.0, 0.0
+    wind = Wind.from_direction(float(np.random.default_rng([seed, 28]).uniform(0.0, 360.0)), speed_m_s, "trial")
+    return wind.east_m_s, wind.north_m_s
 
 
 @dataclass(frozen=True)
@@ -65,7 +85,7 @@ def lockstep_fly(mission: Mission, task: FlightTask) -> FlightResult:
     return fly(mission, FlightOptions(planner=task.planner, seed=task.seed, targets=task.targets,
                                       planning_limit=task.planning_limit, iterations_per_s=task.iterations_per_s,
                                       replan_period_s=task.replan_period_s, sim_limit_s=task.sim_limit_s,
-                                      mission_file=task.mission_source))
+                                      mission_file=task.mission_source, wind_en_m_s=task.wind_en_m_s))
 
 
 def track_poses(track_en_m: np.ndarray, up_m: float) -> np.ndarray:
@@ -125,7 +145,7 @@ def run_flight(task: FlightTask, fly: Callable = lockstep_fly) -> FlightOutcome:
     wall_s, cpu_s = time.monotonic() - wall0, _cpu_s() - cpu0
     confirmations = sorted(result.confirmations, key=lambda c: c.t_s)
     true = [c for c in confirmations if c.true_target >= 0]
-    at_m, mass = prior_mass_seen(Problem.from_mission(mission), result.track_en_m)
+    at_m, mass = prior_mass_seen(Problem.from_mission(mission, wind_en_m_s=task.wind_en_m_s), result.track_en_m)
     row = {
         "seed": task.seed,
         "planner": task.planner,

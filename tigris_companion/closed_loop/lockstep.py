@@ -71,6 +71,7 @@ class FlightOptions:
     sim_limit_s: float | None = None  # end the search (end action) after this much simulated time
     out_dir: Path | None = None  # None: a temporary run folder, removed after
     mission_file: str | None = None  # recorded in each plan.json; None: the mission's name
+    wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # the SITL's steady wind (the air mass's velocity east, north)
 
     def __post_init__(self):
         parse_arm(self.planner)  # refuses an unknown one
@@ -279,7 +280,8 @@ def _fly(mission: Mission, options: FlightOptions, out: Path, on_progress, keep:
     clock = SimClock()
     truth_log = out / "truth.jsonl"
     sitl = SitlSession(world, SitlSettings(mavlink_url="udpin:127.0.0.1:0", speedup=None, seed=options.seed,
-                                             truth_log=truth_log, targets=options.targets),
+                                             truth_log=truth_log, targets=options.targets,
+                                             wind_en_m_s=options.wind_en_m_s),
                        wall_clock=clock, unix_clock=clock.unix_s)
     try:
         clock.follow(sitl.aircraft)

@@ -53,6 +53,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="the planner's iterations per simulated second, which turns the planning limit into each "
                         f"plan's iterations and simulated cost (default {DEFAULT_ITERATIONS_PER_S:g})")
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end each flight after S simulated seconds")
+    parser.add_argument("--wind-m-s", type=non_negative(float), default=0.0, metavar="W",
+                        help="fly every trial in a steady wind of W m/s from a direction drawn from its seed; the "
+                        "budget is then flight time, the mission's metres at its airspeed (default 0: calm)")
     parser.add_argument("--compute", choices=COMPUTE, default="equal-cpu",
                         help="equal-cpu (default): every tree search's iterations per plan calibrated on this machine "
                         "so that each costs the CPU of TIGRIS's plan (recorded in campaign.json, reused on resume); "
@@ -78,7 +81,7 @@ def _calibration(cfg: CampaignConfig, limit: PlanningLimit, iterations_per_s: fl
           file=sys.stderr, flush=True)
     reference = lockstep_limit(limit, iterations_per_s).iterations
     mission = cfg.task(cfg.first_seed, cfg.planners[0]).mission()
-    found = calibrate(mission, cfg.planners, reference)
+    found = calibrate(mission, cfg.planners, reference, wind_en_m_s=cfg.task(cfg.first_seed, cfg.planners[0]).wind_en_m_s)
     print("calibrated: " + ", ".join(f"{p} {n} iterations ({found.cpu_s[p]:.2f} s of CPU)"
                                      for p, n in found.iterations.items()), file=sys.stderr, flush=True)
     return found
@@ -93,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     limit = planning_limit(args, DEFAULT_PLANNING_LIMIT)
     cfg = CampaignConfig(args.planners, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
                          args.jobs, args.cluster, args.cluster_timeout, args.targets, limit,
-                         args.replan_period, args.iterations_per_s, args.sim_limit)
+                         args.replan_period, args.iterations_per_s, args.sim_limit, wind_m_s=args.wind_m_s)
     if args.compute == "equal-cpu":
         cfg = dataclasses.replace(cfg, calibration=_calibration(cfg, limit, args.iterations_per_s))
     summary = run_campaign(cfg)

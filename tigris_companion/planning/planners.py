@@ -11,7 +11,9 @@ planned once at take-off and never replanned (what replanning on observations is
 (`reward.objective: find_probability`, belief/reward.py) whatever the mission file says, or
 `NAME+flat` for any planner flown by a service that is not told the mission's terrain (it plans
 and checks as if the ground were flat at the origin) while the SITL still flies over it: the
-contrast that shows what knowing the terrain is worth, crashes included.
+contrast that shows what knowing the terrain is worth, crashes included; or `NAME+calm` for a
+tree search that plans as if the air were still (`replanning.wind: calm`) whatever wind the
+autopilot reports: the planner as it was before it planned in wind.
 """
 
 from __future__ import annotations
@@ -32,8 +34,9 @@ PLANNERS = (*TREE_SEARCHES, *COVERAGE_PATTERNS)  # what the settings, the CLI an
 ONCE = "-once"
 FIND = "+find"
 FLAT = "+flat"
+CALM = "+calm"
 ARMS = (*PLANNERS, *(name + ONCE for name in TREE_SEARCHES), *(name + FIND for name in TREE_SEARCHES),
-        *(name + FLAT for name in PLANNERS))  # demo, campaign
+        *(name + FLAT for name in PLANNERS), *(name + CALM for name in TREE_SEARCHES))  # demo, campaign
 
 
 class Arm(NamedTuple):
@@ -41,6 +44,7 @@ class Arm(NamedTuple):
     replans: bool
     objective: str | None  # the reward objective it flies; None: the mission file's
     terrain: bool = True  # the service knows the mission's terrain (False: NAME+flat)
+    wind: bool = True  # the service plans in the wind estimate (False: NAME+calm)
 
 
 def replans(planner: str) -> bool:
@@ -60,6 +64,8 @@ def parse_arm(arm: str) -> Arm:
     if arm.endswith(FLAT):
         name = arm.removesuffix(FLAT)
         return Arm(name, replans(name), None, terrain=False)
+    if arm.endswith(CALM):
+        return Arm(arm.removesuffix(CALM), True, None, wind=False)
     return Arm(arm.removesuffix(ONCE), False, None)
 
 

@@ -29,6 +29,7 @@ class Problem:
     start: np.ndarray  # (east_m, north_m, up_m, yaw_rad)
     budget_m: float
     confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD  # the service's: what the find objective aims at
+    wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # the air mass's velocity east, north: plans are trochoids in it
     camera: Camera = field(init=False)
     sensor: SensorModel = field(init=False)
     weights: RewardWeights = field(init=False)
@@ -45,11 +46,15 @@ class Problem:
         self.look_args = look_args(self.sensor, self.weights, self.objective, self.confirm_threshold)
         self.dubins = DubinsCurves(m.vehicle.min_turn_radius_m, np.radians(m.vehicle.max_climb_angle_deg))
         self.area_en_m = m.area_en_m
+        self.wind_en_m_s = (float(self.wind_en_m_s[0]), float(self.wind_en_m_s[1]))
+        if self.wind_en_m_s != (0.0, 0.0):
+            self.coverage = self.coverage.in_wind(self.wind_ratio_en)
 
     @classmethod
     def from_mission(cls, mission: Mission, start=None, belief: BeliefGrid | None = None, budget_m: float | None = None,
-                     confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD) -> "Problem":
-        """The problem at take-off: prior belief, the mission's start pose, the full budget."""
+                     confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD,
+                     wind_en_m_s: tuple[float, float] = (0.0, 0.0)) -> "Problem":
+        """The problem at take-off: prior belief, the mission's start pose, the full budget; calm unless `wind_en_m_s`."""
         if start is None:
             s = mission.vehicle.start
             start = (s.east_m, s.north_m, s.alt_agl_m, s.yaw_rad)
@@ -59,7 +64,14 @@ class Problem:
             start=start,
             budget_m=mission.vehicle.budget_m if budget_m is None else budget_m,
             confirm_threshold=confirm_threshold,
+            wind_en_m_s=wind_en_m_s,
         )
+
+    @property
+    def wind_ratio_en(self) -> tuple[float, float]:
+        """The wind over the airspeed, east and north (|r| < 1: the mission file and the wind rule see to it)."""
+        v = self.mission.vehicle.airspeed_m_s
+        return self.wind_en_m_s[0] / v, self.wind_en_m_s[1] / v
 
     @property
     def altitude_band_m(self) -> tuple[float, float]:

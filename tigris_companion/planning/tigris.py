@@ -26,7 +26,7 @@ from typing import Callable, NamedTuple, Sequence
 import numpy as np
 
 from tigris_companion.jit import njit
-from tigris_companion.planning import dubins_closed_form
+from tigris_companion.planning import trochoid
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.sampling import InformedSampler, UniformSampler
@@ -45,6 +45,8 @@ class SteerArgs(NamedTuple):
     spacing_m: float  # of the dense poses
     turn_radius_m: float
     climb_slope: float  # rise over horizontal run
+    wind_ratio_e: float  # the wind over the airspeed, east and north: edges are trochoids (planning/trochoid.py)
+    wind_ratio_n: float
 
 
 class Extension(NamedTuple):
@@ -148,8 +150,9 @@ def _extend_kernel(from_id, goal, pos, cost_m, reward, n, steer, area, margin_m,
     `steer` is a `SteerArgs`; returns an `Extension`.
     """
     remaining_m = steer.budget_m - cost_m[from_id]
-    edge, length = dubins_closed_form.steer(pos[from_id], goal, min(steer.extend_m, remaining_m), steer.spacing_m,
-                                            steer.turn_radius_m, steer.climb_slope, MIN_STEP_M)
+    edge, length = trochoid.steer(pos[from_id], goal, min(steer.extend_m, remaining_m), steer.spacing_m,
+                                  steer.turn_radius_m, steer.climb_slope, MIN_STEP_M, steer.wind_ratio_e,
+                                  steer.wind_ratio_n)
     closes = length >= remaining_m - 1e-6
     no_cells, no_probs = np.empty(0, dtype=np.int64), np.empty(0)
     if edge.shape[0] == 0:
@@ -249,7 +252,7 @@ class TreeSearch:
         self._margin_m = float(problem.mission.area.margin_m)
         d = problem.dubins
         self._steer = SteerArgs(float(self.extend_m), float(problem.budget_m), float(problem.spacing_m),
-                                d.turn_radius_m, d.max_climb_slope)
+                                d.turn_radius_m, d.max_climb_slope, *problem.wind_ratio_en)
 
     def run(self, limit: PlanningLimit, clock: Callable[[], float] = time.monotonic,
             progress: Callable[[float], None] | None = None, checkpoints: Sequence[float] = ()) -> SearchResult:
@@ -310,8 +313,8 @@ class TreeSearch:
         tree = self.tree
         st = self._steer
         max_m = min(st.extend_m, st.budget_m - tree.cost_m[near_id])
-        edge, _ = dubins_closed_form.steer(tree.pose[near_id], sample, max_m, st.spacing_m, st.turn_radius_m,
-                                           st.climb_slope, MIN_STEP_M)
+        edge, _ = trochoid.steer(tree.pose[near_id], sample, max_m, st.spacing_m, st.turn_radius_m, st.climb_slope,
+                                 MIN_STEP_M, st.wind_ratio_e, st.wind_ratio_n)
         if edge.shape[0] == 0:  # x_feas = x_near: nothing to extend towards
             return best
         feasible = edge[-1].copy()

@@ -47,6 +47,7 @@ class PlanRequest:
     reuse_tree: bool = False  # grow on the worker's previous tree, re-rooted at this start
     clock: str = "wall"  # the limit's clock (CLOCKS): "wall", a flight's; "cpu", the worker's own CPU time
     confirm_threshold: float = DEFAULT_CONFIRM_THRESHOLD  # the service's, for the find objective
+    wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # the air mass's velocity east, north: the plan's trochoids'
 
 
 # "cpu" gives a plan the same work on a busy machine as on an idle one (a test comparing two plans'
@@ -58,7 +59,7 @@ def problem_for(request: PlanRequest) -> Problem:
     belief = BeliefGrid.from_mission(request.mission)
     belief.prob[:] = request.belief_prob
     return Problem.from_mission(request.mission, start=request.start, belief=belief, budget_m=request.budget_m,
-                                confirm_threshold=request.confirm_threshold)
+                                confirm_threshold=request.confirm_threshold, wind_en_m_s=request.wind_en_m_s)
 
 
 _previous: dict[str, Plan] = {}  # per worker process: the last plan of each mission, with its tree

@@ -67,13 +67,17 @@ class ReplanPolicy:
     period_s: float  # replan at least this often [s of vehicle time]; 0 disables
     on_detection: bool  # replan when a cell's belief rises to the confidence threshold (a likely target)
     entropy_drop_bits: float  # replan when the belief's entropy fell this much since the last plan; 0 disables
+    wind_change_m_s: float = 0.0  # replan when the wind planned with moved this much since the last plan; 0 disables
 
-    def due(self, *, since_last_s: float, detections_since: int, entropy_drop_bits: float) -> str | None:
+    def due(self, *, since_last_s: float, detections_since: int, entropy_drop_bits: float,
+            wind_change_m_s: float = 0.0) -> str | None:
         """The reason a replan is due now, or None."""
         if self.on_detection and detections_since > 0:
             return f"{detections_since} new likely target cell(s)"
         if self.entropy_drop_bits > 0 and entropy_drop_bits >= self.entropy_drop_bits:
             return f"entropy fell {entropy_drop_bits:.1f} bit"
+        if self.wind_change_m_s > 0 and wind_change_m_s >= self.wind_change_m_s:
+            return f"the wind changed by {wind_change_m_s:.1f} m/s"
         if self.period_s > 0 and since_last_s >= self.period_s:
             return f"{since_last_s:.0f} s since the last plan"
         return None

@@ -8,6 +8,7 @@ What comes of a start or a plan is reported as an `Outcome`; the supervisor make
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from concurrent.futures import Future
 from concurrent.futures.process import BrokenProcessPool
@@ -66,6 +67,7 @@ class PlanMark:
     vehicle_unix_s: float | None
     entropy_bits: float
     likely_targets: int
+    wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # the wind the plan was made in
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,7 @@ class Replanner:
         self.mark = PlanMark(None, beliefs.prior_entropy_bits, 0)
         self.final_leg = False  # the budget left is the current mission's: no more replans
         self.plans: list[np.ndarray] = []  # every plan's dense path, for the report
+        self.wind_en_m_s = (0.0, 0.0)  # the wind to plan in (the supervisor's, from the wind rule), east and north
 
     @property
     def replanning(self) -> bool:
@@ -129,10 +132,18 @@ class Replanner:
         if since < self.settings.replanning.min_interval_s:
             return None
         rs = self.settings.replanning
-        policy = ReplanPolicy(rs.period_s or 0.0, rs.on_detection, rs.entropy_drop_bits or 0.0)
+        policy = ReplanPolicy(rs.period_s or 0.0, rs.on_detection, rs.entropy_drop_bits or 0.0,
+                              rs.wind_change_m_s or 0.0)
+        (e, n), (e0, n0) = self.plan_wind_en_m_s, self.mark.wind_en_m_s
         return policy.due(since_last_s=since,
-                               detections_since=self.beliefs.likely_targets() - self.mark.likely_targets,
-                               entropy_drop_bits=self.mark.entropy_bits - self.beliefs.entropy_bits())
+                          detections_since=self.beliefs.likely_targets() - self.mark.likely_targets,
+                          entropy_drop_bits=self.mark.entropy_bits - self.beliefs.entropy_bits(),
+                          wind_change_m_s=math.hypot(e - e0, n - n0))
+
+    @property
+    def plan_wind_en_m_s(self) -> tuple[float, float]:
+        """The wind the next plan is made in: the estimate's (`replanning.wind: estimate`), else calm."""
+        return self.wind_en_m_s if self.settings.replanning.wind == "estimate" else (0.0, 0.0)
 
     def start(self, why: str) -> Outcome | None:
         """Submit a plan from where the aircraft will be once the new mission takes effect (PLAN_SUBMITTED, with `why`).
@@ -165,10 +176,13 @@ class Replanner:
                 return None
             self.final_leg = True  # too little budget after the committed path: fly the mission out
             return Outcome(Event.FINAL_LEG, "final leg: no more replans")
+        wind = self.plan_wind_en_m_s
+        # the last tree's edges are trochoids in the last plan's wind: a plan in another wind grows a new one
+        reuse = rs.reuse_tree and wind == self.mark.wind_en_m_s
         request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
                               rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
-                              limit, rs.reuse_tree,
-                              confirm_threshold=self.settings.observations.confirm_threshold)
+                              limit, reuse, confirm_threshold=self.settings.observations.confirm_threshold,
+                              wind_en_m_s=wind)
         try:
             future = self.worker.submit(request)
         except BrokenProcessPool:  # the worker died (e.g. killed for memory): start a new one
@@ -178,7 +192,7 @@ class Replanner:
             future = self.worker.submit(request)
         self.job = PendingPlan(future, request, active, ahead)
         self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.entropy_bits(),
-                             self.beliefs.likely_targets())
+                             self.beliefs.likely_targets(), wind)
         return Outcome(Event.PLAN_SUBMITTED, why)
 
     def poll(self) -> ReadyPlan | Outcome | None:

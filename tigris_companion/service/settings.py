@@ -107,7 +107,7 @@ def _rules(texts: list[str] | None) -> tuple[AddressRule, ...] | None:
     return None if texts is None else tuple(parse_address_rule(t) for t in texts)
 
 
-REPLAN_TRIGGERS = ("period_s", "on_detection", "entropy_drop_bits")
+REPLAN_TRIGGERS = ("period_s", "on_detection", "entropy_drop_bits", "wind_change_m_s")
 
 
 class ReplanSettings(StrictModel):
@@ -116,6 +116,11 @@ class ReplanSettings(StrictModel):
     min_interval_s: float = Field(default=10.0, ge=0, le=3600)  # at most one replan this often
     on_detection: bool = True
     entropy_drop_bits: float | None = Field(default=25.0, gt=0, le=1e9)  # null: not a trigger
+    # replan when the wind planned with has changed this much (vector difference) since the last plan; null: not
+    wind_change_m_s: float | None = Field(default=3.0, gt=0, le=100)
+    # "estimate": plan trochoids in the wind the autopilot's estimate gives (autopilot/wind.py's rule);
+    # "calm": plan as if the air were still (the planner before issue 28)
+    wind: Literal["estimate", "calm"] = "estimate"
     planner: Literal[PLANNERS] = "tigris"
     planning_time_s: float | None = Field(default=None, gt=0, le=600)  # both null: the mission's planner limit
     planning_iterations: int | None = Field(default=None, gt=0, le=10_000_000)
@@ -131,7 +136,7 @@ class ReplanSettings(StrictModel):
         given = [k for k in REPLAN_TRIGGERS if k in data]
         if given:
             raise ValueError(f"replan is false (plan once, never replan): remove {', '.join(given)}")
-        return {**data, "period_s": None, "on_detection": False, "entropy_drop_bits": None}
+        return {**data, "period_s": None, "on_detection": False, "entropy_drop_bits": None, "wind_change_m_s": None}
 
 class UplinkSettings(StrictModel):
     """What is sent to the vehicle at a time (docs/service.md, "Uploads in flight")."""

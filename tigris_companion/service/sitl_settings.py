@@ -27,6 +27,6 @@ def sitl_settings(arm: str, limit: PlanningLimit, replan_period_s: float, missio
         observations=ObservationSettings(url=observations_url),
         replanning=ReplanSettings(planner=planner, replan=replan, **triggers, min_interval_s=20.0,
                                   planning_time_s=limit.time_s, planning_iterations=limit.iterations,
-                                  upload_time_s=2.0, reuse_tree=reuse_tree),
+                                  upload_time_s=2.0, reuse_tree=reuse_tree, wind="estimate" if a.wind else "calm"),
         control=ControlSettings(may_set_auto=True, end_action="loiter"),
     )

@@ -65,7 +65,10 @@ class Supervisor:
         self.counters = Counters()
         history = PoseHistory(mission.origin.geo(), max_pose_gap_s=settings.observations.max_pose_gap_s,
                               ground=mission.ground)
-        self.telemetry = Telemetry(history, Odometer(climbs=mission.ground is not None), clock)
+        v = mission.vehicle
+        odometer = Odometer(climbs=mission.ground is not None,
+                            airspeed_m_s=v.airspeed_m_s if v.counts_flight_time else None)
+        self.telemetry = Telemetry(history, odometer, clock)
         self.journal = Journal(store, history)
         self.ports: Ports | None = None  # `open()` opens them
         self.jobs = VehicleJobs(settings.link.upload_timeout_s)  # every exchange with the vehicle, one at a time
@@ -161,7 +164,8 @@ class Supervisor:
         in_search, verified = self.state in IN_SEARCH, self.keeper.active is not None
         if self.watch.operator_released(session, in_search=in_search, verified=verified) and in_search:
             self._start_plan("back in AUTO")  # (in FINISHING the end action comes first)
-        self.watch.wind(session)  # announced; the planner does not plan in wind yet (issue 28)
+        wind = self.watch.wind(session)  # announced when its source changes
+        self.planner.wind_en_m_s = (wind.east_m_s, wind.north_m_s)
         self.journal.announce_store_health()
         self.journal.announcer.flush()
         handler = {State.WAITING_FOR_VEHICLE: self._waiting, State.PLANNING: self._planning,

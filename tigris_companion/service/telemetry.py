@@ -15,23 +15,30 @@ MAX_STEP_M = 500.0  # a jump larger than this between two positions is a glitch 
 class Odometer:
     """Distance flown [m], summed from successive positions while `counting`: horizontal, or with
     `climbs` (over a mission's terrain, where the aircraft climbs and descends with the ground) the
-    path's length in three dimensions, so that the climbs count against the budget."""
+    path's length in three dimensions, so that the climbs count against the budget. With
+    `airspeed_m_s` (a budget in flight time) it counts air metres instead: the airspeed times the
+    vehicle time between positions, whatever the wind did to the ground speed."""
 
-    def __init__(self, flown_m: float = 0.0, climbs: bool = False):
+    def __init__(self, flown_m: float = 0.0, climbs: bool = False, airspeed_m_s: float | None = None):
         self.flown_m = flown_m
         self.counting = False
         self.climbs = climbs
-        self._last: tuple[float, float, float] | None = None
+        self.airspeed_m_s = airspeed_m_s
+        self._last: tuple[float, float, float, float] | None = None
 
-    def add(self, east_m: float, north_m: float, alt_m: float = 0.0) -> None:
-        """A position [m]; `alt_m` (any fixed datum) counts only with `climbs`."""
+    def add(self, east_m: float, north_m: float, alt_m: float = 0.0, time_s: float = 0.0) -> None:
+        """A position [m] at vehicle time `time_s`; `alt_m` (any fixed datum) counts only with `climbs`, the
+        time only with `airspeed_m_s` (a clock that goes back, a restart, adds nothing)."""
         if self._last is not None and self.counting:
-            step = math.hypot(east_m - self._last[0], north_m - self._last[1])
-            if self.climbs:
-                step = math.hypot(step, alt_m - self._last[2])
-            if step <= MAX_STEP_M:
-                self.flown_m += step
-        self._last = (east_m, north_m, alt_m)
+            if self.airspeed_m_s is not None:
+                self.flown_m += self.airspeed_m_s * max(time_s - self._last[3], 0.0)
+            else:
+                step = math.hypot(east_m - self._last[0], north_m - self._last[1])
+                if self.climbs:
+                    step = math.hypot(step, alt_m - self._last[2])
+                if step <= MAX_STEP_M:
+                    self.flown_m += step
+        self._last = (east_m, north_m, alt_m, time_s)
 
 
 class ClockRate:
@@ -76,7 +83,7 @@ class Telemetry:
             lat, lon = f["lat"] / 1e7, f["lon"] / 1e7
             self.history.add_position(int(f["time_boot_ms"]), lat, lon, f["relative_alt"] / 1e3)
             east, north, _ = self.history.origin.to_enu(lat, lon, self.history.origin.alt_amsl_m)
-            self.odometer.add(float(east), float(north), f["relative_alt"] / 1e3)
+            self.odometer.add(float(east), float(north), f["relative_alt"] / 1e3, f["time_boot_ms"] / 1e3)
             unix = self.history.unix_s(int(f["time_boot_ms"]))
             if unix is not None:
                 self.rate.add(self._wall(), unix)
