@@ -112,7 +112,7 @@ class CoverageArgs(NamedTuple):
     dem_south_west_n_m: float
     dem_step_m: float
     dem_top_m: float  # the highest sample: the ground assumed where the DEM is unknown
-    wind_ratio_e: float = 0.0  # the wind over the airspeed, east and north: pieces crab into it (0: calm)
+    wind_ratio_e: float = 0.0  # the wind over the airspeed, east and north (0: calm); in wind yaws are headings
     wind_ratio_n: float = 0.0
 
 
@@ -308,13 +308,16 @@ def _piece(start, end, cov):
         lo = up
         near_lo, side, far_hi, half_w = near_m, slope * near_w - near_m, far_m, far_w
     reach = np.sqrt(max(cov.cutoff_m**2 - lo**2, 0.0))
-    # The crab: air velocity = ground velocity - wind, so sin(chi) = -(course x wind) / airspeed.
-    crab_sin = 0.0
+    # In wind the poses' yaws are headings: the piece flies the mean of its ends' (heading changes linearly
+    # with air distance along a turn), at the crab angle chi to its course.
+    chi = 0.0
     if length >= 1e-9 and (cov.wind_ratio_e != 0.0 or cov.wind_ratio_n != 0.0):
-        crab_sin = min(max(-(de * cov.wind_ratio_n - dn * cov.wind_ratio_e) / length, -1.0), 1.0)
+        turn = end[3] - start[3]
+        chi = start[3] + 0.5 * np.arctan2(np.sin(turn), np.cos(turn)) - yaw
+        chi = np.arctan2(np.sin(chi), np.cos(chi))
     return Piece(e0, n0, de, dn, np.cos(yaw), np.sin(yaw), length, up, reach, near_m, far_m, near_w, far_w,
                  slope, near_lo, side, max(near_lo, -reach), min(far_hi, reach), min(half_w, reach),
-                 np.sqrt(1.0 - crab_sin**2), crab_sin)
+                 np.cos(chi), np.sin(chi))
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
@@ -392,6 +395,16 @@ def _r2_seen(x, c_abs, length, near_m, far_m, near_half_width_m, far_half_width_
 
 
 @njit(fastmath=SWEEP_FASTMATH, inline="always")
+def _at_least(lo, hi, a, b):
+    """[lo, hi] cut to the q where a q >= b (empty, lo > hi, when no q is)."""
+    if a > 0.0:
+        return max(lo, b / a), hi
+    if a < 0.0:
+        return lo, min(hi, b / a)
+    return (lo, hi) if b <= 0.0 else (1.0, 0.0)
+
+
+@njit(fastmath=SWEEP_FASTMATH, inline="always")
 def _r2_seen_crabbed(x, c, length, near_m, far_m, near_half_width_m, far_half_width_m, slope, h, crab_cos, crab_sin):
     """`_r2_seen` for a piece whose heading is the crab angle chi off its course; `c` is signed (left positive).
 
@@ -401,25 +414,15 @@ def _r2_seen_crabbed(x, c, length, near_m, far_m, near_half_width_m, far_half_wi
     and the range is least at the q in it nearest zero. With chi = 0 this is `_r2_seen`.
     """
     lo, hi = x - length, x  # s in [0, length]
-    hi = min(hi, (far_m - c * crab_sin) / crab_cos)  # u <= far
-    lo = max(lo, (near_m - c * crab_sin) / crab_cos)  # u >= near
-    if slope > 0.0:  # the slanted sides: u >= near + slope (+-v - L)
+    lo, hi = _at_least(lo, hi, -crab_cos, c * crab_sin - far_m)  # u <= far
+    lo, hi = _at_least(lo, hi, crab_cos, near_m - c * crab_sin)  # u >= near
+    if slope > 0.0:  # the slanted sides: u >= near + slope (+-v - L), which with u <= far give |v| <= W
         for side in (1.0, -1.0):
-            a = crab_cos + side * slope * crab_sin
-            b = near_m - slope * near_half_width_m - c * crab_sin + side * slope * c * crab_cos
-            if a > 0.0:
-                lo = max(lo, b / a)
-            elif a < 0.0:
-                hi = min(hi, b / a)
-            elif b > 0.0:
-                return UNSEEN
+            lo, hi = _at_least(lo, hi, crab_cos + side * slope * crab_sin,
+                               near_m - slope * near_half_width_m - c * crab_sin + side * slope * c * crab_cos)
     else:  # a rectangle, as `_r2_seen` reads it: |v| <= W
-        if crab_sin > 0.0:
-            lo = max(lo, (c * crab_cos - far_half_width_m) / crab_sin)
-            hi = min(hi, (c * crab_cos + far_half_width_m) / crab_sin)
-        else:
-            lo = max(lo, (c * crab_cos + far_half_width_m) / crab_sin)
-            hi = min(hi, (c * crab_cos - far_half_width_m) / crab_sin)
+        lo, hi = _at_least(lo, hi, crab_sin, c * crab_cos - far_half_width_m)
+        lo, hi = _at_least(lo, hi, -crab_sin, -c * crab_cos - far_half_width_m)
     if lo > hi:
         return UNSEEN
     q = min(max(0.0, lo), hi)
@@ -586,10 +589,13 @@ def _refine_climbs(poses, cov):
         m += 1
         g0 = poses[k, 2] - ground_under_m(poses[k, 0], poses[k, 1], cov)
         g1 = poses[k + 1, 2] - ground_under_m(poses[k + 1, 0], poses[k + 1, 1], cov)
+        turn = poses[k + 1, 3] - poses[k, 3]
+        turn = np.arctan2(np.sin(turn), np.cos(turn))  # the short way round, also across +-pi
         for i in range(1, counts[k]):
             f = i / counts[k]
-            for q in (0, 1, 3):
+            for q in (0, 1):
                 out[m, q] = poses[k, q] + f * (poses[k + 1, q] - poses[k, q])
+            out[m, 3] = poses[k, 3] + f * turn
             out[m, 2] = g0 + f * (g1 - g0) + ground_under_m(out[m, 0], out[m, 1], cov)
             m += 1
     out[m] = poses[n - 1]

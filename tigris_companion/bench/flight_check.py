@@ -80,10 +80,11 @@ class Track:
 
 
 def fly_items(origin: Origin, start: StartPose, items: list[MissionItem], params: AutopilotParams,
-              wind_ne_m_s: tuple[float, float], last_seq: int, max_s: float) -> tuple[Track, list[int]]:
+              wind_ne_m_s: tuple[float, float], last_seq: int, max_s: float,
+              turbulence_m_s: float = 0.0) -> tuple[Track, list[int]]:
     """Fly items (seq 0 home) in AUTO from start until item last_seq is current or max_s;
     returns the track and the seqs reported reached."""
-    aircraft = Aircraft(origin, start, params=params, wind_ne_m_s=wind_ne_m_s)
+    aircraft = Aircraft(origin, start, params=params, wind_ne_m_s=wind_ne_m_s, turbulence_m_s=turbulence_m_s)
     aircraft.controller.set_mission(mission_steps(items, origin))
     aircraft.controller.set_mode(Mode.AUTO)
     rows, reached = [], []
@@ -171,12 +172,13 @@ def load_plan(path: Path) -> tuple[list[MissionItem], np.ndarray]:
         raise ConfigError(str(path), [InputProblem("items/path_enu_m", f"cannot read the plan: {err}")]) from None
 
 
-def fly_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: list[MissionItem]) -> Track:
+def fly_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: list[MissionItem],
+             turbulence_m_s: float = 0.0) -> Track:
     """Fly plan items from the mission's start until the last item (the final loiter) is current."""
     s = mission.vehicle.start
     start = StartPose(s.east_m, s.north_m, s.alt_agl_m, math.radians(s.heading_deg))
     track, _ = fly_items(mission.origin.geo(), start, items, params, wind_ne_m_s, last_seq=len(items) - 1,
-                         max_s=1200.0)
+                         max_s=1200.0, turbulence_m_s=turbulence_m_s)
     return track
 
 

@@ -88,12 +88,17 @@ def lockstep_fly(mission: Mission, task: FlightTask) -> FlightResult:
                                       mission_file=task.mission_source, wind_en_m_s=task.wind_en_m_s))
 
 
-def track_poses(track_en_m: np.ndarray, up_m: float) -> np.ndarray:
-    """(N, 4) poses (east, north, up, yaw) along a flown track (N, 2+); up from a third column when it has one."""
+def track_poses(track_en_m: np.ndarray, up_m: float, wind_ratio_en: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """(N, 4) poses (east, north, up, yaw) along a flown track (N, 2+); up from a third column when it has one.
+    The yaw is the heading that flies each step's course in the wind `wind_ratio_en` (the wind over the
+    airspeed): the course itself in calm air, crabbed into the wind otherwise."""
     t = np.asarray(track_en_m, dtype=float)
     up = t[:, 2] if t.shape[1] > 2 else np.full(len(t), float(up_m))
     step = np.diff(t[:, :2], axis=0)
     yaw = np.arctan2(step[:, 1], step[:, 0])
+    if wind_ratio_en != (0.0, 0.0):  # air velocity = ground velocity - wind: sin(crab) = -(course x wind) / airspeed
+        cross = np.cos(yaw) * wind_ratio_en[1] - np.sin(yaw) * wind_ratio_en[0]
+        yaw = yaw + np.arcsin(np.clip(-cross, -1.0, 1.0))
     yaw = np.append(yaw, yaw[-1]) if len(yaw) else np.zeros(len(t))
     return np.column_stack([t[:, 0], t[:, 1], up, yaw])
 
@@ -106,7 +111,7 @@ def prior_mass_seen(problem: Problem, track_en_m: np.ndarray, step_m: float = MA
     drawn in proportion to the prior, the share is the chance that a target was in view: the
     ceiling of P(found) at that distance.
     """
-    poses = track_poses(track_en_m, problem.start[2])
+    poses = track_poses(track_en_m, problem.start[2], problem.wind_ratio_en)
     if len(poses) < 2:
         return np.zeros(1), np.zeros(1)
     prior = problem.belief.prob
