@@ -232,3 +232,30 @@ def test_dask_cluster_gives_the_serial_results(tmp_path):
                              cluster=cluster.scheduler_address)
         run_campaign(cfg, fly=fake_fly, show_progress=False)
     assert _stable(tmp_path / "dask") == _stable(tmp_path / "serial")
+
+
+def test_in_wind_every_planner_of_a_trial_flies_the_same_wind_on_a_flight_time_budget(tmp_path):
+    """--wind-m-s: each seed draws its wind's direction (the same for every planner), the speed is the one
+    asked for, and the mission's budget becomes flight time at its airspeed; the figures go to campaign.json."""
+    from dataclasses import replace
+
+    cfg = replace(_config(tmp_path / "w", trials=3), wind_m_s=10.0)
+    winds = {s: {cfg.task(s, p).wind_en_m_s for p in PLANNERS} for s in cfg.seeds()}
+    assert all(len(w) == 1 for w in winds.values()) and len({w.pop() for w in winds.values()}) == 3
+    task = cfg.task(0, "tigris")
+    assert math.hypot(*task.wind_en_m_s) == pytest.approx(10.0)
+    m, calm = task.mission(), _config(tmp_path / "c").task(0, "tigris").mission()
+    assert m.vehicle.counts_flight_time and not calm.vehicle.counts_flight_time
+    assert m.vehicle.budget_s == pytest.approx(calm.vehicle.budget_m / calm.vehicle.airspeed_m_s)
+    assert cfg.manifest()["wind_m_s"] == 10.0
+
+
+def test_in_wind_the_mass_seen_is_swept_at_the_crab_angle(default_mission):
+    """A track flown across a 10 m/s wind: the camera points 30 degrees into it, so the mass it sees is
+    not what the same track sees in calm air (here 4.6 % more: the footprint swings towards the trail's corridor)."""
+    track = straight_track(default_mission, 3000.0)
+    s = default_mission.vehicle.start
+    across = (-10.0 * math.sin(s.yaw_rad), 10.0 * math.cos(s.yaw_rad))  # blowing to the track's left
+    _, calm = prior_mass_seen(Problem.from_mission(default_mission), track)
+    _, windy = prior_mass_seen(Problem.from_mission(default_mission, wind_en_m_s=across), track)
+    assert windy[-1] > 1.03 * calm[-1]

@@ -155,3 +155,13 @@ def test_a_forecast_wind_the_aircraft_cannot_fly_against_is_refused():
         assert any(needle in p for p in problems), problems
     m = parse_mission(yaml.safe_dump({**text, "wind": {"from_deg": 270, "speed_m_s": 8}}, sort_keys=False))
     assert (m.wind.from_deg, m.wind.speed_m_s) == (270, 8)
+
+
+def test_a_budget_in_flight_time_is_air_metres_at_the_airspeed():
+    """`vehicle.budget_s` (what runs out in wind): read as budget_s x airspeed air metres, counted as flight
+    time; given beside budget_m it is refused, as is one out of range."""
+    m = parse_mission(_text(vehicle__budget_m=..., vehicle__budget_s=400.0))
+    assert m.vehicle.counts_flight_time and m.vehicle.budget_m == pytest.approx(400.0 * m.vehicle.airspeed_m_s)
+    assert not parse_mission(_text()).vehicle.counts_flight_time
+    assert any("not both" in p for p in _problems(_text(vehicle__budget_s=400.0)))
+    assert any("vehicle.budget_s" in p for p in _problems(_text(vehicle__budget_m=..., vehicle__budget_s=-5.0)))

@@ -263,3 +263,17 @@ def test_over_terrain_the_odometer_counts_climbs():
         for k in range(11):
             o.add(30.0 * k, 40.0 * k, 12.0 * k)  # 50 m across and 12 m up a step
     assert flat.flown_m == pytest.approx(500.0) and hills.flown_m == pytest.approx(10 * math.hypot(50.0, 12.0))
+
+
+def test_with_a_flight_time_budget_the_odometer_counts_air_metres():
+    """A budget in flight time: the airspeed times the vehicle time between positions, whatever the ground
+    speed (here 50 m a second into a headwind, or no motion at all); a clock that goes back adds nothing."""
+    from tigris_companion.service.telemetry import Odometer
+
+    o = Odometer(airspeed_m_s=20.0)
+    o.counting = True
+    for k in range(11):
+        o.add(50.0 * k if k < 6 else 250.0, 0.0, 100.0, time_s=10.0 + k)
+    o.add(250.0, 0.0, 100.0, time_s=3.0)  # the autopilot restarted
+    o.add(250.0, 0.0, 100.0, time_s=4.0)
+    assert o.flown_m == pytest.approx(20.0 * 11)

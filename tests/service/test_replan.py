@@ -42,6 +42,10 @@ def test_policy_reasons():
     assert "entropy" in policy.due(since_last_s=10, detections_since=0, entropy_drop_bits=60)
     assert "since the last plan" in policy.due(since_last_s=61, detections_since=0, entropy_drop_bits=0)
     assert ReplanPolicy(0.0, False, 0.0).due(since_last_s=1e9, detections_since=9, entropy_drop_bits=1e9) is None
+    windy = ReplanPolicy(0.0, False, 0.0, wind_change_m_s=3.0)
+    assert windy.due(since_last_s=1, detections_since=0, entropy_drop_bits=0, wind_change_m_s=2.9) is None
+    assert "wind changed by 3.5" in windy.due(since_last_s=1, detections_since=0, entropy_drop_bits=0,
+                                              wind_change_m_s=3.5)
 
 
 def test_join_paths_shares_the_junction_pose():

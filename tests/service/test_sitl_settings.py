@@ -35,17 +35,27 @@ def test_a_replanning_arm_keeps_every_trigger(monkeypatch):
 def test_planned_once_arms_turn_every_trigger_off(monkeypatch, arm, planner):
     r = _settings(arm, monkeypatch).replanning
     assert (r.planner, r.replan, r.period_s, r.on_detection, r.entropy_drop_bits) == (planner, False, None, False, None)
+    assert r.wind_change_m_s is None
 
 
 def test_arms_come_from_the_planner_registry():
     assert ARMS == ("tigris", "rig-tree", "lawnmower", "survey", "tigris-once", "rig-tree-once", "tigris+find",
-                    "rig-tree+find", "tigris+flat", "rig-tree+flat", "lawnmower+flat", "survey+flat")
-    assert parse_arm("tigris") == ("tigris", True, None, True) and parse_arm("survey") == ("survey", False, None, True)
-    assert parse_arm("tigris+find") == ("tigris", True, "find_probability", True)
-    assert parse_arm("survey+flat") == ("survey", False, None, False)
-    for wrong in ("survey-once", "survey+find", "tigris-once+find", "tigris+find+flat"):
+                    "rig-tree+find", "tigris+flat", "rig-tree+flat", "lawnmower+flat", "survey+flat", "tigris+calm",
+                    "rig-tree+calm")
+    assert parse_arm("tigris") == ("tigris", True, None, True, True)
+    assert parse_arm("survey") == ("survey", False, None, True, True)
+    assert parse_arm("tigris+find") == ("tigris", True, "find_probability", True, True)
+    assert parse_arm("survey+flat") == ("survey", False, None, False, True)
+    assert parse_arm("tigris+calm") == ("tigris", True, None, True, False)
+    for wrong in ("survey-once", "survey+find", "tigris-once+find", "tigris+find+flat", "survey+calm"):
         with pytest.raises(ValueError, match=f"unknown planner '{re.escape(wrong)}'"):
             parse_arm(wrong)
+
+
+def test_a_calm_arm_plans_as_if_the_air_were_still(monkeypatch):
+    """NAME+calm: the planner before issue 28, whatever wind the autopilot reports; a plain arm plans in it."""
+    assert _settings("tigris+calm", monkeypatch).replanning.wind == "calm"
+    assert _settings("tigris", monkeypatch).replanning.wind == "estimate"
 
 
 def test_a_flat_arm_flies_the_mission_without_its_terrain(tmp_path):

@@ -43,9 +43,11 @@ def mass_in_view(problem: Problem, poses: np.ndarray) -> float:
     return float(problem.belief.prob[cells].sum())
 
 
-def fly_one(mission, wind_en_m_s, plan_wind_en_m_s, iterations: int, turbulence_m_s: float) -> dict:
-    """Plan in `plan_wind_en_m_s`, fly in `wind_en_m_s`: the figures of the module docstring."""
-    problem = Problem.from_mission(mission, wind_en_m_s=plan_wind_en_m_s)
+def fly_one(mission, wind_en_m_s, plan_wind_en_m_s, iterations: int, turbulence_m_s: float = 0.0,
+            budget_m: float | None = None) -> dict:
+    """Plan in `plan_wind_en_m_s` (with `budget_m` air metres, default the mission's), fly in `wind_en_m_s`:
+    the figures of the module docstring."""
+    problem = Problem.from_mission(mission, wind_en_m_s=plan_wind_en_m_s, budget_m=budget_m)
     plan = run_planner(problem, "tigris", seed=0, limit=PlanningLimit(iterations=iterations))
     doc = plan_json(plan, problem, "<prior>", None)
     items = plan_to_items(plan_from_dict(doc), MissionOptions(kind="ardupilot"))
