@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -79,3 +80,15 @@ def test_signed_area_hand_worked():
     assert geometry.signed_area_m2(square) == 100.0
     assert geometry.signed_area_m2(square[::-1]) == -100.0
     assert geometry.signed_area_m2(np.array([[0.0, 0.0], [5.0, 5.0], [10.0, 10.0]])) == 0.0
+
+
+def test_air_length_is_the_ground_length_less_the_drift():
+    """Air metres along dense poses: 15 ground metres in a tailwind of half the airspeed took 10 in the air,
+    5 against it 10; across a wind of ratio 0.6 a crabbed step makes good 0.8 of its air metres; calm: ground."""
+    from tigris_companion.geometry import air_length_m, arc_length_m
+
+    line = np.array([[0.0, 0.0, 100.0, 0.0], [15.0, 0.0, 100.0, 0.0], [30.0, 0.0, 100.0, 0.0]])
+    assert air_length_m(line, (0.5, 0.0)) == pytest.approx(20.0)
+    assert air_length_m(line[:2] / 3.0, (-0.5, 0.0)) == pytest.approx(10.0)
+    assert air_length_m(line[:2] * 8.0 / 15.0, (0.0, 0.6)) == pytest.approx(10.0)
+    assert air_length_m(line, (0.0, 0.0)) == arc_length_m(line)[-1]

@@ -59,3 +59,25 @@ def test_budget_cut_drops_far_nodes(grown):
     assert np.all(tree.cost_m[: tree.size] <= 600.0 + 1e-6)
     full = Problem.from_mission(mission, start=start, belief=problem.belief, budget_m=problem.budget_m - 300.0)
     assert kept < reroot(old, best, full, edge_reward=True)[1]
+
+
+def test_in_wind_the_kept_costs_are_air_metres(default_mission):
+    """A tree grown in a 10 m/s wind, re-rooted 700 air metres along its best path: the old best end is as many
+    air metres closer to the root (to the chords' 1 %), not the ground metres (which differ by up to half)."""
+    from tigris_companion.geometry import air_length_m
+
+    wind = (8.0, 6.0)
+    problem = Problem.from_mission(default_mission, wind_en_m_s=wind)
+    old = TreeSearch(problem, informed=True, edge_reward=True, rng=np.random.default_rng(4)).run(
+        PlanningLimit(iterations=6))
+    tree_old, best = old.tree, old.best_node
+    path = tree_old.dense_path(best)
+    air = np.array([air_length_m(path[: k + 1], problem.wind_ratio_en) for k in range(len(path))])
+    k = int(np.searchsorted(air, 700.0))
+    assert abs(arc_length_m(path[: k + 1])[-1] - air[k]) > 50.0  # the ground metres would be far off
+    new = Problem.from_mission(default_mission, start=path[k], belief=problem.belief,
+                               budget_m=problem.budget_m - air[k], wind_en_m_s=wind)
+    tree, kept = reroot(tree_old, best, new, edge_reward=True)
+    hits = np.flatnonzero(np.all(np.isclose(tree.pose[: tree.size], tree_old.pose[best]), axis=1))
+    assert kept > 0 and len(hits) == 1
+    assert tree.cost_m[hits[0]] == pytest.approx(tree_old.cost_m[best] - air[k], rel=0.01)

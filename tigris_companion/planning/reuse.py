@@ -14,7 +14,7 @@ from collections import deque
 
 import numpy as np
 
-from tigris_companion.geometry import arc_length_m
+from tigris_companion.geometry import air_length_m
 from tigris_companion.planning.problem import Problem
 from tigris_companion.planning.tree import Tree
 
@@ -52,7 +52,7 @@ def reroot(old: Tree, best: int, problem: Problem, edge_reward: bool) -> tuple[T
     kept = 0
     while queue:
         old_id, parent, edge = queue.popleft()
-        length = float(arc_length_m(edge)[-1])
+        length = air_length_m(edge, problem.wind_ratio_en)  # the tree's costs are air metres (ground in calm air)
         cost = tree.cost_m[parent] + length
         if cost > problem.budget_m + 1e-6:
             continue

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tigris_companion.config import Mission
+from tigris_companion.geometry import air_length_m
 from tigris_companion.planning.plan import Plan, plan_json
 from tigris_companion.planning.planners import replans
 from tigris_companion.service.belief_keeper import BeliefKeeper
@@ -141,6 +142,12 @@ class Replanner:
                           wind_change_m_s=math.hypot(e - e0, n - n0))
 
     @property
+    def _wind_ratio_en(self) -> tuple[float, float]:
+        """The plan wind over the airspeed: what turns the flown path's ground metres into the budget's air metres."""
+        v = self.mission.vehicle.airspeed_m_s
+        return self.plan_wind_en_m_s[0] / v, self.plan_wind_en_m_s[1] / v
+
+    @property
     def plan_wind_en_m_s(self) -> tuple[float, float]:
         """The wind the next plan is made in: the estimate's (`replanning.wind: estimate`), else calm."""
         return self.wind_en_m_s if self.settings.replanning.wind == "estimate" else (0.0, 0.0)
@@ -167,6 +174,8 @@ class Replanner:
                                            self.telemetry.rate.rate))
             start = prog.poses[ahead].copy()
             committed_m = float(prog.s_m[ahead] - prog.s_m[prog.index])
+            if self._wind_ratio_en != (0.0, 0.0):  # the budget's air metres (in calm air, the same ground metres)
+                committed_m = air_length_m(prog.poses[prog.index: ahead + 1], self._wind_ratio_en)
         start[2] = min(max(start[2], vehicle.altitude_agl_m.min_m), vehicle.altitude_agl_m.max_m)
         budget = self.remaining_budget_m - committed_m
         if budget < self.mission.planner.extend_distance_m / 5:
