@@ -88,7 +88,7 @@ def test_air_length_is_the_ground_length_less_the_drift():
     from tigris_companion.geometry import air_length_m, arc_length_m
 
     line = np.array([[0.0, 0.0, 100.0, 0.0], [15.0, 0.0, 100.0, 0.0], [30.0, 0.0, 100.0, 0.0]])
-    assert air_length_m(line, (0.5, 0.0)) == pytest.approx(20.0)
-    assert air_length_m(line[:2] / 3.0, (-0.5, 0.0)) == pytest.approx(10.0)
-    assert air_length_m(line[:2] * 8.0 / 15.0, (0.0, 0.6)) == pytest.approx(10.0)
-    assert air_length_m(line, (0.0, 0.0)) == arc_length_m(line)[-1]
+    np.testing.assert_allclose(air_length_m(line, (0.5, 0.0)), [0.0, 10.0, 20.0])
+    assert air_length_m(line[:2] / 3.0, (-0.5, 0.0))[-1] == pytest.approx(10.0)
+    assert air_length_m(line[:2] * 8.0 / 15.0, (0.0, 0.6))[-1] == pytest.approx(10.0)
+    assert np.array_equal(air_length_m(line, (0.0, 0.0)), arc_length_m(line))

@@ -248,16 +248,14 @@ def arc_length_m(poses: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(step)])
 
 
-def air_length_m(poses: np.ndarray, wind_ratio_en: tuple[float, float]) -> float:
-    """Air metres [m] flown along dense poses in the wind r (over the airspeed, |r| < 1): per step the s with
-    |d - r s| = s, d the ground chord (the air carried the aircraft r s while it flew s); in calm air the
-    horizontal length (`arc_length_m`)."""
-    if len(poses) < 2:
-        return 0.0
+def air_length_m(poses: np.ndarray, wind_ratio_en: tuple[float, float]) -> np.ndarray:
+    """Cumulative air metres [m] flown along dense poses (N,) in the wind r (over the airspeed, |r| < 1),
+    starting at 0: per step the s with |d - r s| = s, d the ground chord (the air carried the aircraft r s
+    while it flew s). In calm air `arc_length_m`."""
     re, rn = wind_ratio_en
-    if re == 0.0 and rn == 0.0:
-        return float(arc_length_m(poses)[-1])
+    if re == 0.0 and rn == 0.0 or len(poses) < 2:
+        return arc_length_m(poses)
     d = np.diff(np.asarray(poses, dtype=float)[:, :2], axis=0)
     along = d[:, 0] * re + d[:, 1] * rn
     k = 1.0 - re * re - rn * rn
-    return float(np.sum((np.sqrt(along**2 + k * (d**2).sum(axis=1)) - along) / k))
+    return np.concatenate([[0.0], np.cumsum((np.sqrt(along**2 + k * (d**2).sum(axis=1)) - along) / k)])

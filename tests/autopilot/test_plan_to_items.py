@@ -102,6 +102,25 @@ def test_final_loiter_is_tangent_and_inside():
     assert math.hypot(float(e) - end[0], float(n) - end[1]) == pytest.approx(abs(loiter.param3), abs=0.05)
 
 
+def test_in_wind_the_final_loiter_is_tangent_to_the_ground_course():
+    """A plan made in wind carries its wind, and its last yaw is the heading: the autopilot flies the loiter over
+    the ground, so the circle is tangent to the course (the heading's air velocity plus the wind). A wind the
+    aircraft could not fly against is refused by name."""
+    doc = plan_dict()
+    doc["wind_en_m_s"] = [0.0, -10.0]  # blowing south, across an end that heads east or west
+    plan = plan_from_dict(doc)
+    loiter = plan_to_items(plan, MissionOptions(kind="px4"))[-1]
+    e, n, _ = ORIGIN.to_enu(loiter.lat_deg, loiter.lon_deg, 608.0)
+    end = plan.poses_enu[-1]
+    course = math.atan2(20.0 * math.sin(end[3]) - 10.0, 20.0 * math.cos(end[3]))
+    radial = np.array([float(e) - end[0], float(n) - end[1]])
+    assert abs(radial @ [math.cos(course), math.sin(course)]) < 0.05 * np.linalg.norm(radial)
+    assert abs(math.remainder(course - end[3], 2 * math.pi)) > 0.4  # the heading would have been another circle
+    doc["wind_en_m_s"] = [0.0, 25.0]
+    with pytest.raises(ConfigError, match="wind_en_m_s"):
+        plan_from_dict(doc)
+
+
 def test_loader_lists_every_problem(tmp_path):
     bad = plan_dict()
     bad["origin"]["lat_deg"] = 95

@@ -72,7 +72,7 @@ def test_in_wind_the_kept_costs_are_air_metres(default_mission):
         PlanningLimit(iterations=6))
     tree_old, best = old.tree, old.best_node
     path = tree_old.dense_path(best)
-    air = np.array([air_length_m(path[: k + 1], problem.wind_ratio_en) for k in range(len(path))])
+    air = air_length_m(path, problem.wind_ratio_en)
     k = int(np.searchsorted(air, 700.0))
     assert abs(arc_length_m(path[: k + 1])[-1] - air[k]) > 50.0  # the ground metres would be far off
     new = Problem.from_mission(default_mission, start=path[k], belief=problem.belief,

@@ -172,9 +172,13 @@ def _ring(centre_en_m: np.ndarray, radius_m: float) -> np.ndarray:
 
 
 def loiter_centre(plan: PlanFile, radius_m: float) -> tuple[np.ndarray, bool]:
-    """Centre (east, north) of a final loiter tangent to the last heading, on the side deeper
-    inside the area, and whether it is flown clockwise."""
+    """Centre (east, north) of a final loiter tangent to the last ground course, on the side deeper
+    inside the area, and whether it is flown clockwise. (The autopilot flies the loiter over the ground;
+    in a plan made in wind the last yaw is the heading, and the course is the air velocity plus the wind.)"""
     east, north, _, yaw = plan.poses_enu[-1]
+    if plan.wind_en_m_s != (0.0, 0.0):
+        v = plan.airspeed_m_s
+        yaw = math.atan2(v * math.sin(yaw) + plan.wind_en_m_s[1], v * math.cos(yaw) + plan.wind_en_m_s[0])
     left = np.array([-math.sin(yaw), math.cos(yaw)])
     end = np.array([east, north])
     candidates = np.stack([end + radius_m * left, end - radius_m * left])

@@ -51,6 +51,7 @@ class PlanFile:
     raw: dict
     mission_file: str | None = None  # the mission file the plan was made from, as written in plan.json
     mission_sha256: str | None = None  # SHA-256 (hex) of that file's bytes when the plan was made
+    wind_en_m_s: tuple[float, float] = (0.0, 0.0)  # the wind it was planned in (its yaws are headings)
 
 
 def _is_number(value: Any) -> bool:
@@ -179,6 +180,11 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
         if len(poses) < 2:
             c.problem("path.poses_enu", "has fewer than 2 distinct positions")
     spacing = c.positive("path.spacing_m")
+    wind = data.get("wind_en_m_s", [0.0, 0.0])
+    if not (isinstance(wind, list) and len(wind) == 2 and all(_is_number(w) for w in wind)
+            and math.hypot(*wind) < (airspeed or math.inf)):
+        c.problem("wind_en_m_s", f"must be [east_m_s, north_m_s], slower than the airspeed, got {_short(wind)}")
+        wind = [0.0, 0.0]
     raw_poses = data.get("path", {}).get("poses_enu") if isinstance(data.get("path"), dict) else None
     geodetic = data.get("path", {}).get("geodetic") if isinstance(data.get("path"), dict) else None
     if poses is not None and geodetic is not None and (not isinstance(geodetic, list) or len(geodetic) != len(raw_poses)):
@@ -206,6 +212,7 @@ def plan_from_dict(data: Any, source: str = "<plan>") -> PlanFile:
         raw=data,
         mission_file=mission_file,
         mission_sha256=digest,
+        wind_en_m_s=(float(wind[0]), float(wind[1])),
     )
 
 

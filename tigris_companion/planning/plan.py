@@ -141,6 +141,7 @@ def plan_json(plan: Plan, problem: Problem, prior_file: str, mission_file: str |
         **_resolved(problem),
         "grid": {"prior_file": prior_file, **problem.belief.geometry.to_json()},
         "start": {"east_m": float(start[0]), "north_m": float(start[1]), "up_m": float(start[2]), "yaw_rad": float(start[3])},
+        **({"wind_en_m_s": list(problem.wind_en_m_s)} if problem.wind_en_m_s != (0.0, 0.0) else {}),
         "path": {
             "spacing_m": problem.spacing_m,
             "poses_enu": np.round(plan.poses_enu, 4).tolist(),

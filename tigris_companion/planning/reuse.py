@@ -52,7 +52,7 @@ def reroot(old: Tree, best: int, problem: Problem, edge_reward: bool) -> tuple[T
     kept = 0
     while queue:
         old_id, parent, edge = queue.popleft()
-        length = air_length_m(edge, problem.wind_ratio_en)  # the tree's costs are air metres (ground in calm air)
+        length = float(air_length_m(edge, problem.wind_ratio_en)[-1])  # the tree's costs: air metres (calm: ground)
         cost = tree.cost_m[parent] + length
         if cost > problem.budget_m + 1e-6:
             continue

@@ -170,12 +170,15 @@ class Replanner:
         if active is not None:
             active.track(pose, self.telemetry.odometer.flown_m)
             prog = active.progress
-            ahead = prog.ahead(lookahead_m(vehicle.airspeed_m_s, limit.time_s, rs.upload_time_s,
-                                           self.telemetry.rate.rate))
+            look_m = lookahead_m(vehicle.airspeed_m_s, limit.time_s, rs.upload_time_s, self.telemetry.rate.rate)
+            if self._wind_ratio_en == (0.0, 0.0):
+                ahead = prog.ahead(look_m)
+                committed_m = float(prog.s_m[ahead] - prog.s_m[prog.index])
+            else:  # the lookahead and the budget are air metres: the ground covered in that time is not
+                air = air_length_m(prog.poses[prog.index:], self._wind_ratio_en)
+                ahead = prog.index + min(int(np.searchsorted(air, look_m)), len(air) - 1)
+                committed_m = float(air[ahead - prog.index])
             start = prog.poses[ahead].copy()
-            committed_m = float(prog.s_m[ahead] - prog.s_m[prog.index])
-            if self._wind_ratio_en != (0.0, 0.0):  # the budget's air metres (in calm air, the same ground metres)
-                committed_m = air_length_m(prog.poses[prog.index: ahead + 1], self._wind_ratio_en)
         start[2] = min(max(start[2], vehicle.altitude_agl_m.min_m), vehicle.altitude_agl_m.max_m)
         budget = self.remaining_budget_m - committed_m
         if budget < self.mission.planner.extend_distance_m / 5:
