@@ -16,7 +16,9 @@ Both are flown in-process in lock-step simulated time, as fast as the CPU allows
 clock, no sockets): the mission items go through ``sitl.vehicle.mission_steps``, the same
 conversion a MAVLink upload to the SITL ends in. Prints Markdown tables and the targets of
 issue 11 (square RMS < 12 m, height error < 2 m, every corner; plan median < 5 m, 95 % < 20 m);
-exits 1 if one is missed.
+exits 1 if one is missed. ``--profile arduplane`` (sitl/arduplane.py) is scored instead against
+ArduPlane 4.7's own SITL in calm air: the square's RMS pooled over its four legs, the plan's median
+and 90th percentile, each within 0.67-1.5x of ArduPilot's (the wind rows are reported only).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from tigris_companion.config import Mission, load_mission
 from tigris_companion.errors import ConfigError, InputProblem
 from tigris_companion.geo import Origin
 from tigris_companion.sitl import params as sitl_params
+from tigris_companion.sitl.arduplane import AIRFRAME, ARDUPLANE, PROFILES
 from tigris_companion.sitl.flight_controller import AutopilotParams, Mode
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.runner import autopilot_params
@@ -48,6 +51,11 @@ SQUARE_ACCEPTANCE_M = 30.0
 MIDDLE = (0.2, 0.8)  # the part of each leg the cross-track figure covers
 DEFAULT_PLAN = Path(__file__).resolve().parents[2] / "tests" / "sitl" / "data" / "default_tigris_plan.json"
 TARGETS = {"square_rms_m": 12.0, "square_alt_err_m": 2.0, "plan_median_m": 5.0, "plan_p95_m": 20.0}
+# ArduPlane 4.7's own SITL (its plane model, plane.parm), calm air, measured in issue 28 part 4: the
+# square's cross-track RMS and a default-mission TIGRIS plan's distance median and 90th percentile;
+# the arduplane profile is scored against them within ARDUPILOT_BAND.
+ARDUPILOT_FIGURES = {"square_rms_m": 12.2, "plan_median_m": 9.5, "plan_p90_m": 21.6}
+ARDUPILOT_BAND = (0.67, 1.5)
 CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM = 16, 17
 FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT = 0, 3
 
@@ -114,23 +122,34 @@ def square_items(origin: Origin, corners_ne: list[tuple[float, float]], centre_n
     return items + [_item(origin, len(items), CMD_NAV_LOITER_UNLIM, *centre_ne, SQUARE_ALT_M)]
 
 
-def leg_figures(track: Track, seq: int, a, b, alt_m: float) -> tuple[float, float]:
-    """Cross-track RMS and the largest |height error| [m] over the middle 60 % of leg a -> b
-    ((north, east)), from the samples flown while seq was current."""
+def leg_crosstrack(track: Track, seq: int, a, b) -> tuple[np.ndarray, np.ndarray]:
+    """Cross-track errors [m] over the middle 60 % of leg a -> b ((north, east)) flown while seq was
+    current, and the mask of those samples in the track."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     length = float(np.linalg.norm(b - a))
     d = (b - a) / length
     rel = np.c_[track.north, track.east] - a
     along = rel @ d
     mask = (track.seq == seq) & (along > MIDDLE[0] * length) & (along < MIDDLE[1] * length)
+    return rel[mask, 0] * d[1] - rel[mask, 1] * d[0], mask
+
+
+def leg_figures(track: Track, seq: int, a, b, alt_m: float) -> tuple[float, float]:
+    """Cross-track RMS and the largest |height error| [m] over the middle 60 % of leg a -> b
+    ((north, east)), from the samples flown while seq was current."""
+    xt, mask = leg_crosstrack(track, seq, a, b)
     if not mask.any():
         return math.nan, math.nan
-    xt = rel[mask, 0] * d[1] - rel[mask, 1] * d[0]
     return float(np.sqrt(np.mean(xt**2))), float(np.max(np.abs(track.up[mask] - alt_m)))
 
 
+def pooled_rms_m(rows: list[dict]) -> float:
+    """The square's cross-track RMS [m] over the middle 60 % of all its legs together (check_square's rows)."""
+    return float(np.sqrt(np.mean(np.concatenate([r["xt_m"] for r in rows]) ** 2)))
+
+
 def check_square(mission: Mission, params: AutopilotParams, wind_ne_m_s) -> list[dict]:
-    """Fly the square; one row per leg."""
+    """Fly the square; one row per leg (``xt_m``: that leg's cross-track samples)."""
     origin = mission.origin.geo()
     s = mission.vehicle.start
     side = SQUARE_SIDE_M
@@ -142,7 +161,8 @@ def check_square(mission: Mission, params: AutopilotParams, wind_ne_m_s) -> list
     rows = []
     for k, (a, b) in enumerate(zip([(n0, e0)] + corners[:-1], corners), start=1):
         rms, alt_err = leg_figures(track, k, a, b, SQUARE_ALT_M)
-        rows.append({"leg": k, "rms_m": rms, "alt_err_m": alt_err, "reached": k in reached})
+        rows.append({"leg": k, "rms_m": rms, "alt_err_m": alt_err, "reached": k in reached,
+                     "xt_m": leg_crosstrack(track, k, a, b)[0]})
     return rows
 
 
@@ -193,7 +213,8 @@ def check_plan(mission: Mission, params: AutopilotParams, wind_ne_m_s, items: li
     """Fly the plan; distance of the flown track to its Dubins path (every 10th sample, 4 Hz)."""
     track = fly_plan(mission, params, wind_ne_m_s, items)
     horiz, vert = distance_to_path(np.c_[track.east, track.north, track.up][::10], path_enu)
-    return {"median_m": float(np.median(horiz)), "p95_m": float(np.quantile(horiz, 0.95)),
+    return {"median_m": float(np.median(horiz)), "p90_m": float(np.quantile(horiz, 0.90)),
+            "p95_m": float(np.quantile(horiz, 0.95)),
             "max_m": float(horiz.max()), "height_p95_m": float(np.quantile(np.abs(vert), 0.95)),
             "flown_s": float(track.t[-1] - track.t[0]), "finished": int(track.seq[-1]) == len(items) - 1}
 
@@ -206,41 +227,66 @@ def param_assignment(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def within_band(value: float, reference: float) -> bool:
+    """value within [ARDUPILOT_BAND[0], ARDUPILOT_BAND[1]] x reference."""
+    return ARDUPILOT_BAND[0] * reference <= value <= ARDUPILOT_BAND[1] * reference
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--wind-m-s", type=wind_en_m_s, action="append", metavar="E,N",
                     help="wind (air velocity east,north [m/s]); repeat for several (default: 0,0 and 8,0)")
     ap.add_argument("--param", type=param_assignment, action="append", default=[], metavar="NAME=VALUE",
                     help="an ArduPlane parameter of the SITL autopilot (sitl/params.py)")
+    ap.add_argument("--profile", choices=PROFILES, default=AIRFRAME,
+                    help="autopilot profile (sitl/arduplane.py): airframe (default; issue 11's targets) or "
+                         "arduplane (scored against ArduPilot's own SITL in calm air, 0.67-1.5x)")
     ap.add_argument("--plan", type=Path, default=DEFAULT_PLAN, help="recorded plan JSON (items, path_enu_m)")
     args = ap.parse_args(argv)
     winds = args.wind_m_s or [(0.0, 0.0), (8.0, 0.0)]
     mission = load_mission()
-    params = sitl_params.with_assignments(autopilot_params(mission), args.param)
+    params = sitl_params.with_assignments(autopilot_params(mission, args.profile), args.param)
+    arduplane = args.profile == ARDUPLANE
     ok = True
-    print(f"SITL flight check (parameters: {', '.join(f'{n}={v:g}' for n, v in args.param) or 'defaults'})\n")
+    print(f"SITL flight check (profile {args.profile}; parameters: "
+          f"{', '.join(f'{n}={v:g}' for n, v in args.param) or 'defaults'})\n")
     print("| wind E,N [m/s] | leg | cross-track RMS, middle 60 % [m] | max height error there [m] | corner reached |")
     print("|---|---|---|---|---|")
     for east, north in winds:
         rows = check_square(mission, params, (north, east))
         for r in rows:
             print(f"| {east:g},{north:g} | {r['leg']} | {r['rms_m']:.1f} | {r['alt_err_m']:.2f} | {'yes' if r['reached'] else 'NO'} |")
-            ok &= r["rms_m"] < TARGETS["square_rms_m"] and r["alt_err_m"] < TARGETS["square_alt_err_m"] and r["reached"]
+            if not arduplane:
+                ok &= r["rms_m"] < TARGETS["square_rms_m"] and r["alt_err_m"] < TARGETS["square_alt_err_m"] and r["reached"]
+        pooled = pooled_rms_m(rows)
+        print(f"| {east:g},{north:g} | all | {pooled:.1f} | {max(r['alt_err_m'] for r in rows):.2f} "
+              f"| {sum(r['reached'] for r in rows)} of {len(rows)} |")
+        if arduplane and (east, north) == (0.0, 0.0):
+            ok &= within_band(pooled, ARDUPILOT_FIGURES["square_rms_m"])
     items, path = load_plan(args.plan)
-    print("\n| wind E,N [m/s] | plan items | median distance to the Dubins path [m] | 95 % [m] | max [m] "
+    print("\n| wind E,N [m/s] | plan items | median distance to the Dubins path [m] | 90 % [m] | 95 % [m] | max [m] "
           "| height error 95 % [m] | flown [s] | finished |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     variants = [("as uploaded", items, True), ("param2 = 10 m", with_acceptance(items, 10.0), False)]
     for east, north in winds:
         for label, plan_items, scored in variants:
             r = check_plan(mission, params, (north, east), plan_items, path)
-            print(f"| {east:g},{north:g} | {label} | {r['median_m']:.1f} | {r['p95_m']:.1f} | {r['max_m']:.1f} "
-                  f"| {r['height_p95_m']:.1f} | {r['flown_s']:.0f} | {'yes' if r['finished'] else 'NO'} |")
-            if scored:
+            print(f"| {east:g},{north:g} | {label} | {r['median_m']:.1f} | {r['p90_m']:.1f} | {r['p95_m']:.1f} "
+                  f"| {r['max_m']:.1f} | {r['height_p95_m']:.1f} | {r['flown_s']:.0f} | {'yes' if r['finished'] else 'NO'} |")
+            if scored and not arduplane:
                 ok &= r["median_m"] < TARGETS["plan_median_m"] and r["p95_m"] < TARGETS["plan_p95_m"] and r["finished"]
-    print(f"\ntargets: square RMS < {TARGETS['square_rms_m']:g} m, height error < {TARGETS['square_alt_err_m']:g} m, "
-          f"every corner; plan median < {TARGETS['plan_median_m']:g} m, 95 % < {TARGETS['plan_p95_m']:g} m: "
-          f"{'met' if ok else 'NOT met'}")
+            elif scored and (east, north) == (0.0, 0.0):
+                ok &= (within_band(r["median_m"], ARDUPILOT_FIGURES["plan_median_m"])
+                       and within_band(r["p90_m"], ARDUPILOT_FIGURES["plan_p90_m"]) and r["finished"])
+    if arduplane:
+        f = ARDUPILOT_FIGURES
+        print(f"\ntargets (calm air, {ARDUPILOT_BAND[0]:g}-{ARDUPILOT_BAND[1]:g}x ArduPlane 4.7's own SITL): square RMS "
+              f"{f['square_rms_m']:g} m, plan median {f['plan_median_m']:g} m, plan 90 % {f['plan_p90_m']:g} m; "
+              f"the wind rows are reported only: {'met' if ok else 'NOT met'}")
+    else:
+        print(f"\ntargets: square RMS < {TARGETS['square_rms_m']:g} m, height error < {TARGETS['square_alt_err_m']:g} m, "
+              f"every corner; plan median < {TARGETS['plan_median_m']:g} m, 95 % < {TARGETS['plan_p95_m']:g} m: "
+              f"{'met' if ok else 'NOT met'}")
     return 0 if ok else 1
 
 

@@ -12,6 +12,7 @@ from tigris_companion.access import read_key_file
 from tigris_companion.argtypes import non_negative, positive, wind_en_m_s
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.extras import require_extra
+from tigris_companion.sitl.arduplane import AIRFRAME, PROFILES
 from tigris_companion.sitl.flight import StartPose
 from tigris_companion.sitl.params import SPECS, ParameterError, parse_assignment
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
@@ -102,6 +103,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="request mission items with MISSION_REQUEST_INT (ArduPilot uses MISSION_REQUEST)")
     parser.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                         help=f"set an autopilot parameter by its ArduPlane name (repeatable): {', '.join(SPECS)}")
+    parser.add_argument("--profile", choices=PROFILES, default=AIRFRAME,
+                        help="autopilot profile: airframe (the project's loops, the default) or arduplane "
+                             "(ArduPlane 4.7 SITL's plane.parm, 10 Hz navigation, its roll controller and servo "
+                             "model; docs/sitl.md); --param values apply on top")
     parser.add_argument("--duration-s", type=positive(float), metavar="S", help="stop after this much simulated time")
 
 
@@ -122,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         request_int=args.request_int,
         start=args.start,
         params=tuple(args.param),
+        profile=args.profile,
     )
     niceness = _lower_priority() if args.speedup is None else None
     stopping = []

@@ -7,6 +7,10 @@ hence a bank angle limited to ROLL_LIMIT_DEG and by stall prevention (``calc_nav
 ``update_load_factor``); TECS turns height and speed into pitch and throttle; roll and pitch
 rate loops drive the surfaces. Stepped at a fixed rate by the caller; no clocks, no I/O.
 
+Two profiles (``AutopilotParams.profile``): "airframe" (the default: the loops here, navigation every
+step) and "arduplane" (sitl/arduplane.py: ArduPlane SITL's plane.parm, navigation at 10 Hz, ArduPlane's
+roll controller, the SITL servo model and SIM_Plane's uncoordinated turns).
+
 Positions are local (north_m, east_m) about home (the mission origin); heights are metres
 above home. Mission indices are MAVLink mission seq numbers: seq 0 is home, as on ArduPilot.
 """
@@ -19,6 +23,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from tigris_companion.angles import wrap_pi
+from tigris_companion.sitl.arduplane import (AIRFRAME, ARDUPLANE, PROFILES, ArduPlaneLoops, RollController, ServoModel,
+                                             sim_plane_bank_rad, sim_plane_sideslip_ratio, speed_scaler)
 from tigris_companion.sitl.energy import G_M_S2, EnergyController, EnergyParams
 from tigris_companion.sitl.guidance import L1Controller, L1Params, LateralDemand, nav_roll_rad, turn_distance_m
 
@@ -126,6 +132,14 @@ class AutopilotParams:
     pitch_i: float = 0.6  # elevator per rad of pitch error per second
     yaw_beta_gain: float = 2.0  # rudder per rad of sideslip
     yaw_rate_gain: float = 0.2  # rudder per rad/s of yaw-rate error from a coordinated turn
+    # "airframe": the loops above, navigation every step; "arduplane": ArduPlane's SITL set-up
+    # (sitl/arduplane.py: navigation at 10 Hz, AP_RollController, the SITL servo model)
+    profile: str = AIRFRAME
+    arduplane: ArduPlaneLoops = field(default_factory=ArduPlaneLoops)  # the arduplane profile's loops
+
+    def __post_init__(self):
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile {self.profile!r} is not one of {', '.join(PROFILES)}")
 
 
 @dataclass
@@ -188,12 +202,40 @@ class FlightController:
         self._state: NavState | None = None
         self._roll_integ = 0.0
         self._pitch_integ = 0.0
+        self._init_profile()
+
+    def _init_profile(self) -> None:
+        """The arduplane profile's state: navigation every nav_steps control steps (ArduPlane's 10 Hz
+        ``navigate``), its demand held in between; the roll controller and the servo models."""
+        self._nav_steps = 1
+        self._nav_dt_s = self.dt_s
+        self._nav_count = 0
+        self._nav_held: tuple[LateralDemand, float] | None = None
+        if self.p.profile == ARDUPLANE:
+            self.roll_controller = RollController(self.p.arduplane)
+            self._servos = tuple(ServoModel(self.p.arduplane.servo_speed_s) for _ in range(3))
+            self._apply_loops()
+
+    def _apply_loops(self) -> None:
+        """The arduplane profile's loop settings, live (the loops keep their state)."""
+        loops = self.p.arduplane
+        self._nav_steps = max(1, int(round(1.0 / (self.dt_s * loops.nav_rate_hz))))
+        self._nav_dt_s = self._nav_steps * self.dt_s
+        self.roll_controller.loops = loops
+        for servo in self._servos:
+            servo.speed_s = loops.servo_speed_s
+        self._sideslip_ratio = sim_plane_sideslip_ratio() if loops.sideslip_ratio is None else loops.sideslip_ratio
 
     def set_params(self, params: AutopilotParams) -> None:
         """Apply new parameters from the next step on (the loops keep their state)."""
+        profile_changed = params.profile != self.p.profile
         self.p = params
         self.energy.p = params.energy
         self.l1.p = params.l1
+        if profile_changed:
+            self._init_profile()
+        elif params.profile == ARDUPLANE:
+            self._apply_loops()
 
     @property
     def airspeed_target_m_s(self) -> float:
@@ -387,6 +429,18 @@ class FlightController:
         self._state = s
         if first:
             self.set_mode(self.mode)
+        if self._nav_steps > 1:  # arduplane: navigate() at 10 Hz, the demand held in between
+            if self._nav_count == 0 or self._nav_held is None:
+                self._nav_held = self._navigate(s)
+            self._nav_count = (self._nav_count + 1) % self._nav_steps
+            lat, alt_target = self._nav_held
+        else:
+            lat, alt_target = self._navigate(s)
+        self.crosstrack_m = lat.crosstrack_m
+        return self.hold(s, self._bank_rad(s, lat.accel_m_s2), alt_target, self.airspeed_target_m_s)
+
+    def _navigate(self, s: NavState) -> tuple[LateralDemand, float]:
+        """Mission logic and L1: the lateral demand and the height target."""
         step = self._active if self.mode == Mode.AUTO else None
         if step is not None and step.kind is StepKind.WAYPOINT:
             lat, alt_target = self._fly_waypoint(s, step)
@@ -398,8 +452,7 @@ class FlightController:
             # a terrain-frame loiter holds its height above the terrain under the aircraft
             # (set_target_altitude_location with terrain_alt: target_altitude.terrain_following)
             alt_target = loiter.alt_m + (self._ground(s.north_m, s.east_m) if loiter.terrain else 0.0)
-        self.crosstrack_m = lat.crosstrack_m
-        return self.hold(s, self._bank_rad(s, lat.accel_m_s2), alt_target, self.airspeed_target_m_s)
+        return lat, alt_target
 
     def _fly_waypoint(self, s: NavState, step: MissionStep) -> tuple[LateralDemand, float]:
         """``Plane::verify_nav_wp``: L1 along the leg; the waypoint is done inside its
@@ -407,7 +460,7 @@ class FlightController:
         past the line through it perpendicular to the leg (``past_interval_finish_line``)."""
         pos, vel = (s.north_m, s.east_m), (s.north_m_s, s.east_m_s)
         a, b = self._prev_ne, (step.north_m, step.east_m)
-        lat = self.l1.update_waypoint(pos, vel, s.heading_rad, a if self._crosstrack else pos, b, self.dt_s)
+        lat = self.l1.update_waypoint(pos, vel, s.heading_rad, a if self._crosstrack else pos, b, self._nav_dt_s)
         proportion = _line_proportion(pos, a, b)
         if step.terrain and self.ground_up_m is not None:
             alt_target = self._terrain_target_m(s, step, proportion)
@@ -463,7 +516,7 @@ class FlightController:
         center = (loiter.north_m, loiter.east_m)
         far = math.hypot(pos[0] - center[0], pos[1] - center[1]) > LOITER_TRACK_FACTOR * loiter.radius_m
         if step is not None and not loiter.started and self._crosstrack and far:
-            lat = self.l1.update_waypoint(pos, vel, s.heading_rad, self._prev_ne, center, self.dt_s)
+            lat = self.l1.update_waypoint(pos, vel, s.heading_rad, self._prev_ne, center, self._nav_dt_s)
         else:
             lat = self.l1.update_loiter(pos, vel, s.heading_rad, center, loiter.radius_m, loiter.clockwise)
         if not loiter.started and (lat.on_circle or (step is not None and self._prev_ne is not None
@@ -503,7 +556,7 @@ class FlightController:
         if self._turns_last_bearing is not None:
             d = wrap_pi(bearing - self._turns_last_bearing)
             self._turns_angle_rad += d if loiter.clockwise else -d
-            self._loiter_time_s += self.dt_s
+            self._loiter_time_s += self._nav_dt_s
         self._turns_last_bearing = bearing
         if step.kind is StepKind.LOITER_TURNS:
             done = self._turns_angle_rad >= 2.0 * math.pi * max(step.turns, 0.0)
@@ -518,9 +571,16 @@ class FlightController:
         scaler = _clamp((p.airspeed_m_s / max(s.airspeed_m_s, 5.0)) ** 2, 0.5, 2.0)
         # roll: angle error -> rate demand -> aileron
         roll_err = bank_dem - s.roll_rad
-        p_dem = _clamp(roll_err / p.roll_time_const_s, -p.roll_rate_max_rad_s, p.roll_rate_max_rad_s)
-        self._roll_integ = _clamp(self._roll_integ + p.roll_i * roll_err * dt, -0.3, 0.3)
-        aileron = scaler * (p.roll_ff * p_dem + p.roll_p * (p_dem - s.roll_rate_rad_s) + self._roll_integ)
+        if p.profile == ARDUPLANE:
+            # the tigris airframe flies the bank at which it turns as SIM_Plane turns at ArduPlane's demand
+            roll_err = sim_plane_bank_rad(bank_dem, self._sideslip_ratio) - s.roll_rad
+            ap_scaler = speed_scaler(p.arduplane, s.airspeed_m_s, p.airspeed_min_m_s, p.airspeed_max_m_s)
+            aileron = self.roll_controller.aileron(wrap_pi(roll_err), s.roll_rate_rad_s, ap_scaler, dt,
+                                                   underspeed=s.airspeed_m_s <= p.airspeed_min_m_s)
+        else:
+            p_dem = _clamp(roll_err / p.roll_time_const_s, -p.roll_rate_max_rad_s, p.roll_rate_max_rad_s)
+            self._roll_integ = _clamp(self._roll_integ + p.roll_i * roll_err * dt, -0.3, 0.3)
+            aileron = scaler * (p.roll_ff * p_dem + p.roll_p * (p_dem - s.roll_rate_rad_s) + self._roll_integ)
         # pitch: angle error -> rate demand (+ the rate a banked turn needs) -> elevator
         v = max(s.airspeed_m_s, 5.0)
         cos_roll = max(math.cos(s.roll_rad), 0.3)
@@ -532,4 +592,8 @@ class FlightController:
         # yaw: coordinate the turn, cancel sideslip
         r_coord = G_M_S2 / v * math.sin(s.roll_rad) * math.cos(s.pitch_rad)
         rudder = scaler * (p.yaw_beta_gain * s.beta_rad + p.yaw_rate_gain * (r_coord - s.yaw_rate_rad_s))
-        return Controls(aileron=aileron, elevator=-nose_up, rudder=rudder, throttle=throttle)
+        elevator = -nose_up
+        if p.profile == ARDUPLANE:  # the SITL servo model on every surface (SIM_Plane::calculate_forces)
+            aileron, elevator, rudder = (servo.apply(_clamp(x, -1.0, 1.0), dt)
+                                         for servo, x in zip(self._servos, (aileron, elevator, rudder)))
+        return Controls(aileron=aileron, elevator=elevator, rudder=rudder, throttle=throttle)

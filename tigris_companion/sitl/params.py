@@ -54,6 +54,14 @@ SPECS: dict[str, ParamSpec] = {s.name: s for s in (
     ParamSpec("TECS_INTEG_GAIN", ("energy", "integrator_gain"), 0.0, 0.5),
     ParamSpec("PTCH_LIM_MAX_DEG", ("energy", "pitch_max_rad"), 0.0, 90.0, _DEG),
     ParamSpec("PTCH_LIM_MIN_DEG", ("energy", "pitch_min_rad"), -90.0, 0.0, _DEG),
+    # the arduplane profile's roll controller and servo model (sitl/arduplane.py); no effect in airframe
+    ParamSpec("RLL2SRV_TCONST", ("arduplane", "roll_tconst_s"), 0.05, 1.0),
+    ParamSpec("RLL2SRV_RMAX", ("arduplane", "roll_rmax_deg_s"), 0.0, 180.0),
+    ParamSpec("RLL_RATE_P", ("arduplane", "rate_p"), 0.0, 0.35),
+    ParamSpec("RLL_RATE_I", ("arduplane", "rate_i"), 0.0, 0.6),
+    ParamSpec("RLL_RATE_D", ("arduplane", "rate_d"), 0.0, 0.03),
+    ParamSpec("RLL_RATE_FF", ("arduplane", "rate_ff"), 0.0, 3.0),
+    ParamSpec("SIM_SERVO_SPEED", ("arduplane", "servo_speed_s"), 0.0, 1.0),
 )}
 
 

@@ -14,6 +14,7 @@ call ``run``: it calls ``step()`` whenever the service waits (closed_loop/lockst
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import socket
@@ -33,6 +34,7 @@ from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError
 from tigris_companion.feed.wire import Frame, sign_datagram
+from tigris_companion.sitl.arduplane import AIRFRAME, ARDUPLANE, PLANE_PARM, PROFILES
 from tigris_companion.sitl.flight_controller import AutopilotParams
 from tigris_companion.sitl.flight import Aircraft, StartPose
 from tigris_companion.sitl.jsbsim_model import AirframeError
@@ -68,19 +70,28 @@ class SitlSettings:
     autopilot: AutopilotParams | None = None  # None: from the mission's vehicle section
     params: tuple[tuple[str, float], ...] = ()  # ArduPlane-named overrides on top (sitl/params.py)
     start: StartPose | None = None  # None: the mission's vehicle.start
+    profile: str = AIRFRAME  # the autopilot profile when autopilot is None: "airframe" or "arduplane" (sitl/arduplane.py)
 
 
-def autopilot_params(mission: Mission) -> AutopilotParams:
+def autopilot_params(mission: Mission, profile: str = AIRFRAME) -> AutopilotParams:
     """The SITL's parameters for a mission: AIRSPEED_CRUISE the vehicle's airspeed, RTL_ALTITUDE
     the start height (over terrain, at least what clears its highest ground by the clearance, in whole
-    ten metres), WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m)."""
+    ten metres), WP_LOITER_RAD 1.2 x the minimum turn radius (at least 120 m).
+
+    ``profile="arduplane"``: the same RTL_ALTITUDE, then ``plane.parm``'s values (``PLANE_PARM``,
+    AIRSPEED_CRUISE and WP_LOITER_RAD among them) and ArduPlane's loops (sitl/arduplane.py)."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile {profile!r} is not one of {', '.join(PROFILES)}")
     v = mission.vehicle
     rtl = ReturnClearance.of(mission, None)
-    return AutopilotParams(
+    params = AutopilotParams(
         airspeed_m_s=v.airspeed_m_s,
         rtl_alt_m=v.start.alt_agl_m if rtl is None else max(v.start.alt_agl_m, 10.0 * math.ceil(rtl.needed_m / 10)),
         loiter_radius_m=max(120.0, v.min_turn_radius_m * 1.2),
     )
+    if profile == ARDUPLANE:
+        params = with_assignments(dataclasses.replace(params, profile=ARDUPLANE), PLANE_PARM)
+    return params
 
 
 def frame_json(frame_id: int, capture_time_unix_s: float, detections: list[SimulatedDetection]) -> dict:
@@ -103,7 +114,7 @@ class SitlSession:
         s = mission.vehicle.start
         start = settings.start or StartPose(east_m=s.east_m, north_m=s.north_m, alt_agl_m=s.alt_agl_m,
                                             heading_rad=math.radians(s.heading_deg))
-        params = with_assignments(settings.autopilot or autopilot_params(mission), settings.params)
+        params = with_assignments(settings.autopilot or autopilot_params(mission, settings.profile), settings.params)
         east, north = settings.wind_en_m_s
         self.aircraft = Aircraft(origin, start, params=params, wind_ne_m_s=(north, east),
                                  turbulence_m_s=settings.turbulence_m_s, seed=settings.seed, ground=mission.ground)
