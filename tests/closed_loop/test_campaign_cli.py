@@ -59,9 +59,9 @@ def test_real_lockstep_flights_are_paired_and_recorded(tmp_path, capsys, monkeyp
     flights hide the same target, and the command writes every output with sane figures. At equal CPU
     (the default) RIG-tree's iterations are calibrated first, recorded, and reused when the campaign resumes."""
     targets = {}
-    # three plans a measurement, three secant rounds: the campaign's (5 and 6) take minutes on the default mission
-    monkeypatch.setattr(calibration_module, "REPEATS", 3)
-    monkeypatch.setattr(calibration_module, "ROUNDS", 3)
+    # one plan a measurement, two secant rounds: the campaign's (5 and 6) take minutes on the default mission
+    monkeypatch.setattr(calibration_module, "REPEATS", 1)
+    monkeypatch.setattr(calibration_module, "ROUNDS", 2)
 
     out = tmp_path / "c"
     argv = ["campaign", "--trials", "1", "--seed", "3", "--planners", "tigris,rig-tree", "--sim-limit", "40",

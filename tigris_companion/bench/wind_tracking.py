@@ -1,7 +1,7 @@
 """Plans in wind, flown: how far the SITL's track strays from the plan, and what it saw against what the plan said.
 
     python -m tigris_companion.bench.wind_tracking [--wind-m-s 10] [--directions 8] [--turbulence-m-s 0]
-                                                   [--iterations 60]
+                                                   [--iterations 60] [--profile airframe|arduplane]
 
 For each wind direction (evenly spaced from north, `--directions` of them), the default mission's first
 TIGRIS plan is made twice from its start pose: in the wind (trochoids, the footprint at the crab angle)
@@ -32,6 +32,7 @@ from tigris_companion.config import load_mission
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.planning.plan import plan_json, run_planner
 from tigris_companion.planning.problem import Problem
+from tigris_companion.sitl.arduplane import AIRFRAME, PROFILES
 from tigris_companion.sitl.runner import autopilot_params
 
 
@@ -44,14 +45,14 @@ def mass_in_view(problem: Problem, poses: np.ndarray) -> float:
 
 
 def fly_one(mission, wind_en_m_s, plan_wind_en_m_s, iterations: int, turbulence_m_s: float = 0.0,
-            budget_m: float | None = None) -> dict:
+            budget_m: float | None = None, profile: str = AIRFRAME) -> dict:
     """Plan in `plan_wind_en_m_s` (with `budget_m` air metres, default the mission's), fly in `wind_en_m_s`:
     the figures of the module docstring."""
     problem = Problem.from_mission(mission, wind_en_m_s=plan_wind_en_m_s, budget_m=budget_m)
     plan = run_planner(problem, "tigris", seed=0, limit=PlanningLimit(iterations=iterations))
     doc = plan_json(plan, problem, "<prior>", None)
     items = plan_to_items(plan_from_dict(doc), MissionOptions(kind="ardupilot"))
-    params = autopilot_params(mission)
+    params = autopilot_params(mission, profile)
     track = fly_plan(mission, params, (wind_en_m_s[1], wind_en_m_s[0]), items, turbulence_m_s=turbulence_m_s)
     flown = np.c_[track.east, track.north, track.up]
     horiz, _ = distance_to_path(flown[::10], plan.poses_enu[:, :3])
@@ -69,10 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--directions", type=int, default=8, help="wind directions, evenly spaced (default 8)")
     ap.add_argument("--turbulence-m-s", type=float, default=0.0, help="Dryden turbulence over it (default 0: none)")
     ap.add_argument("--iterations", type=int, default=60, help="TIGRIS iterations per plan (default 60)")
+    ap.add_argument("--profile", choices=PROFILES, default=AIRFRAME, help="the SITL autopilot's (sitl/arduplane.py)")
     args = ap.parse_args(argv)
     mission = load_mission()
     print(f"wind {args.wind_m_s:g} m/s, turbulence {args.turbulence_m_s:g} m/s, {args.iterations} iterations, "
-          "default mission's first plan, the project's SITL\n")
+          f"default mission's first plan, the project's SITL (profile {args.profile})\n")
     print("| wind from [deg] | planner | track to plan, median [m] | 95 % [m] | mass planned in view | flown in view "
           "| (planned - flown) / flown | flown [s] | plan's air time [s] |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -82,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         w = Wind.from_direction(from_deg, args.wind_m_s, "bench")
         wind = (w.east_m_s, w.north_m_s)
         for label, plan_wind in (("wind", wind), ("calm", (0.0, 0.0))):
-            r = fly_one(mission, wind, plan_wind, args.iterations, args.turbulence_m_s)
+            r = fly_one(mission, wind, plan_wind, args.iterations, args.turbulence_m_s, profile=args.profile)
             rows[label].append(r)
             gap = (r["planned_mass"] - r["flown_mass"]) / r["flown_mass"]
             print(f"| {from_deg:03.0f} | {'TIGRIS in wind' if label == 'wind' else 'TIGRIS calm (today)'} "
