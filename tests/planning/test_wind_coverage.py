@@ -82,3 +82,11 @@ def test_calm_air_is_the_dubins_planner_and_a_vanishing_wind_nearly_so():
     faint = run_planner(Problem.from_mission(mission, wind_en_m_s=(1e-9, 0.0)), "tigris", seed=9,
                         limit=PlanningLimit(iterations=30))
     assert faint.reward == pytest.approx(calm.reward, rel=1e-3)
+
+
+@pytest.mark.parametrize("wind", [(20.0, 0.0), (float("nan"), 0.0), (15.0, -15.0)])
+def test_a_wind_the_aircraft_cannot_fly_against_is_refused_by_the_problem(default_mission, wind):
+    """The service's wind rule never passes one on (autopilot/wind.py); a caller that does gets a clear error,
+    not a planner that scans for ever."""
+    with pytest.raises(ValueError, match="at or above the airspeed"):
+        Problem.from_mission(default_mission, wind_en_m_s=wind)

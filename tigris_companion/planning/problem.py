@@ -6,6 +6,7 @@ Every planner and the common evaluator read the same `Problem`, built from a mis
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +48,9 @@ class Problem:
         self.dubins = DubinsCurves(m.vehicle.min_turn_radius_m, np.radians(m.vehicle.max_climb_angle_deg))
         self.area_en_m = m.area_en_m
         self.wind_en_m_s = (float(self.wind_en_m_s[0]), float(self.wind_en_m_s[1]))
+        if not math.hypot(*self.wind_en_m_s) < m.vehicle.airspeed_m_s:  # NaN too (autopilot/wind.py filters both)
+            raise ValueError(f"wind {self.wind_en_m_s} m/s: not finite, or at or above the airspeed "
+                             f"{m.vehicle.airspeed_m_s:g} m/s (no headway)")
         if self.wind_en_m_s != (0.0, 0.0):
             self.coverage = self.coverage.in_wind(self.wind_ratio_en)
 
