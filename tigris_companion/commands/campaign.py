@@ -37,7 +37,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"comma-separated, from {', '.join(ARMS)} (NAME-once: planned once at take-off, "
                         f"never replanned; NAME+find: the reward is the probability of confirming a target, "
                         f"reward.objective find_probability; NAME+flat: the service is not told the mission's "
-                        f"terrain while the SITL flies over it, the contrast for a mission with terrain; "
+                        f"terrain while the SITL flies over it, the contrast for a mission with terrain; NAME+calm: plans as "
+                        f"if the air were still whatever wind the autopilot reports, the contrast for --wind-m-s; "
                         f"default: {','.join(DEFAULT_PLANNERS)})")
     parser.add_argument("--trials", type=positive(int), required=True, help="number of paired trials (seeds S, S+1, ...)")
     parser.add_argument("--seed", type=non_negative(int), default=0, help="first trial seed S (default 0)")
