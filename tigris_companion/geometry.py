@@ -248,6 +248,11 @@ def arc_length_m(poses: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(step)])
 
 
+def wind_ratio(wind_en_m_s: tuple[float, float], airspeed_m_s: float) -> tuple[float, float]:
+    """The wind over the airspeed, east and north: the r of trochoids and air metres."""
+    return wind_en_m_s[0] / airspeed_m_s, wind_en_m_s[1] / airspeed_m_s
+
+
 def air_length_m(poses: np.ndarray, wind_ratio_en: tuple[float, float]) -> np.ndarray:
     """Cumulative air metres [m] flown along dense poses (N,) in the wind r (over the airspeed, |r| < 1),
     starting at 0: per step the s with |d - r s| = s, d the ground chord (the air carried the aircraft r s

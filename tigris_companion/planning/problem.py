@@ -73,9 +73,8 @@ class Problem:
 
     @property
     def wind_ratio_en(self) -> tuple[float, float]:
-        """The wind over the airspeed, east and north (|r| < 1: the mission file and the wind rule see to it)."""
-        v = self.mission.vehicle.airspeed_m_s
-        return self.wind_en_m_s[0] / v, self.wind_en_m_s[1] / v
+        """The wind over the airspeed, east and north (|r| < 1: `__post_init__` sees to it)."""
+        return geometry.wind_ratio(self.wind_en_m_s, self.mission.vehicle.airspeed_m_s)
 
     @property
     def altitude_band_m(self) -> tuple[float, float]:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tigris_companion.config import Mission
-from tigris_companion.geometry import air_length_m
+from tigris_companion.geometry import air_length_m, wind_ratio
 from tigris_companion.planning.plan import Plan, plan_json
 from tigris_companion.planning.planners import replans
 from tigris_companion.service.belief_keeper import BeliefKeeper
@@ -144,8 +144,7 @@ class Replanner:
     @property
     def _wind_ratio_en(self) -> tuple[float, float]:
         """The plan wind over the airspeed: what turns the flown path's ground metres into the budget's air metres."""
-        v = self.mission.vehicle.airspeed_m_s
-        return self.plan_wind_en_m_s[0] / v, self.plan_wind_en_m_s[1] / v
+        return wind_ratio(self.plan_wind_en_m_s, self.mission.vehicle.airspeed_m_s)
 
     @property
     def plan_wind_en_m_s(self) -> tuple[float, float]:
