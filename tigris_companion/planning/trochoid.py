@@ -7,12 +7,12 @@ goal* b - r T, where T is the path's air length: the goal drifts upwind while th
 (McGee and Hedrick 2005; Techy and Woolsey 2009). T solves g(T) = L_w(a, b - r T) - T = 0 for one
 of the six Dubins words w; the path is the least T over the words.
 
-`air_length` scans T upwards from |ab| / (1 + |r|) (below it every g is positive) in steps of half
-a turn radius and bisects the first step in which some word's g changes sign. A sign change at a
-jump of a word's length (a segment wrapping through 2 pi, a word appearing) is no root and the scan
-goes on. A root between two steps of the scan that the scan steps over (g dips below zero and back
-within R / 2) is missed and a longer path taken: tests/planning/test_trochoid.py measures how
-often that happens against OMPL's `TrochoidStateSpace`.
+`solve` scans T upwards from |ab| / (1 + |r|) (below it every g is positive) in steps of R / 8 and
+bisects the first step in which some word's g changes sign; where a word's g dips between three
+samples, a golden-section search finds whether the dip touches zero. A sign change at a jump of a
+word's length (a segment wrapping through 2 pi, a word appearing) is no root and the scan goes on.
+A root the scan still steps over is missed and a longer path taken: tests/planning/test_trochoid.py
+measures how often that happens against OMPL's `TrochoidStateSpace`.
 
 Lengths are air metres (flight time x airspeed); poses are (east, north, up, yaw) with the yaw the
 *heading* (the air-relative direction the nose and camera point), not the ground course: in a
@@ -135,20 +135,6 @@ def _answer(ax, ay, ayaw, bx, by, byaw, radius_m, re, rn, t_m, word):
 
 
 @njit
-def poses_along(ax, ay, a_up, ayaw, b_up, radius_m, re, rn, word, seg, fractions):
-    """Poses (N, 4) at `fractions` of a solved trochoid's air length: the air curve's poses carried by the wind,
-    the yaw the heading (in [-pi, pi)), the height linear in the fraction."""
-    t_m = radius_m * (seg[0] + seg[1] + seg[2])
-    air = dcf.poses_along(ax, ay, ayaw, radius_m, word, seg, fractions)
-    out = np.empty((fractions.shape[0], 4))
-    for k in range(fractions.shape[0]):
-        s = fractions[k] * t_m
-        out[k, 0], out[k, 1], out[k, 3] = air[k, 0] + re * s, air[k, 1] + rn * s, air[k, 2]
-        out[k, 2] = a_up + fractions[k] * (b_up - a_up)
-    return out
-
-
-@njit
 def length_m(a, b, radius_m, re, rn):
     """Air length [m] of the shortest trochoid from pose a to pose b (the Dubins length when r = 0)."""
     if re == 0.0 and rn == 0.0:
@@ -158,12 +144,17 @@ def length_m(a, b, radius_m, re, rn):
 
 @njit
 def _sample_solved(a, b_up, b_yaw, spacing_m, upto_m, radius_m, re, rn, word, seg):
-    """Poses (N, 4) of a solved trochoid from its start up to air distance `upto_m`, at most `spacing_m` apart."""
+    """Poses (N, 4) of a solved trochoid from its start up to air distance `upto_m`, at most `spacing_m` apart:
+    the air curve's poses carried by the wind, the yaw the heading, the height linear from a's to `b_up`."""
     total = radius_m * (seg[0] + seg[1] + seg[2])
     n = max(1, int(math.ceil(upto_m / spacing_m)))
     last = upto_m / total if total > 0 else 1.0
-    out = poses_along(a[0], a[1], a[2], a[3], a[2], radius_m, re, rn, word, seg, np.arange(n + 1) * (last / n))
+    fractions = np.arange(n + 1) * (last / n)
+    air = dcf.poses_along(a[0], a[1], a[3], radius_m, word, seg, fractions)
+    out = np.empty((n + 1, 4))
     for k in range(n + 1):
+        s = fractions[k] * total
+        out[k, 0], out[k, 1], out[k, 3] = air[k, 0] + re * s, air[k, 1] + rn * s, air[k, 2]
         out[k, 2] = a[2] + (b_up - a[2]) * k / n
     out[0, 3] = dcf._wrap_pi(a[3])
     if last >= 1.0:
