@@ -24,7 +24,7 @@ def _watch(default_mission, mode=AUTO):
     journal = SimpleNamespace(event=lambda name, **kw: events.append(name), say=lambda *a: None)
     watch = VehicleWatch(parse_settings(SETTINGS).link, default_mission, journal, Counters(), lambda: 0.0,
                          VehicleJobs(60.0))
-    session = SimpleNamespace(state=SimpleNamespace(custom_mode=mode, mode=str(mode)))
+    session = SimpleNamespace(state=SimpleNamespace(custom_mode=mode, mode=str(mode)), commanded_custom_mode=AUTO)
     return watch, session, events
 
 
@@ -58,3 +58,14 @@ def test_modes_outside_the_search_are_not_a_takeover(default_mission):
     watch, session, events = _watch(default_mission, mode=LOITER)
     assert not _beat(watch, session, LOITER, verified=False)  # nothing uploaded yet: the vehicle's mode is not ours to read
     assert not watch.operator_has_control and events == []
+
+
+def test_the_loiter_the_service_held_for_a_failed_transfer_is_its_own(default_mission):
+    # (seen in CI: MAVSDK's loiter for the transfer, the transfer cut, and the service stood by as if the
+    # operator had switched; the next verified upload sets AUTO again)
+    watch, session, events = _watch(default_mission)
+    session.commanded_custom_mode = LOITER  # stretch_upload's hold, sent by set_mode
+    assert not _beat(watch, session, LOITER)
+    assert not watch.operator_has_control and events == []
+    assert not _beat(watch, session, RTL)  # but another mode over it is the operator's
+    assert watch.operator_has_control and events == ["operator_took_control"]

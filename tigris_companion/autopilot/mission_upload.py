@@ -298,6 +298,7 @@ def set_mode(session: VehicleSession, request: ModeRequest, timeouts: CommandTim
     def confirmed(m) -> bool:
         return m.name == "HEARTBEAT" and int(m["custom_mode"]) == request.custom_mode
 
+    session.commanded_custom_mode = request.custom_mode  # sent, it may take even if unconfirmed
     try:
         txn: CommandTransaction = yield session.transaction(MavCmd.DO_SET_MODE, request.params, confirm=confirmed,
                                                             timeouts=timeouts)

@@ -54,6 +54,7 @@ class VehicleSession:
         self.on_message = on_message
         self.state = VehicleState()
         self.set_current_by_message = False  # learned: the vehicle answers MISSION_SET_CURRENT, not the command
+        self.commanded_custom_mode: int | None = None  # the mode of the last DO_SET_MODE sent (the service's own)
         self._next_heartbeat_s = -1.0
         self._opened_s = self.clock()
 

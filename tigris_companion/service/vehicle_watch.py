@@ -66,12 +66,15 @@ class VehicleWatch:
         return self.dialect is not None and custom_mode is not None and custom_mode == self.dialect.auto_mode.custom_mode
 
     def operator_released(self, session: VehicleSession, *, in_search: bool, verified: bool) -> bool:
-        """During the search AUTO is the service's mode and any other is the operator's; True when AUTO comes back.
+        """During the search AUTO and the mode the service last commanded are the service's, any other is the
+        operator's; True when AUTO comes back.
 
-        No grace is needed after the service's own switch: an upload that sets AUTO returns only
-        once a HEARTBEAT shows AUTO, and heartbeats come in order, so a later one showing another
-        mode is a later switch. The service's RTL comes after the search. Until the vehicle holds
-        a mission the service `verified`, its mode is not ours to read.
+        No grace is needed after the service's own switch to AUTO: an upload that sets AUTO returns
+        only once a HEARTBEAT shows AUTO, and heartbeats come in order, so a later one showing
+        another mode is a later switch. The loiter the service holds for a transfer (MAVSDK-built
+        vehicles; the first ArduPilot upload) is its own, and stays its own when the transfer
+        fails: the next verified upload sets AUTO again. The service's RTL comes after the search.
+        Until the vehicle holds a mission the service `verified`, its mode is not ours to read.
         """
         st = session.state
         if st.custom_mode is None or self.dialect is None or not verified:
@@ -82,7 +85,7 @@ class VehicleWatch:
                 self.journal.event("operator_released", mode=st.mode)
                 self.journal.say("AUTO again: resuming")
                 return True
-        elif not self.operator_has_control and in_search:
+        elif not self.operator_has_control and in_search and st.custom_mode != session.commanded_custom_mode:
             self.operator_has_control = True
             self.counters.operator_takeovers += 1
             log.warning("operator switched to %s: no more commands or uploads until AUTO", st.mode)
