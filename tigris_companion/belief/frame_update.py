@@ -13,7 +13,8 @@ Given the vehicle pose and attitude at the capture time:
    cell a negative one, each with the sensor's TPR at the range from the camera to the cell's
    centre and the FPR of the mission's false-positive form (`SensorModel.tpr`, `.fpr`: the paper's
    1 - TPR, or the per-frame rate over the footprint's cell count), as the planner's reward uses
-   them (`posterior`). Several detections in one cell are one measurement.
+   them (`posterior`, folded in log-odds so that frames commute: `BeliefGrid.fold`). Several
+   detections in one cell are one measurement.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 from tigris_companion.belief.camera import body_to_enu
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.grid import BeliefGrid
-from tigris_companion.belief.sensor import SensorModel, entropy_bits, posterior
+from tigris_companion.belief.sensor import SensorModel, entropy_bits, log_likelihood_ratio
 
 
 @dataclass(frozen=True)
@@ -182,8 +183,8 @@ def apply_frame(belief: BeliefGrid, coverage: Coverage, sensor: SensorModel, pos
     ranges = np.concatenate([seen.range_m[negative], pos_range])
     detected = np.concatenate([np.zeros(int(negative.sum()), dtype=bool), np.ones(len(positive), dtype=bool)])
     old = belief.prob[cells]
-    new = posterior(old, sensor.tpr(ranges), detected, sensor.fpr(ranges, len(seen.cells)))
-    belief.prob[cells] = new
+    belief.fold(cells, log_likelihood_ratio(sensor.tpr(ranges), detected, sensor.fpr(ranges, len(seen.cells))))
+    new = belief.prob[cells]
     after = before - float(entropy_bits(old).sum()) + float(entropy_bits(new).sum())
     return FrameUpdate(len(seen.cells), len(cells), tuple(int(c) for c in positive), tuple(placed), tuple(unplaced),
                        before, after)

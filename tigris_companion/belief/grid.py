@@ -62,6 +62,7 @@ class BeliefGrid:
     prob: np.ndarray  # float64, flat; cells outside hold 0 and are never read
     centres_east_m: np.ndarray = field(repr=False)
     centres_north_m: np.ndarray = field(repr=False)
+    _log_odds: np.ndarray | None = field(default=None, repr=False, compare=False)  # the folded state (`fold`)
 
     @classmethod
     def from_mission(cls, mission: Mission) -> "BeliefGrid":
@@ -75,7 +76,31 @@ class BeliefGrid:
         return cls(geom, inside, prob, east, north)
 
     def copy(self) -> "BeliefGrid":
-        return BeliefGrid(self.geometry, self.inside, self.prob.copy(), self.centres_east_m, self.centres_north_m)
+        return BeliefGrid(self.geometry, self.inside, self.prob.copy(), self.centres_east_m, self.centres_north_m,
+                          None if self._log_odds is None else self._log_odds.copy())
+
+    @property
+    def log_odds(self) -> np.ndarray:
+        """Each cell's log-odds as folded, unbounded (from `prob` until the first `fold`)."""
+        if self._log_odds is None:
+            p = clip_prob(self.prob)
+            self._log_odds = np.log(p) - np.log1p(-p)
+        return self._log_odds
+
+    def set_log_odds(self, log_odds: np.ndarray | None) -> None:
+        """Restore the folded state (None: start it again from `prob`, e.g. after `prob` was set whole)."""
+        self._log_odds = None if log_odds is None else np.array(log_odds, dtype=float)
+
+    def fold(self, cells: np.ndarray, log_likelihood_ratio: np.ndarray) -> None:
+        """Bayes updates of `cells`: their log-odds plus each one's log P(z | target) / P(z | none).
+
+        The log-odds are kept unbounded, so updates commute: the frames of one camera, or of a team
+        of aircraft, give the same belief (to rounding) in whatever order they arrive. `prob` is
+        their logistic, kept in [PROB_FLOOR, 1 - PROB_FLOOR] so that entropies stay finite.
+        """
+        odds = self.log_odds[cells] + log_likelihood_ratio
+        self._log_odds[cells] = odds
+        self.prob[cells] = clip_prob(np.exp(-np.logaddexp(0.0, -odds)))
 
     def entropy_bits(self) -> float:
         """Total Shannon entropy of the cells inside the area [bit]."""

@@ -83,6 +83,16 @@ def posterior(p, tpr, detected, fpr=None) -> np.ndarray:
     return clip_prob(like * p / (like * p + like_not * (1.0 - p)))
 
 
+def log_likelihood_ratio(tpr, detected, fpr) -> np.ndarray:
+    """log P(z | target) - log P(z | no target) of one frame's measurement z per cell: `posterior`'s update
+    in log-odds (BeliefGrid.fold). Likelihoods are kept above 1e-300 so that a perfect sensor's 0 is finite."""
+    f = np.asarray(tpr, dtype=float)
+    q = np.asarray(fpr, dtype=float)
+    like = np.maximum(np.where(detected, f, 1.0 - f), 1e-300)
+    like_not = np.maximum(np.where(detected, q, 1.0 - q), 1e-300)
+    return np.log(like) - np.log(like_not)
+
+
 def entropy_bits(p) -> np.ndarray:
     """Shannon entropy of a Bernoulli belief [bit]."""
     p = clip_prob(np.asarray(p, dtype=float))

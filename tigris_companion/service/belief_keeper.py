@@ -20,6 +20,9 @@ from tigris_companion.service.pose_history import PoseHistory
 from tigris_companion.service.run_store import Restored
 from tigris_companion.service.settings import ObservationSettings
 from tigris_companion.service.states import Counters
+from tigris_companion.team.ledger import Ledger
+from tigris_companion.team.link import TeamLink
+from tigris_companion.team.wire import TeamFrame
 
 log = logging.getLogger("tigris_companion.service")
 
@@ -28,7 +31,11 @@ ENTROPY_TRACK_S = 1.0  # one entropy sample per this much vehicle time [s]
 
 
 class BeliefKeeper:
-    """The belief map and what it has been told: every acknowledged frame is on disk before it counts."""
+    """The belief map and what it has been told: every acknowledged frame is on disk before it counts.
+
+    With a `team` link, the frames the other aircraft folded are folded too, each once (its name,
+    origin and seq, in the team's ledger), and this aircraft's own go to them once on disk.
+    """
 
     def __init__(self, mission: Mission, observations: ObservationSettings, journal: Journal, counters: Counters):
         self.mission = mission
@@ -46,6 +53,7 @@ class BeliefKeeper:
         self._dirty = False  # the belief changed since the last snapshot
         self._next_snapshot_s = 0.0
         self._measures: tuple[float, int] | None = None  # (entropy [bit], likely targets) of the belief as it is
+        self.team: TeamLink | None = None
 
     def restore(self, restored: Restored) -> tuple[int, int]:
         """The snapshot, then every acknowledged frame after it; returns (frames replayed, damaged records skipped)."""
@@ -55,16 +63,24 @@ class BeliefKeeper:
         frames, skipped = replayable(restored.observations)
         if skipped:
             log.warning("restore: %d damaged observation records in %s skipped", skipped, restored.run_dir)
+        team = self.team
+        if team is not None and restored.team_ledger is not None:
+            team.ledger = Ledger.from_json(restored.team_ledger)
+        names = {int(r["seq"]): (r["origin"], r["origin_seq"]) for r in restored.observations
+                 if isinstance(r.get("origin"), str) and isinstance(r.get("origin_seq"), int)}
         for seq, pf in frames:
             apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
                         min_score=self.observations.min_score)
             self.applied_seq = seq
+            if team is not None and seq in names:
+                team.hold(TeamFrame(*names[seq], pf.frame, pf.pose))
         self._dirty = bool(frames)
         return len(frames), skipped
 
     def fold(self, feed: ObservationFeed, history: PoseHistory) -> None:
         """Fold the posed frames into the belief, then log them in one fsynced batch before they count."""
-        records, points = [], []
+        records, points, own = [], [], []
+        team = self.team
         for pf in feed.poll(history):
             self._measures = None
             summary = apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
@@ -72,12 +88,27 @@ class BeliefKeeper:
             if summary.outside_area:
                 feed.drop(DropReason.OUTSIDE_AREA, "footprint outside the search area", pf.frame)
                 continue
-            records.append(pf.to_json())
+            record = pf.to_json()
+            if team is not None:
+                own.append(team.name_own(pf.frame, pf.pose))
+                record.update(origin=own[-1].origin, origin_seq=own[-1].seq)
+            records.append(record)
             points += [[round(d.east_m, 1), round(d.north_m, 1)] for d in summary.placed]
             self.detections_t_en_m += [(pf.frame.capture_time_unix_s, d.east_m, d.north_m) for d in summary.placed]
+        for tf in team.poll() if team is not None else ():  # (a peer's detections: its own confirming pass)
+            self._measures = None
+            summary = apply_frame(self.belief, self.coverage, self.sensor, tf.pose, tf.frame.detections,
+                                  min_score=self.observations.min_score)
+            self.counters.peer_frames += 1
+            if not summary.outside_area:
+                records.append({"frame": tf.frame.to_json(), "pose": tf.pose.to_json(), "origin": tf.origin,
+                                "origin_seq": tf.seq})
+                points += [[round(d.east_m, 1), round(d.north_m, 1)] for d in summary.placed]
         if not records:
             return
         self.applied_seq = self.journal.store.append_observations(records)[-1]  # acknowledged: on disk
+        if own:
+            team.share(own)
         self.counters.frames_applied += len(records)
         if points:
             self.counters.detections += len(points)
@@ -122,7 +153,8 @@ class BeliefKeeper:
         """Save the belief (and the budget used) when it changed, at most every BELIEF_SNAPSHOT_S; `force`: now."""
         if (self._dirty or force) and (force or now_s >= self._next_snapshot_s):
             store = self.journal.store
-            store.save_belief(self.belief, applied_through_seq=self.applied_seq, budget_used_m=flown_m)
+            store.save_belief(self.belief, applied_through_seq=self.applied_seq, budget_used_m=flown_m,
+                              team_ledger=None if self.team is None else self.team.ledger.to_json())
             store.record_budget(flown_m)
             self._dirty = False
             self._next_snapshot_s = now_s + BELIEF_SNAPSHOT_S

@@ -188,6 +188,8 @@ class Restored:
     verified_mission: list[MissionItem] | None
     verified_mission_file: Path | None
     observations: list[dict] = field(default_factory=list)  # acknowledged after the snapshot, seq order
+    team_ledger: dict | None = None  # the frames of the team (team/ledger.py) folded into that snapshot
+    belief_log_odds: np.ndarray | None = None  # its folded state (BeliefGrid.fold); None: from its probabilities
     plans: int = 0
     missions: int = 0
     events: int = 0
@@ -203,6 +205,7 @@ class Restored:
             raise RunStoreError(f"{self.run_dir}: the saved belief grid {self.belief_geometry} does not match "
                                 f"the mission's grid {belief.geometry.to_json()}")
         belief.prob[:] = np.where(belief.inside, self.belief_prob, 0.0)
+        belief.set_log_odds(self.belief_log_odds)
         return True
 
 
@@ -385,12 +388,15 @@ class RunStore:
         self._event_count += 1
         self.catch_up()
 
-    def save_belief(self, belief: BeliefGrid, *, applied_through_seq: int, budget_used_m: float) -> Path:
-        """Snapshot the belief after folding in every observation up to `applied_through_seq`."""
+    def save_belief(self, belief: BeliefGrid, *, applied_through_seq: int, budget_used_m: float,
+                    team_ledger: dict | None = None) -> Path:
+        """Snapshot the belief after folding in every observation up to `applied_through_seq` (with a team,
+        the ledger of the team's frames folded in)."""
         self._snapshot += 1
         buf = io.BytesIO()
         np.savez(buf, prob=belief.prob, geometry=json.dumps(belief.geometry.to_json()),
-                 applied_through_seq=applied_through_seq, budget_used_m=budget_used_m, unix_s=self.clock())
+                 applied_through_seq=applied_through_seq, budget_used_m=budget_used_m, unix_s=self.clock(),
+                 team_ledger=json.dumps(team_ledger), log_odds=belief.log_odds)
         path = self.run_dir / "belief" / f"belief-{self._snapshot:06d}.npz"
         data = buf.getvalue()
 
@@ -546,7 +552,9 @@ class RunStore:
                 with np.load(self.run_dir / "belief" / name) as z:
                     return n, {"prob": z["prob"].copy(), "geometry": json.loads(str(z["geometry"])),
                                "applied_through_seq": int(z["applied_through_seq"]),
-                               "budget_used_m": float(z["budget_used_m"])}
+                               "budget_used_m": float(z["budget_used_m"]),
+                               "team_ledger": json.loads(str(z["team_ledger"])) if "team_ledger" in z else None,
+                               "log_odds": z["log_odds"].copy() if "log_odds" in z else None}
             except (OSError, ValueError, KeyError):
                 continue  # unreadable (not expected: snapshots are renamed into place whole)
         return 0, None
@@ -580,6 +588,8 @@ class RunStore:
             verified_mission=items,
             verified_mission_file=items_file,
             observations=observations,
+            team_ledger=snap["team_ledger"] if snap else None,
+            belief_log_odds=snap["log_odds"] if snap else None,
             plans=self._plan,
             missions=self._mission,
             events=self._event_count,

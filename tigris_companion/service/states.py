@@ -24,7 +24,9 @@ IN_SEARCH = (State.SEARCHING, State.REPLANNING)  # the vehicle flies our mission
 
 @dataclass
 class Counters:
-    frames_applied: int = 0
+    frames_applied: int = 0  # own and the team's
+    peer_frames: int = 0  # frames other aircraft took, folded once each (team/ledger.py)
+    plan_conflicts: int = 0  # plans refused for crossing another aircraft's (team/separation.py)
     detections: int = 0
     plans: int = 0
     uploads: int = 0  # verified uploads of a new plan

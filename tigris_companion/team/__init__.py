@@ -1,0 +1,1 @@
+"""Several aircraft, one search: the frames and plans they share (docs/team.md)."""
