@@ -12,7 +12,7 @@ import tigris_companion
 
 PACKAGE = Path(tigris_companion.__file__).resolve().parent
 SITL_IMPORTERS = {"commands/sitl.py", "bench/flight_check.py", "bench/chord_bench.py", "bench/wind_tracking.py",
-                  "closed_loop/lockstep.py"}  # the SITL command, its flight benches, lock-step
+                  "closed_loop/lockstep.py", "closed_loop/team_flight.py"}  # the SITL command, its flight benches, lock-step
 
 
 def _imports(path: Path) -> set[str]:

@@ -40,6 +40,14 @@ def non_negative(kind):
     return parse
 
 
+def probability(text: str) -> float:
+    """A number in [0, 1)."""
+    value = _number(float, text)
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be at least 0 and below 1, got {text}")
+    return value
+
+
 def wind_en_m_s(text: str) -> tuple[float, float]:
     """`type=wind_en_m_s`: "EAST,NORTH", the air's velocity [m/s], both finite."""
     try:

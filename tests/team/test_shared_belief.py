@@ -55,15 +55,12 @@ class _Radio:
     def __init__(self, seed: int):
         self.rng = np.random.default_rng(seed)
         self.cut = False
-        self.links: dict[int, TeamLink] = {}
 
-    def transmit_from(self, port: int):
-        def transmit(data: bytes, to) -> None:
-            if self.cut or self.rng.random() < 0.3:
-                return
-            for _ in range(1 + int(self.rng.random() < 0.1)):
-                self.links[port].sendto(data, to)
-        return transmit
+    def transmit(self, link: TeamLink, data: bytes, to) -> None:
+        if self.cut or self.rng.random() < 0.3:
+            return
+        for _ in range(1 + int(self.rng.random() < 0.1)):
+            link.sendto(data, to)
 
 
 def _aircraft(tmp_path, mission, name: str, clock) -> BeliefKeeper:
@@ -79,8 +76,7 @@ def _team(names_ports, radio: _Radio, clock):
     for name, port in names_ports.items():
         peers = [("127.0.0.1", p) for n, p in names_ports.items() if n != name]
         links[name] = TeamLink(name, ("127.0.0.1", port), peers, b"k" * 32, clock, digest_period_s=1.0,
-                               max_answer=16, transmit=radio.transmit_from(port))
-        radio.links[port] = links[name]
+                               max_answer=16, transmit=radio.transmit)
     return links
 
 
@@ -104,7 +100,7 @@ def test_two_aircraft_converge_on_every_frame_once_after_a_cut(tmp_path, default
     keepers = {n: _aircraft(tmp_path, default_mission, n, clock) for n in ports}
     cameras = {"a1": _Camera(default_mission, 1, -150.0), "a2": _Camera(default_mission, 2, 150.0)}
     for n, k in keepers.items():
-        k.team = links[n]
+        k.attach_team(links[n])
     history = SimpleNamespace(newest_unix_s=None)
     diverged = 0.0
     for rnd in range(200):
@@ -144,7 +140,7 @@ def test_a_restarted_aircraft_counts_no_frame_twice(tmp_path, default_mission):
     keepers = {n: _aircraft(tmp_path, default_mission, n, clock) for n in ports}
     cameras = {"a1": _Camera(default_mission, 1, -150.0), "a2": _Camera(default_mission, 2, 150.0)}
     for n, k in keepers.items():
-        k.team = links[n]
+        k.attach_team(links[n])
     history = SimpleNamespace(newest_unix_s=None)
     for rnd in range(30):
         now.s = rnd * 0.5
@@ -156,11 +152,10 @@ def test_a_restarted_aircraft_counts_no_frame_twice(tmp_path, default_mission):
     held = keepers["a2"].team.ledger.to_json()
     links["a2"].close()
     restarted = _aircraft(tmp_path / "again", default_mission, "a2", clock)
-    restarted.team = TeamLink("a2", ("127.0.0.1", ports["a2"]), [("127.0.0.1", ports["a1"])], b"k" * 32, clock,
-                              digest_period_s=1.0, max_answer=200, transmit=radio.transmit_from(ports["a2"]))
-    radio.links[ports["a2"]] = restarted.team
     restarted.journal.store = keepers["a2"].journal.store  # the same run directory
     restarted.restore(keepers["a2"].journal.store.restore())
+    restarted.attach_team(TeamLink("a2", ("127.0.0.1", ports["a2"]), [("127.0.0.1", ports["a1"])], b"k" * 32,
+                                   clock, digest_period_s=1.0, max_answer=200, transmit=radio.transmit))
     np.testing.assert_allclose(restarted.belief.prob, before, rtol=0, atol=1e-12)
     assert restarted.team.ledger.to_json() == held
     radio.rng = np.random.default_rng(0)  # a lossless stretch: a1 answers a2's digest with all it lacks

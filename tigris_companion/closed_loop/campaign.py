@@ -20,6 +20,7 @@ from tigris_companion.closed_loop.calibration import Calibration, calibration_ke
 from tigris_companion.closed_loop.campaign_store import CampaignStore
 from tigris_companion.closed_loop.campaign_trial import MASS_STEP_M, FlightOutcome, FlightTask, run_flight, warm_flight
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
+from tigris_companion.closed_loop.team_flight import team_arm
 from tigris_companion.planning.limit import PlanningLimit
 from tigris_companion.progress import trial_bar
 
@@ -46,6 +47,7 @@ class CampaignConfig:
     sim_limit_s: float | None = None
     calibration: Calibration | None = None  # equal CPU (closed_loop/calibration.py); None: equal iterations
     wind_m_s: float = 0.0  # each trial's steady wind speed, from a direction its seed draws (campaign_trial.py)
+    team_loss: float = 0.0  # team arms (NAME@N:COORDINATION): each datagram between the aircraft lost with this
 
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.trials)
@@ -56,12 +58,12 @@ class CampaignConfig:
         else:
             text, source = self.mission_text, self.mission_source
         return FlightTask(seed, planner, text, source, self.targets, self.planning_limit, self.replan_period_s,
-                          self.rate(planner), self.sim_limit_s, self.wind_m_s)
+                          self.rate(planner), self.sim_limit_s, self.wind_m_s, self.team_loss)
 
     def rate(self, arm: str) -> float:
         """The arm's planner iterations per simulated second: the calibrated count over the planning time
         (equal CPU), else `iterations_per_s` for all (equal iterations)."""
-        key = calibration_key(arm)
+        key = calibration_key(team_arm(arm)[0])
         if self.calibration is None or key not in self.calibration.iterations:
             return self.iterations_per_s
         return self.calibration.iterations[key] / self.planning_limit.time_s
@@ -78,7 +80,8 @@ class CampaignConfig:
                 "replan_period_s": self.replan_period_s, "iterations_per_s": self.iterations_per_s,
                 "compute": "equal-iterations" if self.calibration is None else "equal-cpu",
                 "calibration": None if self.calibration is None else self.calibration.to_json(),
-                "sim_limit_s": self.sim_limit_s, "wind_m_s": self.wind_m_s, "mass_step_m": MASS_STEP_M,
+                "sim_limit_s": self.sim_limit_s, "wind_m_s": self.wind_m_s, "team_loss": self.team_loss,
+                "mass_step_m": MASS_STEP_M,
                 "first_seed": self.first_seed,
                 "trials": self.trials, "planners": list(self.planners)}
 

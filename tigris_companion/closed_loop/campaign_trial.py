@@ -7,6 +7,7 @@ campaign passes it in, so that the bookkeeping can be tested with any function o
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from tigris_companion.belief.coverage import sweep_pieces
 from tigris_companion.bench.trial import warm_kernels
 from tigris_companion.closed_loop.lockstep import FlightOptions, FlightResult, fly
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
+from tigris_companion.closed_loop.team_flight import fly_team, team_arm
 from tigris_companion.config import Mission, parse_mission
 from tigris_companion.geometry import arc_length_m
 from tigris_companion.planning.limit import PlanningLimit
@@ -51,6 +53,7 @@ class FlightTask:
     iterations_per_s: float = DEFAULT_ITERATIONS_PER_S  # planner iterations per simulated second of planning
     sim_limit_s: float | None = None
     wind_m_s: float = 0.0  # a steady wind of this speed, from a direction drawn from the seed (`trial_wind_en_m_s`)
+    team_loss: float = 0.0  # team arms: each datagram between the aircraft is lost with this probability
 
     def mission(self) -> Mission:
         """The mission flown; in wind its budget is flight time, the budget's metres at the airspeed (budget_s)."""
@@ -81,11 +84,16 @@ class FlightOutcome:
 
 
 def lockstep_fly(mission: Mission, task: FlightTask) -> FlightResult:
-    """The real flight: `lockstep.fly` with the task's options."""
-    return fly(mission, FlightOptions(planner=task.planner, seed=task.seed, targets=task.targets,
-                                      planning_limit=task.planning_limit, iterations_per_s=task.iterations_per_s,
-                                      replan_period_s=task.replan_period_s, sim_limit_s=task.sim_limit_s,
-                                      mission_file=task.mission_source, wind_en_m_s=task.wind_en_m_s))
+    """The real flight: `lockstep.fly` with the task's options; a team arm (NAME@N:COORDINATION) flies
+    `team_flight.fly_team` with N aircraft at the task's team radio loss."""
+    planner, team = team_arm(task.planner)
+    options = FlightOptions(planner=planner, seed=task.seed, targets=task.targets,
+                            planning_limit=task.planning_limit, iterations_per_s=task.iterations_per_s,
+                            replan_period_s=task.replan_period_s, sim_limit_s=task.sim_limit_s,
+                            mission_file=task.mission_source, wind_en_m_s=task.wind_en_m_s)
+    if team is None:
+        return fly(mission, options)
+    return fly_team(mission, options, dataclasses.replace(team, loss=task.team_loss))
 
 
 def track_poses(track_en_m: np.ndarray, up_m: float, wind_ratio_en: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
@@ -131,6 +139,32 @@ def prior_mass_seen(problem: Problem, track_en_m: np.ndarray, step_m: float = MA
     return np.concatenate([[0.0], marks]), np.array(mass)
 
 
+def team_mass_seen(problem: Problem, tracks: tuple[np.ndarray, ...], times_s: tuple[np.ndarray, ...],
+                   step_s: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    """`prior_mass_seen` of several aircraft: the team's distance flown [m] (the sum of theirs) and the share
+    of the prior mass in cells any footprint covered by then, every `step_s` of simulated time."""
+    poses = [track_poses(t, problem.start[2], problem.wind_ratio_en) for t in tracks]
+    flown = [arc_length_m(p) if len(p) > 1 else np.zeros(len(p)) for p in poses]
+    prior = problem.belief.prob
+    total = float(prior[problem.belief.inside].sum())
+    seen = np.zeros(prior.size, dtype=bool)
+    first = [0] * len(poses)
+    at, mass = [0.0], [0.0]
+    end = max(float(t[-1]) for t in times_s if len(t))
+    for mark in np.append(np.arange(step_s, end, step_s), end):
+        team_m = 0.0
+        for k, (p, t) in enumerate(zip(poses, times_s)):
+            last = int(np.searchsorted(t, mark, side="right")) - 1
+            if last > first[k]:
+                cells, _ = sweep_pieces(p[first[k]:last], p[first[k] + 1:last + 1], problem.coverage.kernel_args)
+                seen[cells] = True
+                first[k] = last
+            team_m += float(flown[k][max(last, 0)]) if len(flown[k]) else 0.0
+        at.append(team_m)
+        mass.append(float(prior[seen].sum()) / total)
+    return np.array(at), np.array(mass)
+
+
 def _confirmation_list(confirmations) -> str:
     """`flown_m:t_s:true_target` per confirmation, in time order, joined by ';' (true_target -1: false)."""
     return ";".join(f"{c.flown_m:.1f}:{c.t_s:.1f}:{c.true_target}" for c in confirmations)
@@ -150,7 +184,11 @@ def run_flight(task: FlightTask, fly: Callable = lockstep_fly) -> FlightOutcome:
     wall_s, cpu_s = time.monotonic() - wall0, _cpu_s() - cpu0
     confirmations = sorted(result.confirmations, key=lambda c: c.t_s)
     true = [c for c in confirmations if c.true_target >= 0]
-    at_m, mass = prior_mass_seen(Problem.from_mission(mission, wind_en_m_s=task.wind_en_m_s), result.track_en_m)
+    problem = Problem.from_mission(mission, wind_en_m_s=task.wind_en_m_s)
+    if len(result.tracks_en_m) > 1:
+        at_m, mass = team_mass_seen(problem, result.tracks_en_m, result.tracks_s)
+    else:
+        at_m, mass = prior_mass_seen(problem, result.track_en_m)
     row = {
         "seed": task.seed,
         "planner": task.planner,

@@ -165,6 +165,8 @@ class FlightResult:
     last_mission_plan: Path | None = None  # the last uploaded mission as a QGC .plan (in run_dir)
     confirmed: tuple[ConfirmedTarget, ...] = ()  # the final belief's cells at or above confirm_threshold
     funnels: tuple[TargetFunnel, ...] = ()  # per hidden target
+    tracks_en_m: tuple[np.ndarray, ...] = ()  # several aircraft (team_flight.py): each one's track, as track_en_m
+    tracks_s: tuple[np.ndarray, ...] = ()
 
 
 def fly(mission: Mission, options: FlightOptions,

@@ -8,10 +8,11 @@ import json
 import sys
 from pathlib import Path
 
-from tigris_companion.argtypes import comma_list, non_negative, positive
+from tigris_companion.argtypes import comma_list, non_negative, positive, probability
 from tigris_companion.closed_loop.campaign import PROTOCOLS, CampaignConfig, run_campaign
 from tigris_companion.closed_loop.calibration import Calibration, calibrate
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT, lockstep_limit
+from tigris_companion.closed_loop.team_flight import COORDINATIONS, team_arm
 from tigris_companion.commands.planning_args import add_planning_limit_arguments, planning_limit
 from tigris_companion.config import DEFAULT_MISSION, load_mission
 from tigris_companion.errors import ExitCode, TigrisError
@@ -57,6 +58,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wind-m-s", type=non_negative(float), default=0.0, metavar="W",
                         help="fly every trial in a steady wind of W m/s from a direction drawn from its seed; the "
                         "budget is then flight time, the mission's metres at its airspeed (default 0: calm)")
+    parser.add_argument("--aircraft", type=positive(int), default=1, metavar="N",
+                        help="N > 1: each planner also flies as a team of N aircraft with 1/N of the budget each, "
+                        "once per --coordination, beside itself alone with the whole budget (docs/team.md)")
+    parser.add_argument("--coordination", type=comma_list(COORDINATIONS, "coordination"), default=("shared",),
+                        help=f"comma-separated, from {', '.join(COORDINATIONS)} (default shared): shared frames and "
+                        "plans; independent: each on its own frames; split: the area cut in N strips of equal prior mass")
+    parser.add_argument("--team-loss", type=probability, default=0.0, metavar="P",
+                        help="each datagram between the aircraft is lost with probability P (default 0)")
     parser.add_argument("--compute", choices=COMPUTE, default="equal-cpu",
                         help="equal-cpu (default): every tree search's iterations per plan calibrated on this machine "
                         "so that each costs the CPU of TIGRIS's plan (recorded in campaign.json, reused on resume); "
@@ -82,7 +91,8 @@ def _calibration(cfg: CampaignConfig, limit: PlanningLimit, iterations_per_s: fl
           file=sys.stderr, flush=True)
     reference = lockstep_limit(limit, iterations_per_s).iterations
     mission = cfg.task(cfg.first_seed, cfg.planners[0]).mission()
-    found = calibrate(mission, cfg.planners, reference, wind_en_m_s=cfg.task(cfg.first_seed, cfg.planners[0]).wind_en_m_s)
+    arms = tuple(dict.fromkeys(team_arm(p)[0] for p in cfg.planners))  # a team's aircraft plan as the arm alone
+    found = calibrate(mission, arms, reference, wind_en_m_s=cfg.task(cfg.first_seed, cfg.planners[0]).wind_en_m_s)
     print("calibrated: " + ", ".join(f"{p} {n} iterations ({found.cpu_s[p]:.2f} s of CPU)"
                                      for p, n in found.iterations.items()), file=sys.stderr, flush=True)
     return found
@@ -95,9 +105,12 @@ def run(args: argparse.Namespace) -> int:
         load_mission(path)  # a bad mission file is a ConfigError here, not in every worker
         text, source = read_config_text(path), str(path)
     limit = planning_limit(args, DEFAULT_PLANNING_LIMIT)
-    cfg = CampaignConfig(args.planners, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
+    arms = tuple(args.planners) if args.aircraft == 1 else tuple(
+        arm for p in args.planners for arm in (p, *(f"{p}@{args.aircraft}:{c}" for c in args.coordination)))
+    cfg = CampaignConfig(arms, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
                          args.jobs, args.cluster, args.cluster_timeout, args.targets, limit,
-                         args.replan_period, args.iterations_per_s, args.sim_limit, wind_m_s=args.wind_m_s)
+                         args.replan_period, args.iterations_per_s, args.sim_limit, wind_m_s=args.wind_m_s,
+                         team_loss=args.team_loss)
     if args.compute == "equal-cpu":
         cfg = dataclasses.replace(cfg, calibration=_calibration(cfg, limit, args.iterations_per_s))
     summary = run_campaign(cfg)

@@ -54,6 +54,7 @@ class BeliefKeeper:
         self._next_snapshot_s = 0.0
         self._measures: tuple[float, int] | None = None  # (entropy [bit], likely targets) of the belief as it is
         self.team: TeamLink | None = None
+        self._team_restored: tuple[dict | None, list[TeamFrame]] = (None, [])  # (snapshot's ledger, frames after)
 
     def restore(self, restored: Restored) -> tuple[int, int]:
         """The snapshot, then every acknowledged frame after it; returns (frames replayed, damaged records skipped)."""
@@ -63,19 +64,26 @@ class BeliefKeeper:
         frames, skipped = replayable(restored.observations)
         if skipped:
             log.warning("restore: %d damaged observation records in %s skipped", skipped, restored.run_dir)
-        team = self.team
-        if team is not None and restored.team_ledger is not None:
-            team.ledger = Ledger.from_json(restored.team_ledger)
         names = {int(r["seq"]): (r["origin"], r["origin_seq"]) for r in restored.observations
                  if isinstance(r.get("origin"), str) and isinstance(r.get("origin_seq"), int)}
+        self._team_restored = (restored.team_ledger, [])
         for seq, pf in frames:
             apply_frame(self.belief, self.coverage, self.sensor, pf.pose, pf.frame.detections,
                         min_score=self.observations.min_score)
             self.applied_seq = seq
-            if team is not None and seq in names:
-                team.hold(TeamFrame(*names[seq], pf.frame, pf.pose))
+            if seq in names:
+                self._team_restored[1].append(TeamFrame(*names[seq], pf.frame, pf.pose))
         self._dirty = bool(frames)
         return len(frames), skipped
+
+    def attach_team(self, team: TeamLink) -> None:
+        """Share frames over `team` from now on; it holds what the restored run had folded (`restore`)."""
+        ledger, frames = self._team_restored
+        if ledger is not None:
+            team.ledger = Ledger.from_json(ledger)
+        for tf in frames:
+            team.hold(tf)
+        self.team = team
 
     def fold(self, feed: ObservationFeed, history: PoseHistory) -> None:
         """Fold the posed frames into the belief, then log them in one fsynced batch before they count."""

@@ -1,4 +1,4 @@
-"""The service's sockets: the MAVLink link with its vehicle session, and the observation feed."""
+"""The service's sockets: the MAVLink link with its vehicle session, the observation feed, and the team link."""
 
 from __future__ import annotations
 
@@ -10,16 +10,21 @@ from tigris_companion.autopilot.messages import Message
 from tigris_companion.autopilot.session import VehicleSession
 from tigris_companion.service.observations import ObservationFeed
 from tigris_companion.service.settings import Settings
+from tigris_companion.team.link import TeamLink
+from tigris_companion.urls import parse_feed_url
 
 
 @dataclass(frozen=True)
 class Ports:
     session: VehicleSession  # its `link` is the MAVLink link
     feed: ObservationFeed
+    team: TeamLink | None = None  # with settings.team
 
     @classmethod
-    def open(cls, settings: Settings, on_message: Callable[[Message], None], clock: Callable[[], float]) -> Ports:
-        """Open the link (from `settings.link`) and the observation socket; a feed flood is drained while the loop waits."""
+    def open(cls, settings: Settings, on_message: Callable[[Message], None], clock: Callable[[], float],
+             team_transmit: Callable | None = None) -> Ports:
+        """Open the link (from `settings.link`), the observation socket and (with `settings.team`) the team link;
+        a feed flood is drained while the loop waits. `team_transmit`: the team link's radio (lock-step)."""
         ls = settings.link
         link = Link.open(ls.url, source_system=ls.autopilot_system_id, source_component=ls.own_component_id,
                          accept=(ls.autopilot_system_id, ls.autopilot_component_id), clock=clock, **ls.security())
@@ -33,12 +38,24 @@ class Ports:
             link.close()
             raise
         link.watch(feed.fileno(), feed.receive)
-        return cls(session, feed)
+        team = None
+        if settings.team is not None:
+            ts = settings.team
+            try:
+                team = TeamLink(ts.aircraft_id, parse_feed_url(ts.url, listen=True), ts.peer_addresses(), ts.key(),
+                                clock, digest_period_s=ts.digest_period_s, transmit=team_transmit)
+            except BaseException:
+                feed.close()
+                link.close()
+                raise
+        return cls(session, feed, team)
 
     @property
     def link(self) -> Link:
         return self.session.link
 
     def close(self) -> None:
+        if self.team is not None:
+            self.team.close()
         self.feed.close()
         self.link.close()

@@ -29,6 +29,10 @@ from tigris_companion.service.settings import Settings, planning_limit
 from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
 from tigris_companion.service.transitions import Event, Outcome
+from tigris_companion.belief.reward import RewardWeights, look_args
+from tigris_companion.team.looks import with_looks_to_come
+from tigris_companion.team.separation import first_conflict
+from tigris_companion.team.wire import PeerPlan
 
 log = logging.getLogger("tigris_companion.service")
 
@@ -190,7 +194,7 @@ class Replanner:
         wind = self.plan_wind_en_m_s
         # the last tree's edges are trochoids in the last plan's wind: a plan in another wind grows a new one
         reuse = rs.reuse_tree and wind == self.mark.wind_en_m_s
-        request = PlanRequest(self.mission, self.beliefs.belief.prob.copy(), tuple(float(v) for v in start), budget,
+        request = PlanRequest(self.mission, self._belief_to_plan_from(), tuple(float(v) for v in start), budget,
                               rs.planner, self.seed + self.counters.plans + self.counters.plan_failures,
                               limit, reuse, confirm_threshold=self.settings.observations.confirm_threshold,
                               wind_en_m_s=wind)
@@ -205,6 +209,35 @@ class Replanner:
         self.mark = PlanMark(self.telemetry.history.newest_unix_s, self.beliefs.entropy_bits(),
                              self.beliefs.likely_targets(), wind)
         return Outcome(Event.PLAN_SUBMITTED, why)
+
+    def _belief_to_plan_from(self) -> np.ndarray:
+        """The belief, after the looks the other aircraft's plans promise (team.plan_looks_s; team/looks.py)."""
+        team, ts = self.beliefs.team, self.settings.team
+        now = self.telemetry.history.newest_unix_s
+        if team is None or not team.plans or ts.plan_looks_s is None or now is None:
+            return self.beliefs.belief.prob.copy()
+        look = look_args(self.beliefs.sensor, RewardWeights.from_config(self.mission.reward), "entropy")
+        prob, touched = with_looks_to_come(self.beliefs.belief.prob, list(team.plans.values()), now, ts.plan_looks_s,
+                                           self.beliefs.coverage, look)
+        self.journal.event("looks_to_come", aircraft=sorted(team.plans), cells=touched)
+        return prob
+
+    def own_plan(self, poses: np.ndarray, plan_id: int) -> PeerPlan | None:
+        """What this aircraft will fly, for the team: `poses` from now at the airspeed, in its band."""
+        now, ts = self.telemetry.history.newest_unix_s, self.settings.team
+        if now is None or ts is None or len(poses) < 2:
+            return None
+        band = self.mission.vehicle.altitude_agl_m
+        return PeerPlan.along(ts.aircraft_id, plan_id, poses, now, self.mission.vehicle.airspeed_m_s,
+                              (band.min_m, band.max_m))
+
+    def conflict(self, poses: np.ndarray):
+        """The first conflict of a plan's `poses` with another aircraft's current plan (team.separation), or None."""
+        team = self.beliefs.team
+        own = self.own_plan(poses, 0) if team is not None and team.plans else None
+        if own is None:
+            return None
+        return first_conflict(own, list(team.plans.values()), self.settings.team.separation.rule())
 
     def poll(self) -> ReadyPlan | Outcome | None:
         """PLANNING / REPLANNING: the plan once it is back, what came of it otherwise, or None meanwhile.
@@ -240,6 +273,13 @@ class Replanner:
         doc = plan_json(plan, problem_for(job.request), "prior.npy", str(self.settings.mission_path))
         self.journal.store.save_plan(doc)
         committed = job.committed_prefix(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
+        conflict = self.conflict(join_paths(committed, plan.poses_enu))
+        if conflict is not None:  # refused; the next plan (another seed, from further on) is made in a while
+            self.counters.plan_conflicts += 1
+            log.warning("plan refused: %s", conflict.line())
+            self.journal.event("plan_conflict", **conflict.__dict__)
+            self.journal.say(f"plan refused: crosses {conflict.origin}", "warning")
+            return self._after_failed_plan()
         self.journal.event("planned", planner=plan.planner, seed=plan.seed, reward=plan.frame_reward,
                            length_m=plan.length_m, iterations=plan.iterations, tree_size=plan.tree_size,
                            reused_nodes=plan.reused_nodes, committed_poses=len(committed))

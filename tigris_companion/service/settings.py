@@ -25,6 +25,7 @@ from tigris_companion.planning.limit import PlanningLimit, mission_planning_limi
 from tigris_companion.planning.planners import PLANNERS
 from tigris_companion.service.observations import FeedPolicy
 from tigris_companion.service.data_dir import data_dir_problem
+from tigris_companion.team.separation import Separation
 from tigris_companion.yaml_validation import key_line
 from tigris_companion.urls import UrlError, parse_feed_url, parse_url
 from tigris_companion.yaml_validation import StrictModel, parse_yaml_model, read_config_text
@@ -173,6 +174,35 @@ class ShutdownSettings(StrictModel):
     graceful_timeout_s: float = Field(default=10.0, gt=0, le=300)  # SIGTERM -> exit, at most
 
 
+class SeparationSettings(StrictModel):
+    horizontal_m: float = Field(default=150.0, gt=0, le=10_000)  # closer than this over the ground ...
+    vertical_m: float = Field(default=30.0, gt=0, le=1000)  # ... and this in height ...
+    time_s: float = Field(default=30.0, ge=0, le=600)  # ... at times less than this apart: a conflict
+
+    def rule(self) -> Separation:
+        return Separation(self.horizontal_m, self.vertical_m, self.time_s)
+
+
+class TeamSettings(StrictModel):
+    """Several aircraft, one search (docs/team.md): this aircraft's name and its peers' team links."""
+
+    aircraft_id: str = Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.-]+$")  # unique in the team
+    url: Text = "udp:0.0.0.0:14700"  # where this aircraft's team link listens
+    peers: list[str] = Field(min_length=1, max_length=15)  # HOST:PORT of every other aircraft's team link
+    key_file: str | None = Field(default=None, min_length=1)  # HMAC-SHA256 team key: every datagram is tagged
+    digest_period_s: float = Field(default=2.0, gt=0, le=600)  # the digest and the plan, this often
+    plan_looks_s: float | None = Field(default=180.0, gt=0, le=3600)  # the others' plans as looks this far
+    # ahead [s]; null: plan as if they were not there (their frames still count)
+    altitude_agl_m: AltitudeBand | None = None  # this aircraft's band, inside the mission's; null: the mission's
+    separation: SeparationSettings = Field(default_factory=SeparationSettings)
+
+    def peer_addresses(self) -> list[tuple[str, int]]:
+        return [(r.host, r.port) for r in (parse_address_rule(p) for p in self.peers)]
+
+    def key(self) -> bytes | None:
+        return _key("team.key_file", self.key_file)
+
+
 class Settings(StrictModel):
     link: LinkSettings
     mission_file: Text
@@ -183,6 +213,7 @@ class Settings(StrictModel):
     control: ControlSettings = Field(default_factory=ControlSettings)
     limits: LimitSettings = Field(default_factory=LimitSettings)
     shutdown: ShutdownSettings = Field(default_factory=ShutdownSettings)
+    team: TeamSettings | None = None  # null: this aircraft searches alone
 
     @property
     def mission_path(self) -> Path:
@@ -209,6 +240,8 @@ def _semantic_problems(s: Settings, base_dir: Path | None) -> list[InputProblem]
     except UrlError as err:
         problems.append(InputProblem("observations.url", str(err)))
     problems += _access_problems(s)
+    if s.team is not None:
+        problems += _team_problems(s.team)
     r = s.replanning
     if r.period_s is not None and r.period_s < r.min_interval_s:
         problems.append(InputProblem("replanning.period_s", f"{r.period_s} is shorter than min_interval_s ({r.min_interval_s})"))
@@ -235,6 +268,23 @@ def _access_problems(s: Settings) -> list[InputProblem]:
     return problems
 
 
+def _team_problems(team: TeamSettings) -> list[InputProblem]:
+    problems = []
+    try:
+        parse_feed_url(team.url, listen=True)
+    except UrlError as err:
+        problems.append(InputProblem("team.url", str(err)))
+    for k, text in enumerate(team.peers):
+        try:
+            rule = parse_address_rule(text)
+        except AccessError as err:
+            problems.append(InputProblem(f"team.peers[{k}]", str(err)))
+            continue
+        if rule.port is None:
+            problems.append(InputProblem(f"team.peers[{k}]", f"{text!r}: a peer is HOST:PORT (its team link's port)"))
+    return problems
+
+
 def _key(setting: str, path: str | None) -> bytes | None:
     """The key in ``path`` (None: no key); AccessError naming the ``setting`` if it cannot be used."""
     if path is None:
@@ -249,8 +299,11 @@ def _resolved_key_files(s: Settings, base_dir: Path) -> dict:
     """The settings' link and observations sections with their key files relative to ``base_dir``."""
     def resolve(name: str | None) -> str | None:
         return None if name is None else str((base_dir / name).resolve())
-    return {"link": s.link.model_copy(update={"signing_key_file": resolve(s.link.signing_key_file)}),
-            "observations": s.observations.model_copy(update={"key_file": resolve(s.observations.key_file)})}
+    out = {"link": s.link.model_copy(update={"signing_key_file": resolve(s.link.signing_key_file)}),
+           "observations": s.observations.model_copy(update={"key_file": resolve(s.observations.key_file)})}
+    if s.team is not None:
+        out["team"] = s.team.model_copy(update={"key_file": resolve(s.team.key_file)})
+    return out
 
 
 def parse_settings(text: str, source: str = "<settings>", base_dir: Path | None = None) -> Settings:
@@ -286,6 +339,10 @@ def check_against_mission(settings: Settings, mission: Mission, source: str) -> 
         problems.append(InputProblem(
             "limits.altitude_agl_m",
             f"[{band.min_m}, {band.max_m}] m does not contain the mission's planning band [{mb.min_m}, {mb.max_m}] m"))
+    tb = None if settings.team is None else settings.team.altitude_agl_m
+    if tb is not None and not mb.min_m <= tb.min_m <= tb.max_m <= mb.max_m:
+        problems.append(InputProblem(
+            "team.altitude_agl_m", f"[{tb.min_m}, {tb.max_m}] m is not inside the mission's band [{mb.min_m}, {mb.max_m}] m"))
     if planning_limit(settings, mission).time_s is None:
         given = "mission's planner" if settings.replanning.planning_iterations is None else "replanning"
         problems.append(InputProblem("replanning.planning_time_s", f"the {given}.planning_iterations alone is no limit "

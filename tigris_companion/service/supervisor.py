@@ -18,6 +18,7 @@ as `ServiceFailure` (exit 1, restarted by systemd).
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 
@@ -54,9 +55,14 @@ class Supervisor:
     def __init__(self, settings: Settings, mission: Mission, *, store: RunStore, restored: Restored | None = None,
                  notifier: Notifier | None = None, stop_requested: Callable[[], bool] = lambda: False,
                  clock: Callable[[], float] = time.monotonic, seed: int | None = None,
-                 worker: PlannerWorker | None = None):
+                 worker: PlannerWorker | None = None, team_transmit: Callable | None = None):
         self.settings = settings
+        band = None if settings.team is None else settings.team.altitude_agl_m
+        if band is not None:  # this aircraft's own altitude band in the team
+            mission = mission.model_copy(update={"vehicle": mission.vehicle.model_copy(update={"altitude_agl_m": band})})
         self.mission = mission
+        self._team_transmit = team_transmit
+        self._plan_shared_s = -math.inf
         self.store = store
         self.notifier = notifier or Notifier()
         self.stop_requested = stop_requested
@@ -105,9 +111,11 @@ class Supervisor:
     # --- lifecycle ------------------------------------------------------------------------
 
     def open(self) -> None:
-        """Open the MAVLink link and the observation socket."""
-        self.ports = Ports.open(self.settings, self.telemetry.on_message, self.clock)
+        """Open the MAVLink link, the observation socket and the team link."""
+        self.ports = Ports.open(self.settings, self.telemetry.on_message, self.clock, self._team_transmit)
         self.journal.connect(self.ports.link.send, self.clock)
+        if self.ports.team is not None:
+            self.beliefs.attach_team(self.ports.team)
 
     def close(self) -> None:
         """Stop the worker and the sockets, and save the belief (the graceful part of a shutdown).
@@ -128,23 +136,32 @@ class Supervisor:
 
     def run(self, on_step: Callable[["Supervisor"], None] | None = None) -> State:
         """The main loop; returns the final state (DONE, or where a stop request found it)."""
+        self.begin()
+        while self.state is not State.DONE and self.run_once(on_step):
+            pass
+        return self.state
+
+    def begin(self) -> None:
+        """Open the sockets (if not yet) and start the loop's state machine (`run`, or passes of `run_once`)."""
         if self.ports is None:
             self.open()
         self._apply(Outcome(Event.LINK_OPENED, f"link {self.settings.link.url}"))
-        while self.state is not State.DONE:
-            if self.stop_requested():
-                self.journal.event("stop", state=self.state.value)
-                self.notifier.stopping(f"stopping in {self.state.value}")
-                break
-            try:
-                self.step()
-            except Exception as err:  # a bug, not the vehicle or the planner: end so that systemd restarts us
-                log.exception("unexpected error in the service loop in %s", self.state.value)
-                self.journal.event("failed", state=self.state.value, error=repr(err))
-                raise ServiceFailure(self.state.value, err) from err
-            if on_step is not None:
-                on_step(self)
-        return self.state
+
+    def run_once(self, on_step: Callable[["Supervisor"], None] | None = None) -> bool:
+        """One pass of the loop after `begin`; False (nothing done) once a stop is requested."""
+        if self.stop_requested():
+            self.journal.event("stop", state=self.state.value)
+            self.notifier.stopping(f"stopping in {self.state.value}")
+            return False
+        try:
+            self.step()
+        except Exception as err:  # a bug, not the vehicle or the planner: end so that systemd restarts us
+            log.exception("unexpected error in the service loop in %s", self.state.value)
+            self.journal.event("failed", state=self.state.value, error=repr(err))
+            raise ServiceFailure(self.state.value, err) from err
+        if on_step is not None:
+            on_step(self)
+        return True
 
     def finish(self, why: str) -> None:
         """End the search now with the configured end action."""
@@ -161,6 +178,7 @@ class Supervisor:
         if self.watch.link_back(session) and self.keeper.active is not None and self.state in IN_SEARCH:
             self.keeper.begin_reverify(session)
         self.beliefs.fold(self.ports.feed, self.history)
+        self._share_plan()
         in_search, verified = self.state in IN_SEARCH, self.keeper.active is not None
         if self.watch.operator_released(session, in_search=in_search, verified=verified) and in_search:
             self._start_plan("back in AUTO")  # (in FINISHING the end action comes first)
@@ -176,6 +194,17 @@ class Supervisor:
         self.beliefs.snapshot(self.clock(), self.odometer.flown_m)
         # Healthy means this loop runs: a lost link is the radio's problem, and a restart would not mend it.
         self.notifier.alive(self.clock())
+
+    def _share_plan(self) -> None:
+        """The rest of the verified mission, for the team (sent with every digest), at most once a second."""
+        team, active, now = self.ports.team, self.keeper.active, self.clock()
+        if team is None or active is None or now < self._plan_shared_s + 1.0:
+            return
+        self._plan_shared_s = now
+        plan = self.planner.own_plan(active.progress.poses[active.progress.index:],
+                                     self.counters.uploads + self.counters.extensions)
+        if plan is not None:
+            team.own_plan = plan
 
     def _apply(self, outcome: Outcome) -> None:
         """The one transition: the table's next state for (state, event), announced with the outcome's why."""

@@ -71,6 +71,8 @@ class SitlSettings:
     params: tuple[tuple[str, float], ...] = ()  # ArduPlane-named overrides on top (sitl/params.py)
     start: StartPose | None = None  # None: the mission's vehicle.start
     profile: str = AIRFRAME  # the autopilot profile when autopilot is None: "airframe" or "arduplane" (sitl/arduplane.py)
+    system_id: int = SYSID  # its MAVLink sysid (several aircraft: one each)
+    target_seed: int | None = None  # draw the hidden targets from this seed (several aircraft, one world); None: `seed`
 
 
 def autopilot_params(mission: Mission, profile: str = AIRFRAME) -> AutopilotParams:
@@ -120,7 +122,8 @@ class SitlSession:
                                  turbulence_m_s=settings.turbulence_m_s, seed=settings.seed, ground=mission.ground)
         self.rng = np.random.default_rng(settings.seed)
         self.grid = BeliefGrid.from_mission(mission)
-        self.targets = draw_targets(self.grid, self.rng, settings.targets)
+        target_rng = self.rng if settings.target_seed is None else np.random.default_rng(settings.target_seed)
+        self.targets = draw_targets(self.grid, target_rng, settings.targets)
         self.camera = CameraSim(mission, self.grid, self.targets)
         self._obs_sock: socket.socket | None = None
         self._obs_addr: tuple[str, int] | None = None
@@ -143,7 +146,7 @@ class SitlSession:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 self._log = path.open("w", encoding="utf-8")
                 self._write_truth_header()
-            self.link = Link.open(settings.mavlink_url, source_system=SYSID, source_component=COMPID,
+            self.link = Link.open(settings.mavlink_url, source_system=settings.system_id, source_component=COMPID,
                                   clock=self._wall)
         except OSError as err:
             self.close()

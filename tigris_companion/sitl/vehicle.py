@@ -262,7 +262,8 @@ class VehicleEndpoint:
         self._streams(sim_s)
 
     def _for_us(self, message: Message) -> bool:
-        return int(message.get("target_system", SYSID)) in (0, SYSID)
+        sysid = self.link.source_system
+        return int(message.get("target_system", sysid)) in (0, sysid)
 
     def handle(self, message: Message) -> None:
         if not self._for_us(message):

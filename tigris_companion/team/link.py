@@ -9,8 +9,8 @@ transport; the ledger makes every frame count once, however often it arrives.
 
 Never raises on what the network does: a datagram that does not open under the team key, does
 not parse, or comes from an address that is not a peer is counted and dropped; a send that fails
-(no route, refused) is counted. `transmit` replaces the socket's sendto (the lock-step team
-flight's radio model: loss and delay on simulated time).
+(no route, refused) is counted. `transmit(link, data, to)` replaces
+`TeamLink.sendto` (the lock-step team flight's radio model: loss and delay on simulated time).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class TeamLink:
     def __init__(self, own_id: str, bind: Address, peers: list[Address], key: bytes | None,
                  clock: Callable[[], float], *, digest_period_s: float = 2.0, max_answer: int = 64,
                  max_datagrams_per_poll: int = 2000,
-                 transmit: Callable[[bytes, Address], None] | None = None):
+                 transmit: Callable[["TeamLink", bytes, Address], None] | None = None):
         self.own_id = own_id
         self.peers = list(peers)
         self.key = key
@@ -70,7 +70,12 @@ class TeamLink:
             self._sock.close()
             raise
         self._sock.setblocking(False)
-        self._transmit = transmit or self._sendto
+        self._transmit = transmit or TeamLink.sendto
+
+    def set_peers(self, peers: list[Address]) -> None:
+        """The peers' team links (settings give them; the lock-step team flight binds port 0 first)."""
+        self.peers = list(peers)
+        self._peer_hosts = {host for host, _ in self.peers}
 
     @property
     def address(self) -> Address:
@@ -177,16 +182,13 @@ class TeamLink:
         data = encode(message)
         if self.key is not None:
             data = sign_datagram(self.key, data)
-        self._transmit(data, to)
+        self._transmit(self, data, to)
 
-    def _sendto(self, data: bytes, to: Address) -> None:
+    def sendto(self, data: bytes, to: Address) -> None:
+        """Send bytes from this link's socket (what `transmit` does, or a radio model's last step)."""
         try:
             self._sock.sendto(data, to)
             self.counters.sent += 1
         except OSError as err:  # no route, refused, buffer full: the digest catches it up later
             self.counters.send_errors += 1
             log.debug("team send to %s:%d: %s", to[0], to[1], err)
-
-    def sendto(self, data: bytes, to: Address) -> None:
-        """Send raw bytes from this link's socket (a `transmit` hook's last step)."""
-        self._sendto(data, to)

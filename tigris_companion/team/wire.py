@@ -57,6 +57,16 @@ class PeerPlan:
                 "start_unix_s": self.start_unix_s, "speed_m_s": self.speed_m_s, "band_m": list(self.band_m),
                 "poses": [[round(float(x), 1) for x in p] for p in self.poses_enu_m]}
 
+    @classmethod
+    def along(cls, origin: str, plan_id: int, poses: np.ndarray, start_unix_s: float, speed_m_s: float,
+              band_m: tuple[float, float], step_m: float = 25.0) -> "PeerPlan":
+        """A plan from dense poses (N, >= 3), kept every `step_m` or so (at most MAX_PLAN_POSES, the end kept)."""
+        xyz = np.asarray(poses, dtype=float)[:, :3]
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+        step = max(step_m, s[-1] / (MAX_PLAN_POSES - 1))
+        keep = np.unique(np.concatenate([np.searchsorted(s, np.arange(0.0, s[-1], step)), [len(xyz) - 1]]))
+        return cls(origin, plan_id, float(start_unix_s), float(speed_m_s), band_m, xyz[keep])
+
     def times_s(self) -> np.ndarray:
         """The vehicle time [s] at each pose (the path flown at speed_m_s from start_unix_s)."""
         steps = np.linalg.norm(np.diff(self.poses_enu_m, axis=0), axis=1)
