@@ -205,7 +205,7 @@ class _Lockstep:
         self.confirmations: list[Confirmation] = []
         # the cells near each target (within the truth rule's radius: a detection lands where the
         # geolocation puts it, and the confirmation merges what lies that close), for its highest belief
-        grid, t = sitl.grid, sitl.targets
+        grid, t = BeliefGrid.from_mission(mission), sitl.targets  # the service's grid (a team's sector: its own)
         self.near_cells = [np.flatnonzero(grid.inside & (np.hypot(grid.centres_east_m - e, grid.centres_north_m - n)
                                                          <= TRUE_DETECTION_RADIUS_M)) for e, n in zip(t.east_m, t.north_m)]
         self.max_posterior = np.zeros(len(self.near_cells))  # the highest belief near each target

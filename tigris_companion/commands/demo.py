@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
-from tigris_companion.argtypes import positive
+from tigris_companion.argtypes import non_negative, positive, probability
 from tigris_companion.config import DEFAULT_MISSION, load_mission
+from tigris_companion.errors import ExitCode
 from tigris_companion.extras import require_extra
 from tigris_companion.planning.planners import ARMS
 from tigris_companion.closed_loop.planner import DEFAULT_ITERATIONS_PER_S, DEFAULT_PLANNING_LIMIT
@@ -36,6 +38,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-limit", type=positive(float), metavar="S", help="end the search after S simulated seconds")
     parser.add_argument("--targets", type=int, default=1, metavar="N",
                         help="place N targets drawn from the prior (default 1, a missing hiker; 0: a Bernoulli draw per cell)")
+    parser.add_argument("--aircraft", type=positive(int), default=1, metavar="N",
+                        help="lock-step: N aircraft, each with 1/N of the budget, its own altitude band, SITL, sysid "
+                        "and service, sharing frames and plans over the team link (docs/team.md; default 1)")
+    parser.add_argument("--team-loss", type=probability, default=0.0, metavar="P",
+                        help="with --aircraft: each datagram between the aircraft is lost with probability P (default 0)")
+    parser.add_argument("--team-delay", type=non_negative(float), default=0.0, metavar="S",
+                        help="with --aircraft: and delivered S simulated seconds later (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,10 +54,14 @@ def run(args: argparse.Namespace) -> int:
     opts = DemoOptions(mission_path=args.mission, out_dir=out, planner=args.planner, realtime=args.realtime,
                        speedup=args.speedup, seed=args.seed,
                        planning_limit=planning_limit(args, DEFAULT_PLANNING_LIMIT),
-                       iterations_per_s=args.iterations_per_s, sim_limit_s=args.sim_limit, targets=args.targets or None)
+                       iterations_per_s=args.iterations_per_s, sim_limit_s=args.sim_limit, targets=args.targets or None,
+                       aircraft=args.aircraft, team_loss=args.team_loss, team_delay_s=min(args.team_delay, 60.0))
+    if args.aircraft > 1 and args.realtime:
+        print("demo: --aircraft flies in lock-step only (without --realtime)", file=sys.stderr)
+        return ExitCode.USAGE
     summary = run_demo(opts, mission)
     keys = ("targets_found", "targets_detected", "targets_total", "likely_target_cells", "time_to_first_detection_s", "entropy_reduction_bits", "flown_m",
             "replans", "uploads", "detections")
-    print(json.dumps({k: summary[k] for k in keys}))
+    print(json.dumps({k: summary.get(k) for k in keys}))
     print(f"wrote {out}/report.png, report.geojson, last-mission.plan, summary.json")
     return 0

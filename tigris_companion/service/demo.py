@@ -60,6 +60,9 @@ class DemoOptions:
     sim_limit_s: float | None = None  # stop the search after this much simulated time
     replan_period_s: float = 60.0
     targets: int | None = 1  # one missing hiker, drawn from the prior; None: a Bernoulli draw per cell
+    aircraft: int = 1  # lock-step only: a team of this many, sharing frames and plans (closed_loop/team_flight.py)
+    team_loss: float = 0.0  # each datagram between them lost with this probability
+    team_delay_s: float = 0.0  # and delivered this much later [s]
 
 
 def run_demo(opts: DemoOptions, mission: Mission) -> dict:
@@ -73,6 +76,7 @@ def run_demo(opts: DemoOptions, mission: Mission) -> dict:
 
 def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
     from tigris_companion.closed_loop.lockstep import FlightOptions, FlightProgress, fly  # the SITL: [sitl] extra
+    from tigris_companion.closed_loop.team_flight import TeamOptions, fly_team
 
     flight = FlightOptions(planner=opts.planner, seed=opts.seed, targets=opts.targets,
                            planning_limit=opts.planning_limit, iterations_per_s=opts.iterations_per_s,
@@ -84,13 +88,22 @@ def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
             bar.fraction(p.flown_m / p.budget_m)
             bar.describe(f"demo ({opts.planner}) {p.line()}", refresh=p.stage == "warming up")
 
-        result = fly(mission, flight, on_progress=show)
+        if opts.aircraft == 1:
+            result = fly(mission, flight, on_progress=show)
+        else:
+            result = fly_team(mission, flight, TeamOptions(opts.aircraft, "shared", opts.team_loss, opts.team_delay_s),
+                              on_progress=show)
     summary = dict(result.summary, wall_clock={"elapsed_s": round(time.monotonic() - wall0, 1),
                                                "cpu_s": round(time.process_time() - cpu0, 1)})
+    if opts.aircraft > 1:
+        found = {c.true_target for c in result.confirmations if c.true_target >= 0}
+        summary.update(targets_found=len(found), targets_total=len(result.targets_en_m),
+                       confirmed_targets=[c.__dict__ for c in result.confirmations],
+                       entropy_reduction_bits=round(result.entropy_reduction_bits, 3))
     final = BeliefGrid.from_mission(mission)
     final.prob[:] = result.final_belief
     _write_outputs(opts, mission, summary, final, result.track_en_m, list(result.plans_en_m), result.detections_en_m,
-                   result.targets_en_m, result.last_mission_plan, list(result.confirmed))
+                   result.targets_en_m, result.last_mission_plan, list(result.confirmed), result.tracks_en_m)
     return summary
 
 
@@ -147,14 +160,15 @@ def _realtime(opts: DemoOptions, mission: Mission) -> dict:
 
 def _write_outputs(opts: DemoOptions, mission: Mission, summary: dict, final: BeliefGrid, track_en_m: np.ndarray,
                    plans: list[np.ndarray], detections_en_m: np.ndarray, targets_en_m: np.ndarray,
-                   last_mission_plan: Path | None, confirmed: list[ConfirmedTarget]) -> None:
+                   last_mission_plan: Path | None, confirmed: list[ConfirmedTarget],
+                   tracks_en_m: tuple[np.ndarray, ...] = ()) -> None:
     """The report folder: report.png, report.geojson, last-mission.plan, summary.json."""
     out = opts.out_dir
     write_report(out, mission, BeliefGrid.from_mission(mission), final, track_en_m, plans, detections_en_m, targets_en_m,
-                 f"{mission.name}: {opts.planner}, {summary['targets_found']}/{summary['targets_total']} targets found, "
+                 f"{mission.name}: {opts.planner}{f' x{opts.aircraft}' if opts.aircraft > 1 else ''}, {summary['targets_found']}/{summary['targets_total']} targets found, "
                  f"{len(summary['confirmed_targets'])} confirmed, entropy -{summary['entropy_reduction_bits']:.0f} bit",
                  detection_true=near_a_target(detections_en_m, targets_en_m),
-                 confirmed=confirmed)
+                 confirmed=confirmed, tracks_en_m=tracks_en_m)
     if last_mission_plan is not None:
         shutil.copy(last_mission_plan, out / "last-mission.plan")
     write_atomic(out / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())

@@ -82,13 +82,17 @@ def _draw_terrain(ax, ground) -> None:
     ax.clabel(lines, levels=[v for v in lines.levels if v % 100 == 0], fmt="%.0f m", fontsize=6, inline=True)
 
 
+TEAM_COLOURS = ("deepskyblue", "orange", "lime", "magenta", "white", "yellow", "red", "cyan")
+
+
 def write_report(out_dir: Path, mission: Mission, prior: BeliefGrid, final: BeliefGrid, track_en_m: np.ndarray,
                  plans: list[np.ndarray], detections_en_m: np.ndarray, targets_en_m: np.ndarray | None,
                  title: str, *, detection_true: np.ndarray | None = None,
-                 confirmed: list[ConfirmedTarget] = ()) -> list[Path]:
+                 confirmed: list[ConfirmedTarget] = (), tracks_en_m: tuple[np.ndarray, ...] = ()) -> list[Path]:
     """Write `report.png` and `report.geojson` into `out_dir`; returns their paths.
 
-    `detection_true`: per detection, whether it was of a true target (None: unknown).
+    `detection_true`: per detection, whether it was of a true target (None: unknown). `tracks_en_m`:
+    several aircraft's tracks, each in its own colour (instead of `track_en_m`'s one).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     plt = pyplot()
@@ -102,7 +106,11 @@ def write_report(out_dir: Path, mission: Mission, prior: BeliefGrid, final: Beli
     if mission.ground is not None:
         for ax in (left, right):
             _draw_terrain(ax, mission.ground)
-    if len(track_en_m):
+    if len(tracks_en_m) > 1:
+        for k, track in enumerate(tracks_en_m):
+            right.plot(track[:, 0], track[:, 1], color=TEAM_COLOURS[k % len(TEAM_COLOURS)], lw=0.9, alpha=0.85,
+                       label=f"aircraft a{k + 1}")
+    elif len(track_en_m):
         right.plot(track_en_m[:, 0], track_en_m[:, 1], color="deepskyblue", lw=0.8, alpha=0.7, label="flown track")
     _draw_detections(right, detections_en_m, detection_true)
     if targets_en_m is not None and len(targets_en_m):
