@@ -23,9 +23,18 @@ REFERENCE = "tigris"  # the planner every other is tested against
 CONFIRM_P = ObservationSettings().confirm_threshold  # the lock-step flights' confirmation threshold
 
 
+def reference_of(planners: list[str]) -> str:
+    """The arm every other is tested against: a team's shared arm (NAME@N:shared) if there is one, else TIGRIS."""
+    return next((p for p in planners if p.endswith(":shared")), REFERENCE)
+
+
 def _name(arm: str) -> str:
     """A planner's name, "NAME once" for an arm NAME-once, "NAME (find probability)" for NAME+find, "NAME
-    (terrain off)" for NAME+flat (planners.ARMS)."""
+    (terrain off)" for NAME+flat (planners.ARMS), "NAME x2 shared" for a team arm NAME@2:shared."""
+    planner, sep, team = arm.partition("@")
+    if sep:
+        n, _, coordination = team.partition(":")
+        return f"{_name(planner)} x{n} {coordination}"
     if arm.endswith(FIND):
         return f"{_name(arm.removesuffix(FIND))} (find probability)"
     if arm.endswith(FLAT):
@@ -78,14 +87,15 @@ def table_md(rows: list[dict], planners: list[str], title: str) -> str:
                    f"{np.mean(_column(rows, p, 'uploads')):.1f} | {np.mean(_column(rows, p, 'cpu_s')):.1f} | "
                    f"{int(np.sum(_column(rows, p, 'crashed')))} | {_least(_column(rows, p, 'lowest_agl_m'))} |")
     out += _funnel(rows, planners)
-    if REFERENCE in planners and len(planners) > 1:
-        ref = _name(REFERENCE)
+    reference = reference_of(planners)
+    if reference in planners and len(planners) > 1:
+        ref = _name(reference)
         out += ["", f"## Paired: {ref} against each baseline (exact McNemar test on the discordant trials)", "",
                 f"| baseline | both found | only {ref} | only the baseline | neither | P(found) ratio {ref} / baseline | "
                 f"p (two-sided) | p (one-sided, {ref} finds more) |",
                 "|---|---|---|---|---|---|---|---|"]
-        a = _column(rows, REFERENCE, "found")
-        for base in (b for b in planners if b != REFERENCE):
+        a = _column(rows, reference, "found")
+        for base in (b for b in planners if b != reference):
             b = _column(rows, base, "found")
             m = mcnemar_exact(a, b)
             ratio = f"{a.sum() / b.sum():.2f}" if b.sum() > 0 else "-"
@@ -133,16 +143,17 @@ PAIRED_FIGURES = (("prior_mass_seen", "prior mass seen", "{:+.4f}"), ("entropy_r
 
 def _paired_figures(rows: list[dict], planners: list[str]) -> list[str]:
     """The reference minus each baseline per trial, for the figures P(found) rests on: far more power than found/not."""
-    ref = _name(REFERENCE)
+    reference = reference_of(planners)
+    ref = _name(reference)
     out = ["", f"## Paired: {ref} minus each baseline, per trial (mean [95 % t interval]; sign test)", "",
            "Found or not is one bit a trial; the prior mass seen (the chance the "
            "target was in view at all) and the entropy reduction are continuous, so a difference too small "
            "for the McNemar test shows here.", "",
            "| baseline | figure | mean difference [95 %] | {ref} higher | baseline higher | p (sign test) |".format(ref=ref),
            "|---|---|---|---|---|---|"]
-    for base in (b for b in planners if b != REFERENCE):
+    for base in (b for b in planners if b != reference):
         for key, label, fmt in PAIRED_FIGURES:
-            d = paired_difference(_column(rows, REFERENCE, key), _column(rows, base, key))
+            d = paired_difference(_column(rows, reference, key), _column(rows, base, key))
             interval = f"{fmt.format(d.mean)} [{fmt.format(d.low)}, {fmt.format(d.high)}]"
             out.append(f"| {_name(base)} | {label} | {interval} | {d.a_higher} | {d.b_higher} | {_fmt_p(d.p_sign)} |")
     return out
@@ -167,20 +178,27 @@ def found_png(path: Path, rows: list[dict], mass: list[dict], planners: list[str
         curves[planner].append((x, y))
     flown = max((r["flown_m"] for r in rows), default=1.0)
     at = np.linspace(0.0, flown, 400)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    late = max((r["sim_s"] for r in rows), default=1.0)
+    at_s = np.linspace(0.0, late, 400)
+    reference = reference_of(planners)
+    fig, (ax, by_time) = plt.subplots(1, 2, figsize=(13, 4.8))
     for k, p in enumerate(planners):
-        colour = f"C{k}"
-        ax.plot(at, found_by(_column(rows, p, "first_true_flown_m"), at), color=colour, lw=2 if p == REFERENCE else 1.5,
-                label=_name(p))
+        colour, lw = f"C{k}", 2 if p == reference else 1.5
+        ax.plot(at, found_by(_column(rows, p, "first_true_flown_m"), at), color=colour, lw=lw, label=_name(p))
         ax.plot(at, mean_curve(curves[p], at), color=colour, ls="--", lw=1)
         ax.plot(at, found_by(_column(rows, p, "first_in_view_flown_m"), at), color=colour, ls=":", lw=1)
-    ax.set_xlabel("distance flown [m]")
+        by_time.plot(at_s, found_by(_column(rows, p, "first_true_t_s"), at_s), color=colour, lw=lw, label=_name(p))
+    ax.set_xlabel("distance flown [m] (a team: all its aircraft's)")
     ax.set_ylabel("P(found) / prior mass seen")
-    ax.set_ylim(0, 1)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
+    by_time.set_xlabel("time since take-off [s] (what the missing person waits)")
+    by_time.set_ylabel("P(found)")
+    for a in (ax, by_time):
+        a.set_ylim(0, 1)
+        a.grid(alpha=0.3)
+        a.legend(loc="upper left", fontsize=8)
     ax.set_title(f"{title}: P(found) against distance flown\n{len(seeds)} paired trials; dashed: prior mass seen, "
                  f"the ceiling of P(found); dotted: P(in view)", fontsize=9)
+    by_time.set_title("P(found) against time", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

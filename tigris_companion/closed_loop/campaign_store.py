@@ -14,7 +14,7 @@ from tigris_companion.closed_loop.campaign_trial import MASS_FIELDS, TRIAL_FIELD
 
 # Must match to resume: what changes a flight. Trials, seeds and planners may be added.
 MANIFEST_KEYS = ("protocol", "mission_sha256", "targets", "planning_time_s", "planning_iterations", "replan_period_s",
-                 "iterations_per_s", "compute", "calibration", "sim_limit_s", "mass_step_m", "wind_m_s")
+                 "iterations_per_s", "compute", "calibration", "sim_limit_s", "mass_step_m", "wind_m_s", "team_loss")
 TEXT_FIELDS = ("planner", "confirmations")
 
 

@@ -30,7 +30,7 @@ from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
 from tigris_companion.service.transitions import Event, Outcome
 from tigris_companion.belief.reward import RewardWeights, look_args
-from tigris_companion.team.looks import with_looks_to_come
+from tigris_companion.team.looks import ahead_of, with_looks_to_come
 from tigris_companion.team.separation import first_conflict
 from tigris_companion.team.wire import PeerPlan
 
@@ -211,15 +211,17 @@ class Replanner:
         return Outcome(Event.PLAN_SUBMITTED, why)
 
     def _belief_to_plan_from(self) -> np.ndarray:
-        """The belief, after the looks the other aircraft's plans promise (team.plan_looks_s; team/looks.py)."""
+        """The belief, after the looks the plans of the aircraft ranked before this one promise
+        (team.plan_looks_s; team/looks.py `ahead_of`)."""
         team, ts = self.beliefs.team, self.settings.team
         now = self.telemetry.history.newest_unix_s
-        if team is None or not team.plans or ts.plan_looks_s is None or now is None:
+        plans = [] if team is None or ts.plan_looks_s is None else ahead_of(ts.aircraft_id, team.plans)
+        if not plans or now is None:
             return self.beliefs.belief.prob.copy()
         look = look_args(self.beliefs.sensor, RewardWeights.from_config(self.mission.reward), "entropy")
-        prob, touched = with_looks_to_come(self.beliefs.belief.prob, list(team.plans.values()), now, ts.plan_looks_s,
+        prob, touched = with_looks_to_come(self.beliefs.belief.prob, plans, now, ts.plan_looks_s,
                                            self.beliefs.coverage, look)
-        self.journal.event("looks_to_come", aircraft=sorted(team.plans), cells=touched)
+        self.journal.event("looks_to_come", aircraft=[p.origin for p in plans], cells=touched)
         return prob
 
     def own_plan(self, poses: np.ndarray, plan_id: int) -> PeerPlan | None:

@@ -1,11 +1,19 @@
 """The other aircraft's plans as looks to come: the optimistic update the tree uses, along their paths.
 
-Before a plan, the belief it starts from is updated as if each other aircraft's camera had
-already seen what its current plan sweeps in the next `horizon_s` (from now on, at its speed),
-each cell at its closest slant range, with the optimistic measurement of the planner's reward
-(belief/reward.py `look_kernel`: a target expected where the belief is at or above 0.5, none
-elsewhere). So a cell another aircraft will see in the next minutes is worth little now: the
-planner goes elsewhere. The service's own belief is not touched; only the plan's copy is.
+Before a plan, the belief it starts from is updated as if the camera of each aircraft ranked
+before this one (`ahead_of`: the aircraft ids in order) had already seen what its current plan
+sweeps in the next `horizon_s` (from now on, at its speed), each cell at its closest slant range,
+with the optimistic measurement of the planner's reward (belief/reward.py `look_kernel`: a target
+expected where the belief is at or above 0.5, none elsewhere). So a cell an aircraft ahead will see
+in the next minutes is worth little now: the planner goes elsewhere. The service's own belief is not
+touched; only the plan's copy is.
+
+Why a ranking (prioritised, sequential planning) and not every aircraft yielding to every other:
+the aircraft replan at about the same times, each from the others' last plans. Where two plans
+both promised a place, both aircraft then left it to the other, and nobody went: measured on the
+default mission (docs/closed-loop.md, "Several aircraft"), a target seen at long range was never
+looked at again. With the ranking the first aircraft plans as if alone and each next one fills in
+around those before it, which cannot leave a place to nobody.
 """
 
 from __future__ import annotations
@@ -15,6 +23,11 @@ import numpy as np
 from tigris_companion.belief.coverage import Coverage
 from tigris_companion.belief.reward import LookArgs, look_kernel
 from tigris_companion.team.wire import PeerPlan
+
+
+def ahead_of(own_id: str, plans: dict[str, PeerPlan]) -> list[PeerPlan]:
+    """The plans of the aircraft ranked before `own_id` (ids in string order), the ones it yields to."""
+    return [plans[origin] for origin in sorted(plans) if origin < own_id]
 
 
 def ahead(plan: PeerPlan, now_unix_s: float, horizon_s: float) -> np.ndarray:
