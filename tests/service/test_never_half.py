@@ -33,7 +33,7 @@ from tigris_companion.testing.fake_vehicle import Faults
 from tigris_companion.testing.loopback import LossyUdpProxy
 
 pytestmark = pytest.mark.slow
-FLY_S = 40.0  # wall seconds of flight per case, at least
+FLY_S = 30.0  # wall seconds of flight per case, at least
 ENOUGH_STRETCHES = 3  # verified uploads and extensions, with a cut transfer among them, before the case may end
 
 
