@@ -91,16 +91,21 @@ def _free_ports(n: int) -> list[int]:
     return ports
 
 
-def test_two_aircraft_converge_on_every_frame_once_after_a_cut(tmp_path, default_mission):
+def _two_aircraft(tmp_path, mission, seed: int):
+    """(clock's time, radio, ports, links, keepers, cameras) of a1 and a2 joined by team links."""
     now = SimpleNamespace(s=0.0)
-    clock = lambda: now.s  # noqa: E731
-    radio = _Radio(seed=27)
+    radio = _Radio(seed=seed)
     ports = dict(zip(("a1", "a2"), _free_ports(2)))
-    links = _team(ports, radio, clock)
-    keepers = {n: _aircraft(tmp_path, default_mission, n, clock) for n in ports}
-    cameras = {"a1": _Camera(default_mission, 1, -150.0), "a2": _Camera(default_mission, 2, 150.0)}
+    links = _team(ports, radio, lambda: now.s)
+    keepers = {n: _aircraft(tmp_path, mission, n, lambda: now.s) for n in ports}
+    cameras = {"a1": _Camera(mission, 1, -150.0), "a2": _Camera(mission, 2, 150.0)}
     for n, k in keepers.items():
         k.attach_team(links[n])
+    return now, radio, ports, links, keepers, cameras
+
+
+def test_two_aircraft_converge_on_every_frame_once_after_a_cut(tmp_path, default_mission):
+    now, radio, ports, links, keepers, cameras = _two_aircraft(tmp_path, default_mission, 27)
     history = SimpleNamespace(newest_unix_s=None)
     diverged = 0.0
     for rnd in range(200):
@@ -132,15 +137,8 @@ def test_two_aircraft_converge_on_every_frame_once_after_a_cut(tmp_path, default
 def test_a_restarted_aircraft_counts_no_frame_twice(tmp_path, default_mission):
     """a2 restarts from its run store (snapshot, then the records after it) while a1 keeps answering its
     digests with everything: the ledger restored from disk refuses every frame it already folded."""
-    now = SimpleNamespace(s=0.0)
+    now, radio, ports, links, keepers, cameras = _two_aircraft(tmp_path, default_mission, 5)
     clock = lambda: now.s  # noqa: E731
-    radio = _Radio(seed=5)
-    ports = dict(zip(("a1", "a2"), _free_ports(2)))
-    links = _team(ports, radio, clock)
-    keepers = {n: _aircraft(tmp_path, default_mission, n, clock) for n in ports}
-    cameras = {"a1": _Camera(default_mission, 1, -150.0), "a2": _Camera(default_mission, 2, 150.0)}
-    for n, k in keepers.items():
-        k.attach_team(links[n])
     history = SimpleNamespace(newest_unix_s=None)
     for rnd in range(30):
         now.s = rnd * 0.5

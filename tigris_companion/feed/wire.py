@@ -128,16 +128,21 @@ def _text(value: Any, where: str) -> str:
     return value
 
 
-def _parse(data: bytes) -> Frame:
-    if len(data) > MAX_DATAGRAM_BYTES:
-        raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {MAX_DATAGRAM_BYTES}")
+def _load_json(data: bytes, max_bytes: int) -> Any:
+    """The datagram's JSON, strictly (no NaN, bounded integers, no duplicate keys); _Reject if it is not."""
+    if len(data) > max_bytes:
+        raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {max_bytes}")
     try:
-        doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
-                         object_pairs_hook=_unique_keys)
+        return json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
+                          object_pairs_hook=_unique_keys)
     except RecursionError:
         raise _Reject(DropReason.MALFORMED_JSON, "nested too deep") from None
     except ValueError as err:  # UnicodeDecodeError, JSONDecodeError
         raise _Reject(DropReason.MALFORMED_JSON, (str(err).splitlines() or [type(err).__name__])[0][:120]) from None
+
+
+def _parse(data: bytes) -> Frame:
+    doc = _load_json(data, MAX_DATAGRAM_BYTES)
     if not isinstance(doc, dict) or "version" not in doc:
         raise _Reject(DropReason.SCHEMA, "not an object with a version")
     version = doc["version"]

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from tigris_companion.belief.frame_update import Pose
-from tigris_companion.feed.wire import (DropReason, Frame, Rejected, _bounded_int, _keys, _no_constants, _number,
-                                        _Reject, _text, _unique_keys, parse_frame)
+from tigris_companion.feed.wire import (DropReason, Frame, Rejected, _keys, _load_json, _number, _Reject, _text,
+                                        parse_frame)
 from tigris_companion.team.ledger import MAX_RANGES_PER_ORIGIN
 
 TEAM_VERSION = 1
@@ -158,15 +158,7 @@ def _digest(doc: dict) -> Digest:
 def parse_message(data: bytes) -> Message | Rejected:
     """One team datagram's JSON (its tag already checked) -> a message, or why it is rejected. Never raises."""
     try:
-        if len(data) > MAX_TEAM_DATAGRAM_BYTES:
-            raise _Reject(DropReason.MALFORMED_JSON, f"datagram of {len(data)} bytes exceeds {MAX_TEAM_DATAGRAM_BYTES}")
-        try:
-            doc = json.loads(data.decode("utf-8"), parse_constant=_no_constants, parse_int=_bounded_int,
-                             object_pairs_hook=_unique_keys)
-        except RecursionError:
-            raise _Reject(DropReason.MALFORMED_JSON, "nested too deep") from None
-        except ValueError as err:
-            raise _Reject(DropReason.MALFORMED_JSON, (str(err).splitlines() or [type(err).__name__])[0][:120]) from None
+        doc = _load_json(data, MAX_TEAM_DATAGRAM_BYTES)
         if not isinstance(doc, dict) or doc.get("v") != TEAM_VERSION or isinstance(doc.get("v"), bool):
             raise _Reject(DropReason.WRONG_VERSION, f"not a version {TEAM_VERSION} team message")
         kind = doc.get("kind")
