@@ -97,9 +97,14 @@ def _lockstep(opts: DemoOptions, mission: Mission) -> dict:
                                                "cpu_s": round(time.process_time() - cpu0, 1)})
     if opts.aircraft > 1:
         found = {c.true_target for c in result.confirmations if c.true_target >= 0}
+        first_seen = min((f.first_detection_t_s for f in result.funnels), default=float("nan"))
         summary.update(targets_found=len(found), targets_total=len(result.targets_en_m),
+                       targets_detected=sum(f.true_detections > 0 for f in result.funnels),
+                       likely_target_cells=int((result.final_belief >= 0.5).sum()),
+                       time_to_first_detection_s=None if first_seen != first_seen else first_seen,
                        confirmed_targets=[c.__dict__ for c in result.confirmations],
-                       entropy_reduction_bits=round(result.entropy_reduction_bits, 3))
+                       entropy_reduction_bits=round(result.entropy_reduction_bits, 3), flown_m=round(result.flown_m, 1),
+                       replans=result.replans, uploads=result.uploads, detections=len(result.detections_en_m))
     final = BeliefGrid.from_mission(mission)
     final.prob[:] = result.final_belief
     _write_outputs(opts, mission, summary, final, result.track_en_m, list(result.plans_en_m), result.detections_en_m,
