@@ -64,9 +64,9 @@ def test_planning_does_not_import_the_autopilot():
     assert _reaching("planning", "tigris_companion.autopilot") == set()
 
 
-@pytest.mark.parametrize("folder", ["belief", "planning", "feed", "terrain"])
+@pytest.mark.parametrize("folder", ["belief", "planning", "feed", "terrain", "team"])
 def test_the_pure_layers_import_neither_the_service_nor_the_autopilot_nor_the_sitl(folder):
-    """belief/, planning/, feed/ and terrain/ sit under the service, the autopilot stage and the SITL, which all
+    """belief/, planning/, feed/, terrain/ and team/ sit under the service, the autopilot stage and the SITL, which all
     use them: an import upwards would make a cycle and pull sockets and MAVLink into pure code."""
     assert _reaching(folder, "tigris_companion.service", "tigris_companion.autopilot", "tigris_companion.sitl") == set()
 

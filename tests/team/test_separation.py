@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ import pytest
 from tigris_companion.feed.wire import Rejected
 from tigris_companion.team.ledger import MAX_RANGES_PER_ORIGIN, Ledger
 from tigris_companion.team.separation import Separation, first_conflict
+from tigris_companion.team.link import TeamLink
 from tigris_companion.team.wire import PeerPlan, encode, parse_message
 
 SEP = Separation(horizontal_m=150.0, vertical_m=30.0, time_s=30.0)
@@ -82,3 +84,33 @@ def test_the_ledger_says_what_a_digest_lacks_and_a_cut_digest_says_nothing_befor
         full.add("a2", s)
     lacks = full.missing(digest)
     assert lacks and min(s for _, s in lacks) > digest["a2"][0][0]  # nothing below what the digest covers
+
+
+def test_the_team_link_drops_what_does_not_open_or_parse_and_never_raises():
+    """Real sockets: unsigned, wrongly signed, garbled and strangers' datagrams are counted by reason."""
+    import socket
+
+    from tigris_companion.feed.wire import sign_datagram
+
+    key = b"k" * 32
+    link = TeamLink("a1", ("127.0.0.1", 0), [("127.0.0.1", 9)], key, lambda: 0.0)
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        to = link.address
+        good = encode(_line("a2", (0, 0), (500, 0), 120.0, 1e9))
+        for data in (good, sign_datagram(b"x" * 32, good), sign_datagram(key, b"{not json"), b"",
+                     sign_datagram(key, b'{"v":1,"kind":"plan"}'), sign_datagram(key, good)):
+            sender.sendto(data, to)
+        time.sleep(0.05)
+        assert link.poll() == [] and list(link.plans) == ["a2"]  # only the last, signed and whole, counts
+        assert link.counters.rejected == {"unauthenticated": 3, "malformed_json": 1, "schema": 1}, link.counters.rejected
+        stranger = TeamLink("a3", ("127.0.0.1", 0), [("127.0.0.2", 9)], key, lambda: 0.0)  # hears only 127.0.0.2
+        try:
+            sender.sendto(sign_datagram(key, good), stranger.address)
+            time.sleep(0.05)
+            assert stranger.poll() == [] and stranger.counters.rejected == {"not_a_peer": 1} and not stranger.plans
+        finally:
+            stranger.close()
+    finally:
+        sender.close()
+        link.close()
