@@ -10,8 +10,8 @@ import pytest
 
 from tigris_companion.feed.wire import Rejected
 from tigris_companion.team.ledger import MAX_RANGES_PER_ORIGIN, Ledger
-from tigris_companion.team.separation import Separation, first_conflict
 from tigris_companion.team.link import TeamLink
+from tigris_companion.team.separation import Separation, first_conflict
 from tigris_companion.team.wire import PeerPlan, encode, parse_message
 
 SEP = Separation(horizontal_m=150.0, vertical_m=30.0, time_s=30.0)

@@ -30,8 +30,16 @@ import numpy as np
 
 from tigris_companion.belief.grid import BeliefGrid
 from tigris_companion.closed_loop.clock import SimClock
-from tigris_companion.closed_loop.lockstep import (Confirmation, FlightError, FlightOptions, FlightProgress,
-                                                   FlightResult, _Lockstep, _scratch_dir, target_funnels)
+from tigris_companion.closed_loop.lockstep import (
+    Confirmation,
+    FlightError,
+    FlightOptions,
+    FlightProgress,
+    FlightResult,
+    _Lockstep,
+    _scratch_dir,
+    target_funnels,
+)
 from tigris_companion.closed_loop.planner import LockstepPlanner
 from tigris_companion.config import Mission
 from tigris_companion.errors import TigrisError

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tigris_companion.belief.reward import RewardWeights, look_args
 from tigris_companion.config import Mission
 from tigris_companion.geometry import air_length_m, wind_ratio
 from tigris_companion.planning.plan import Plan, plan_json
@@ -23,13 +24,16 @@ from tigris_companion.planning.planners import replans
 from tigris_companion.service.belief_keeper import BeliefKeeper
 from tigris_companion.service.journal import Journal
 from tigris_companion.service.mission_keeper import ActiveMission, MissionKeeper
-from tigris_companion.service.planner_worker import PlannerWorker, PlanRequest, problem_for
+from tigris_companion.service.planner_worker import (
+    PlannerWorker,
+    PlanRequest,
+    problem_for,
+)
 from tigris_companion.service.replan import ReplanPolicy, join_paths, lookahead_m
 from tigris_companion.service.settings import Settings, planning_limit
 from tigris_companion.service.states import Counters
 from tigris_companion.service.telemetry import Telemetry
 from tigris_companion.service.transitions import Event, Outcome
-from tigris_companion.belief.reward import RewardWeights, look_args
 from tigris_companion.team.looks import ahead_of, with_looks_to_come
 from tigris_companion.team.separation import first_conflict
 from tigris_companion.team.wire import PeerPlan

@@ -23,7 +23,14 @@ from dataclasses import dataclass, field
 from tigris_companion.belief.frame_update import Pose
 from tigris_companion.feed.wire import Frame, Rejected, open_datagram, sign_datagram
 from tigris_companion.team.ledger import Ledger
-from tigris_companion.team.wire import Digest, Message, PeerPlan, TeamFrame, encode, parse_message
+from tigris_companion.team.wire import (
+    Digest,
+    Message,
+    PeerPlan,
+    TeamFrame,
+    encode,
+    parse_message,
+)
 
 log = logging.getLogger(__name__)
 

@@ -20,8 +20,17 @@ from typing import Any
 import numpy as np
 
 from tigris_companion.belief.frame_update import Pose
-from tigris_companion.feed.wire import (DropReason, Frame, Rejected, _keys, _load_json, _number, _Reject, _text,
-                                        parse_frame)
+from tigris_companion.feed.wire import (
+    DropReason,
+    Frame,
+    Rejected,
+    _keys,
+    _load_json,
+    _number,
+    _Reject,
+    _text,
+    parse_frame,
+)
 from tigris_companion.team.ledger import MAX_RANGES_PER_ORIGIN
 
 TEAM_VERSION = 1
