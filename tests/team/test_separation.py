@@ -114,3 +114,13 @@ def test_the_team_link_drops_what_does_not_open_or_parse_and_never_raises():
     finally:
         sender.close()
         link.close()
+
+
+def test_the_check_is_bounded_whatever_a_plan_holds():
+    """A peer's plan of 10,000 km (what the parser lets through) is checked over the next 600 s only."""
+    own = _line("a1", (-1000, 0), (1000, 0), 120.0, 1000.0)
+    far = PeerPlan("a2", 1, 1000.0, 20.0, (110, 130), np.array([[0.0, -1000.0, 120.0], [0.0, 1e7, 120.0]]))
+    c = first_conflict(own, [far], SEP)
+    assert c is not None and 40.0 < c.after_s < 50.0  # still found where they cross
+    late = PeerPlan("a2", 1, 1000.0 + 1e5, 20.0, (110, 130), far.poses_enu_m)  # flown a day later: no conflict
+    assert first_conflict(own, [late], SEP) is None
