@@ -46,3 +46,16 @@ def test_a_team_gets_disjoint_bands_its_share_of_the_budget_and_sectors_of_equal
     assert team_arm("tigris@2:split") == ("tigris", TeamOptions(2, "split")) and team_arm("survey") == ("survey", None)
     with pytest.raises(ValueError, match="coordination"):
         team_arm("tigris@2:together")
+
+
+def test_a_team_flies_in_lock_step_only_and_bad_team_options_are_usage_errors(tmp_path, capsys):
+    from tigris_companion.cli import main
+    from tigris_companion.errors import ExitCode
+
+    assert main(["demo", "--aircraft", "2", "--realtime", "--out", str(tmp_path / "d")]) == ExitCode.USAGE
+    assert "lock-step only" in capsys.readouterr().err
+    for argv in (["--team-loss", "1.0"], ["--aircraft", "0"], ["--coordination", "together"]):
+        with pytest.raises(SystemExit) as stop:
+            main(["campaign", "--trials", "1", "--out", str(tmp_path / "c"), *argv])
+        assert stop.value.code == ExitCode.USAGE
+        assert argv[0] in capsys.readouterr().err
