@@ -262,6 +262,8 @@ class VehicleEndpoint:
         self._streams(sim_s)
 
     def _for_us(self, message: Message) -> bool:
+        # ArduPilot processes a message addressed to its own sysid or to 0, broadcast
+        # (libraries/GCS_MAVLink/MAVLink_routing.cpp, MAVLink_routing::check_and_forward)
         sysid = self.link.source_system
         return int(message.get("target_system", sysid)) in (0, sysid)
 
