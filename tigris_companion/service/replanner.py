@@ -106,6 +106,7 @@ class Replanner:
         self.job: PendingPlan | RetryAt | None = None
         self.mark = PlanMark(None, beliefs.prior_entropy_bits, 0)
         self.final_leg = False  # the budget left is the current mission's: no more replans
+        self.refused = False  # the last plan was refused for crossing another aircraft's: plan again soon
         self.plans: list[np.ndarray] = []  # every plan's dense path, for the report
         self.wind_en_m_s = (0.0, 0.0)  # the wind to plan in (the supervisor's, from the wind rule), east and north
 
@@ -140,6 +141,8 @@ class Replanner:
         since = 0.0 if newest is None or self.mark.vehicle_unix_s is None else newest - self.mark.vehicle_unix_s
         if since < self.settings.replanning.min_interval_s:
             return None
+        if self.refused:  # (not after the whole period: the plan flown may be the one that crosses)
+            return "the last plan crossed another aircraft's"
         rs = self.settings.replanning
         policy = ReplanPolicy(rs.period_s or 0.0, rs.on_detection, rs.entropy_drop_bits or 0.0,
                               rs.wind_change_m_s or 0.0)
@@ -280,7 +283,8 @@ class Replanner:
         self.journal.store.save_plan(doc)
         committed = job.committed_prefix(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
         conflict = self.conflict(join_paths(committed, plan.poses_enu))
-        if conflict is not None:  # refused; the next plan (another seed, from further on) is made in a while
+        self.refused = conflict is not None
+        if conflict is not None:  # refused; the next plan (another seed, from further on) after min_interval_s
             self.counters.plan_conflicts += 1
             log.warning("plan refused: %s", conflict.line())
             self.journal.event("plan_conflict", **conflict.__dict__)
