@@ -124,3 +124,11 @@ def test_the_check_is_bounded_whatever_a_plan_holds():
     assert c is not None and 40.0 < c.after_s < 50.0  # still found where they cross
     late = PeerPlan("a2", 1, 1000.0 + 1e5, 20.0, (110, 130), far.poses_enu_m)  # flown a day later: no conflict
     assert first_conflict(own, [late], SEP) is None
+
+
+def test_the_committed_part_is_not_checked():
+    """A crossing in the first 60 s, the stretch already committed, refuses nothing; the check starts after it."""
+    own = _line("a1", (-1000, 0), (1000, 0), 120.0, 1000.0)  # crosses the other at 50 s
+    other = _line("a2", (0, -1000), (0, 1000), 125.0, 1000.0)
+    assert first_conflict(own, [other], SEP, after_s=60.0) is None
+    assert first_conflict(own, [other], SEP, after_s=30.0) is not None

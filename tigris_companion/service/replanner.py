@@ -18,7 +18,7 @@ import numpy as np
 
 from tigris_companion.belief.reward import RewardWeights, look_args
 from tigris_companion.config import Mission
-from tigris_companion.geometry import air_length_m, wind_ratio
+from tigris_companion.geometry import air_length_m, arc_length_m, wind_ratio
 from tigris_companion.planning.plan import Plan, plan_json
 from tigris_companion.planning.planners import replans
 from tigris_companion.service.belief_keeper import BeliefKeeper
@@ -240,13 +240,15 @@ class Replanner:
         return PeerPlan.along(ts.aircraft_id, plan_id, poses, now, self.mission.vehicle.airspeed_m_s,
                               (band.min_m, band.max_m))
 
-    def conflict(self, poses: np.ndarray):
-        """The first conflict of a plan's `poses` with another aircraft's current plan (team.separation), or None."""
+    def conflict(self, poses: np.ndarray, committed_m: float = 0.0):
+        """The first conflict of a plan's `poses` with another aircraft's current plan (team.separation), or None;
+        not in its first `committed_m`, which the aircraft flies whatever the plan."""
         team = self.beliefs.team
         own = self.own_plan(poses, 0) if team is not None and team.plans else None
         if own is None:
             return None
-        return first_conflict(own, list(team.plans.values()), self.settings.team.separation.rule())
+        return first_conflict(own, list(team.plans.values()), self.settings.team.separation.rule(),
+                              after_s=committed_m / own.speed_m_s)
 
     def poll(self) -> ReadyPlan | Outcome | None:
         """PLANNING / REPLANNING: the plan once it is back, what came of it otherwise, or None meanwhile.
@@ -282,7 +284,8 @@ class Replanner:
         doc = plan_json(plan, problem_for(job.request), "prior.npy", str(self.settings.mission_path))
         self.journal.store.save_plan(doc)
         committed = job.committed_prefix(self.telemetry.history.latest(), self.telemetry.odometer.flown_m)
-        conflict = self.conflict(join_paths(committed, plan.poses_enu))
+        committed_m = float(arc_length_m(committed)[-1]) if len(committed) > 1 else 0.0
+        conflict = self.conflict(join_paths(committed, plan.poses_enu), committed_m)
         self.refused = conflict is not None
         if conflict is not None:  # refused; the next plan (another seed, from further on) after min_interval_s
             self.counters.plan_conflicts += 1

@@ -55,10 +55,11 @@ def resample(plan: PeerPlan, step_m: float, from_s: float, to_s: float) -> tuple
 
 
 def first_conflict(own: PeerPlan, others: list[PeerPlan], sep: Separation, step_m: float = 20.0,
-                   horizon_s: float = 600.0) -> Conflict | None:
-    """The earliest conflict of `own` with any of `others` in the next `horizon_s` of `own` (None: none)."""
+                   horizon_s: float = 600.0, after_s: float = 0.0) -> Conflict | None:
+    """The earliest conflict of `own` with any of `others` between `after_s` and `horizon_s` from its start
+    (None: none). `after_s`: the part already committed, which no new plan can change."""
     start = own.start_unix_s
-    t_own, p_own = resample(own, step_m, start, start + horizon_s)
+    t_own, p_own = resample(own, step_m, start + after_s, start + max(horizon_s, after_s))
     found: Conflict | None = None
     for other in others:
         t_o, p_o = resample(other, step_m, start - sep.time_s, start + horizon_s + sep.time_s)
