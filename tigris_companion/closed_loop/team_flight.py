@@ -282,8 +282,12 @@ def _open_aircraft(world, mission, start, k, options, team, out, clock, team_wor
                                  out / f"run-{k + 1}", reuse_tree=False)
         link = settings.link.model_copy(update={"autopilot_system_id": k + 1})
         shared = team.coordination == "shared" and team.aircraft > 1
+        bands = altitude_bands(world.vehicle.altitude_agl_m.min_m, world.vehicle.altitude_agl_m.max_m, team.aircraft)
+        gap_m = bands[1][0] - bands[0][1] if team.aircraft > 1 else BAND_GAP_M
+        # the bands are the vertical separation (docs/team.md: bands at least vertical_m apart); the plan
+        # check then refuses only what the bands do not separate
         team_settings = TeamSettings(aircraft_id=f"a{k + 1}", url="udp:127.0.0.1:0", peers=["127.0.0.1:9"],
-                                     separation=SeparationSettings(vertical_m=BAND_GAP_M)) if shared else None
+                                     separation=SeparationSettings(vertical_m=gap_m)) if shared else None
         settings = settings.model_copy(update={"link": link, "team": team_settings})
         if on_progress is not None and k == 0:
             on_progress(FlightProgress("warming up"))
