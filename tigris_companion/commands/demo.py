@@ -55,9 +55,12 @@ def run(args: argparse.Namespace) -> int:
                        speedup=args.speedup, seed=args.seed,
                        planning_limit=planning_limit(args, DEFAULT_PLANNING_LIMIT),
                        iterations_per_s=args.iterations_per_s, sim_limit_s=args.sim_limit, targets=args.targets or None,
-                       aircraft=args.aircraft, team_loss=args.team_loss, team_delay_s=min(args.team_delay, 60.0))
+                       aircraft=args.aircraft, team_loss=args.team_loss, team_delay_s=args.team_delay)
     if args.aircraft > 1 and args.realtime:
         print("demo: --aircraft flies in lock-step only (without --realtime)", file=sys.stderr)
+        return ExitCode.USAGE
+    if args.team_delay > 60.0 or args.aircraft > 8:
+        print("demo: --team-delay is at most 60 s and --aircraft at most 8", file=sys.stderr)
         return ExitCode.USAGE
     summary = run_demo(opts, mission)
     keys = ("targets_found", "targets_detected", "targets_total", "likely_target_cells", "time_to_first_detection_s", "entropy_reduction_bits", "flown_m",
