@@ -59,3 +59,5 @@ def test_a_team_flies_in_lock_step_only_and_bad_team_options_are_usage_errors(tm
             main(["campaign", "--trials", "1", "--out", str(tmp_path / "c"), *argv])
         assert stop.value.code == ExitCode.USAGE
         assert argv[0] in capsys.readouterr().err
+    assert main(["campaign", "--trials", "1", "--aircraft", "9", "--out", str(tmp_path / "c")]) == ExitCode.USAGE
+    assert "at most 8" in capsys.readouterr().err

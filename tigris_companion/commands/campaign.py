@@ -105,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
         load_mission(path)  # a bad mission file is a ConfigError here, not in every worker
         text, source = read_config_text(path), str(path)
     limit = planning_limit(args, DEFAULT_PLANNING_LIMIT)
+    if args.aircraft > 8:
+        raise CampaignUsageError(f"--aircraft is at most 8, got {args.aircraft}")
     arms = tuple(args.planners) if args.aircraft == 1 else tuple(
         arm for p in args.planners for arm in (p, *(f"{p}@{args.aircraft}:{c}" for c in args.coordination)))
     cfg = CampaignConfig(arms, args.trials, args.seed, args.out, text, source or "<mission>", args.protocol,
