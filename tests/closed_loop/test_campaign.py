@@ -48,6 +48,8 @@ class Flown:
     entropy_reduction_bits: float
     funnels: tuple = ()
     summary: dict = field(default_factory=dict)  # FlightResult's (a crash is summary["crash"])
+    tracks_en_m: tuple = ()  # FlightResult's: one aircraft
+    tracks_s: tuple = ()
 
 
 def straight_track(mission, length_m: float, step_m: float = 20.0) -> np.ndarray:

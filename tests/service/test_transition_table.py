@@ -208,7 +208,7 @@ def _stub_supervisor(walk: Walk, state: State, reached: set, refused: set) -> Su
     sup.beliefs = SimpleNamespace(confirmed={}, detections_t_en_m=[], fold=lambda *a: None, snapshot=lambda *a: None)
     sup.telemetry = SimpleNamespace(odometer=SimpleNamespace(flown_m=500.0), history=SimpleNamespace(
         latest=lambda: None, newest_unix_s=100.0, set_home_alt_amsl_m=lambda *a: None), rate=SimpleNamespace(rate=1.0))
-    sup.ports = SimpleNamespace(session=_Anything(), feed=_Anything())
+    sup.ports = SimpleNamespace(session=_Anything(), feed=_Anything(), team=None)  # alone: no team link
     keeper = Keeper()
     sup.watch, sup.keeper, sup.planner, sup.jobs = Watch(), keeper, Planner(), _Anything()
 
