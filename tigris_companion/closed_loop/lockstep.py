@@ -223,15 +223,21 @@ class _Lockstep:
             readable = select.select(fds, [], [], 0.0)[0]
             if readable or self.clock() >= end_s or self.crash is not None:
                 return readable
-            try:
-                self.sitl.step()
-            except AirframeError as err:
-                n = self.sitl.aircraft.nav
-                self.crash = {"t_s": round(self.clock(), 3), "east_m": round(n.east_m, 1), "north_m": round(n.north_m, 1),
-                              "reason": str(err)}
-                self.why_stopped = f"crash: {err}"
+            if not self.step_sitl():
                 return readable
             self.planner.release(self.clock())
+
+    def step_sitl(self) -> bool:
+        """One SITL step; False (and `crash` recorded, the flight's end) if the aircraft hit the ground."""
+        try:
+            self.sitl.step()
+        except AirframeError as err:
+            n = self.sitl.aircraft.nav
+            self.crash = {"t_s": round(self.clock(), 3), "east_m": round(n.east_m, 1), "north_m": round(n.north_m, 1),
+                          "reason": str(err)}
+            self.why_stopped = f"crash: {err}"
+            return False
+        return True
 
     def stop(self) -> bool:
         if self.crash is not None:

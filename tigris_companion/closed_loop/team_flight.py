@@ -51,7 +51,6 @@ from tigris_companion.service.settings import SeparationSettings, TeamSettings
 from tigris_companion.service.sitl_settings import sitl_settings
 from tigris_companion.service.supervisor import State, Supervisor
 from tigris_companion.sitl.flight import StartPose
-from tigris_companion.sitl.jsbsim_model import AirframeError
 from tigris_companion.sitl.runner import SitlSession, SitlSettings
 from tigris_companion.team.link import TeamLink
 
@@ -217,13 +216,7 @@ class _World:
     def step(self) -> None:
         for a in self.fleet:
             if a.lock.crash is None:
-                try:
-                    a.sitl.step()
-                except AirframeError as err:
-                    n = a.sitl.aircraft.nav
-                    a.lock.crash = {"t_s": round(a.lock.clock(), 3), "east_m": round(n.east_m, 1),
-                                    "north_m": round(n.north_m, 1), "reason": str(err)}
-                    a.lock.why_stopped = f"crash: {err}"
+                a.lock.step_sitl()
             a.planner.release(a.lock.clock())
         self.radio.release()
 
