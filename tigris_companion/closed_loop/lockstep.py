@@ -177,15 +177,20 @@ def fly(mission: Mission, options: FlightOptions,
     Bounded: the search ends with the budget, at `sim_limit_s`, or (FlightError) at a hard
     limit of simulated time. Every socket is closed and a temporary folder removed on return.
     """
+    return in_out_dir(options, "tigris-flight-", lambda out, keep: _fly(mission, options, out, on_progress, keep))
+
+
+def in_out_dir(options: FlightOptions, prefix: str, flight: Callable[[Path, bool], FlightResult]) -> FlightResult:
+    """`flight(out, keep)` in `options.out_dir` (kept), or in a temporary folder named `prefix`... (removed after)."""
     if options.out_dir is None:
-        out = Path(tempfile.mkdtemp(prefix="tigris-flight-", dir=_scratch_dir()))
+        out = Path(tempfile.mkdtemp(prefix=prefix, dir=_scratch_dir()))
         try:
-            return _fly(mission, options, out, on_progress, keep=False)
+            return flight(out, False)
         finally:
             shutil.rmtree(out, ignore_errors=True)
     out = Path(options.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    return _fly(mission, options, out, on_progress, keep=True)
+    return flight(out, True)
 
 
 def _scratch_dir() -> str | None:

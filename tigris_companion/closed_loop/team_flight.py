@@ -20,8 +20,6 @@ from __future__ import annotations
 import heapq
 import math
 import select
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -37,7 +35,7 @@ from tigris_companion.closed_loop.lockstep import (
     FlightProgress,
     FlightResult,
     _Lockstep,
-    _scratch_dir,
+    in_out_dir,
     target_funnels,
 )
 from tigris_companion.closed_loop.planner import LockstepPlanner
@@ -224,15 +222,7 @@ class _World:
 def fly_team(mission: Mission, options: FlightOptions, team: TeamOptions,
              on_progress: Callable[[FlightProgress], None] | None = None) -> FlightResult:
     """Fly one search with `team.aircraft` aircraft in lock-step (bounded as `lockstep.fly`)."""
-    if options.out_dir is None:
-        out = Path(tempfile.mkdtemp(prefix="tigris-team-", dir=_scratch_dir()))
-        try:
-            return _fly_team(mission, options, team, out, on_progress, keep=False)
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
-    out = Path(options.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    return _fly_team(mission, options, team, out, on_progress, keep=True)
+    return in_out_dir(options, "tigris-team-", lambda out, keep: _fly_team(mission, options, team, out, on_progress, keep))
 
 
 def _fly_team(world: Mission, options: FlightOptions, team: TeamOptions, out: Path, on_progress, keep: bool):
@@ -309,8 +299,6 @@ def _loop(world: _World, on_progress) -> None:
             if a.running:
                 show = on_progress if k == 0 else None
                 a.running = a.sup.run_once(lambda s, a=a, show=show: a.lock.on_step(s, show)) and a.sup.state is not State.DONE
-        if not any(a.running for a in world.fleet[1:]) and not world.fleet[0].running:
-            return
 
 
 def _team_flown_at(fleet: list[_Aircraft], t_s: float) -> float:
